@@ -1,0 +1,37 @@
+# Shared compile settings for pi2rh's own targets (not applied to third-party code).
+function(pi2rh_warnings target)
+  get_target_property(type ${target} TYPE)
+  if(type STREQUAL "INTERFACE_LIBRARY")
+    return()
+  endif()
+  target_compile_options(${target} PRIVATE
+    $<$<COMPILE_LANGUAGE:CXX>:-Wall -Wextra -Werror -Wshadow -Wnon-virtual-dtor>)
+  if(PI2RH_SANITIZE)
+    target_compile_options(${target} PRIVATE
+      $<$<COMPILE_LANGUAGE:CXX>:-fsanitize=address,undefined -fno-omit-frame-pointer -fno-sanitize-recover=all>)
+    target_link_options(${target} PRIVATE -fsanitize=address,undefined)
+  endif()
+endfunction()
+
+# Per-rollout hot loops: vectorize across rollouts. -fno-math-errno and -fno-trapping-math let
+# GCC vectorize float math without changing results the way -ffast-math would.
+function(pi2rh_hot_loops target)
+  target_compile_options(${target} PRIVATE
+    $<$<COMPILE_LANGUAGE:CXX>:-O3 -fno-math-errno -fno-trapping-math -fopenmp-simd>)
+  if(PI2RH_NATIVE)
+    target_compile_options(${target} PRIVATE $<$<COMPILE_LANGUAGE:CXX>:-march=native>)
+  endif()
+endfunction()
+
+# A doctest executable: pi2rh_test(NAME <name> SOURCES <files> LIBS <targets> [LABELS <labels>])
+function(pi2rh_test)
+  cmake_parse_arguments(T "" "NAME" "SOURCES;LIBS;LABELS" ${ARGN})
+  add_executable(${T_NAME} ${T_SOURCES} ${PROJECT_SOURCE_DIR}/tests/doctest_main.cc)
+  target_link_libraries(${T_NAME} PRIVATE ${T_LIBS} doctest::doctest)
+  pi2rh_warnings(${T_NAME})
+  add_test(NAME ${T_NAME} COMMAND ${T_NAME})
+  set_tests_properties(${T_NAME} PROPERTIES WORKING_DIRECTORY ${PROJECT_SOURCE_DIR})
+  if(T_LABELS)
+    set_tests_properties(${T_NAME} PROPERTIES LABELS "${T_LABELS}")
+  endif()
+endfunction()

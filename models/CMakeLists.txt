@@ -1,0 +1,2 @@
+add_library(pi2rh_models INTERFACE)
+target_link_libraries(pi2rh_models INTERFACE pi2rh_core)

@@ -1,0 +1,1 @@
+pi2rh_test(NAME models_test SOURCES analytic_model_test.cc LIBS pi2rh_models)
