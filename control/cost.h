@@ -11,6 +11,7 @@
 #include <type_traits>
 
 #include "core/arena.h"
+#include "core/fast_math.h"
 #include "core/hd.h"
 #include "core/types.h"
 
@@ -30,12 +31,16 @@ struct CostParams {
 static_assert(std::is_trivially_copyable_v<CostParams>);
 
 // The obstacle term alone (used for contour plots and tests).
+// Loops run to the fixed kMaxObstacles with inactive slots masked out, so the loop unrolls and the
+// rollout loop around it vectorizes.
 PI2RH_HD float obstacle_cost(const CostParams& c, const Arena& a, float x, float y) {
   float s = 0.0f;
-  for (int i = 0; i < a.n_obstacles; ++i) {
+  PI2RH_UNROLL
+  for (int i = 0; i < kMaxObstacles; ++i) {
     const float dx = x - a.obs_x_m[i];
     const float dy = y - a.obs_y_m[i];
-    s += expf(-c.obstacle_sharpness * (dx * dx + dy * dy));
+    const float on = i < a.n_obstacles ? 1.0f : 0.0f;
+    s += on * fast_exp(-c.obstacle_sharpness * (dx * dx + dy * dy));
   }
   return c.w_obstacle * s;
 }

@@ -54,11 +54,12 @@ PI2RH_HD bool arena_hit(const Arena& a, T x, T y, T z) {
   bool hit = (z - r < static_cast<T>(a.floor_z_m)) | (x < static_cast<T>(a.x_min_m)) |
              (x > static_cast<T>(a.x_max_m)) | (y < static_cast<T>(a.y_min_m)) |
              (y > static_cast<T>(a.y_max_m)) | (z > static_cast<T>(a.z_max_m));
-  for (int i = 0; i < a.n_obstacles; ++i) {
+  PI2RH_UNROLL
+  for (int i = 0; i < kMaxObstacles; ++i) {  // fixed trip count: unrolls, then vectorizes
     const T dx = x - static_cast<T>(a.obs_x_m[i]);
     const T dy = y - static_cast<T>(a.obs_y_m[i]);
     const T rr = static_cast<T>(a.obs_radius_m[i]) + r;
-    hit = hit | (dx * dx + dy * dy < rr * rr);
+    hit = hit | ((i < a.n_obstacles) & (dx * dx + dy * dy < rr * rr));
   }
   return hit;
 }

@@ -11,6 +11,18 @@
 #define PI2RH_DEVICE_CODE 0
 #endif
 
+// Fully unroll a short fixed-trip loop in per-rollout code (lets the rollout loop around it
+// vectorize on the CPU; the usual unrolling on the GPU).
+#if defined(__CUDACC__)
+#define PI2RH_UNROLL _Pragma("unroll")
+#elif defined(__GNUC__) && !defined(__clang__)
+#define PI2RH_UNROLL _Pragma("GCC unroll 16")
+#elif defined(__clang__)
+#define PI2RH_UNROLL _Pragma("clang loop unroll(full)")
+#else
+#define PI2RH_UNROLL
+#endif
+
 namespace pi2rh {
 
 template <typename T>

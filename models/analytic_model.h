@@ -26,6 +26,7 @@ struct AnalyticModel {
                      const float* /*noise*/) const noexcept {
     float xdot[kStateDim];
     derivative(x, u, xdot);
+    PI2RH_UNROLL
     for (int i = 0; i < kStateDim; ++i) x[i] += dt_s * xdot[i];
   }
 };

@@ -5,6 +5,7 @@
 
 #include <cmath>
 
+#include "core/fast_math.h"
 #include "core/hd.h"
 #include "core/types.h"
 
@@ -15,11 +16,14 @@ struct SinCos3 {
   T sphi, cphi, sth, cth, spsi, cpsi;
 };
 
+// float: the vectorizable polynomials of core/fast_math.h; double: libm.
 template <typename T>
 PI2RH_HD SinCos3<T> sincos3(T phi, T theta, T psi) {
-  using std::cos;
-  using std::sin;
-  return {sin(phi), cos(phi), sin(theta), cos(theta), sin(psi), cos(psi)};
+  SinCos3<T> s;
+  sincos_any(phi, &s.sphi, &s.cphi);
+  sincos_any(theta, &s.sth, &s.cth);
+  sincos_any(psi, &s.spsi, &s.cpsi);
+  return s;
 }
 
 // World-frame direction of body z (third column of R = Rz(psi) Ry(theta) Rx(phi)).

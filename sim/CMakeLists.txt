@@ -1,1 +1,8 @@
-# filled in by the sim component
+# Truth simulator, simulated mocap, and the offline model-error tools (Table 1).
+add_library(pi2rh_sim
+  truth_sim.cc
+  mocap_sim.cc
+  propagation_error.cc
+  excitation_flight.cc)
+target_link_libraries(pi2rh_sim PUBLIC pi2rh_core pi2rh_models)
+pi2rh_warnings(pi2rh_sim)

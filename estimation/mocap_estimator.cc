@@ -1,0 +1,285 @@
+#include "estimation/mocap_estimator.h"
+
+#include <algorithm>
+#include <cmath>
+
+#include "models/rigid_body.h"
+
+namespace pi2rh {
+namespace {
+
+constexpr double kPi = 3.14159265358979323846;
+// Initial uncertainty of the unobserved rate and acceleration states at a (re)start.
+constexpr double kInitVelStd = 3.0;     // m/s
+constexpr double kInitAccStd = 10.0;    // m/s^2
+constexpr double kInitRateStd = 5.0;    // rad/s
+constexpr double kInitAngAccStd = 50.0; // rad/s^2
+
+double wrap_pi(double a) {
+  a = std::remainder(a, 2.0 * kPi);
+  return a <= -kPi ? a + 2.0 * kPi : a;
+}
+
+bool finite_pos(double v) { return std::isfinite(v) && v > 0.0; }
+
+// Body rates (p, q, r) from Z-Y-X Euler-angle rates: the inverse of euler_rates().
+void body_rates_from_euler_rates(double phi, double theta, const double e[3], double pqr[3]) {
+  const double sphi = std::sin(phi), cphi = std::cos(phi);
+  const double sth = std::sin(theta), cth = std::cos(theta);
+  pqr[0] = e[0] - sth * e[2];
+  pqr[1] = cphi * e[1] + sphi * cth * e[2];
+  pqr[2] = -sphi * e[1] + cphi * cth * e[2];
+}
+
+template <typename Axis>
+void init_axis(Axis& a, double z, double r, double rate_std, double acc_std) {
+  a.x[0] = z;
+  a.x[1] = 0.0;
+  a.x[2] = 0.0;
+  for (auto& row : a.p) row[0] = row[1] = row[2] = 0.0;
+  a.p[0][0] = r;
+  a.p[1][1] = rate_std * rate_std;
+  a.p[2][2] = acc_std * acc_std;
+}
+
+// x = F x, P = F P F^T + Q for the white-jerk constant-acceleration model.
+template <typename Axis>
+void predict_axis(Axis& a, double dt, double q) {
+  const double dt2 = dt * dt, dt3 = dt2 * dt;
+  a.x[0] += dt * a.x[1] + 0.5 * dt2 * a.x[2];
+  a.x[1] += dt * a.x[2];
+  const double f[3][3] = {{1.0, dt, 0.5 * dt2}, {0.0, 1.0, dt}, {0.0, 0.0, 1.0}};
+  double fp[3][3];
+  for (int i = 0; i < 3; ++i) {
+    for (int j = 0; j < 3; ++j) {
+      fp[i][j] = f[i][0] * a.p[0][j] + f[i][1] * a.p[1][j] + f[i][2] * a.p[2][j];
+    }
+  }
+  const double qm[3][3] = {{dt3 * dt2 / 20.0, dt2 * dt2 / 8.0, dt3 / 6.0},
+                           {dt2 * dt2 / 8.0, dt3 / 3.0, dt2 / 2.0},
+                           {dt3 / 6.0, dt2 / 2.0, dt}};
+  for (int i = 0; i < 3; ++i) {
+    for (int j = 0; j < 3; ++j) {
+      a.p[i][j] = fp[i][0] * f[j][0] + fp[i][1] * f[j][1] + fp[i][2] * f[j][2] + q * qm[i][j];
+    }
+  }
+}
+
+// Measurement of the value state with innovation `innov` and variance r.
+template <typename Axis>
+void update_axis(Axis& a, double innov, double r) {
+  const double s = a.p[0][0] + r;
+  const double k[3] = {a.p[0][0] / s, a.p[1][0] / s, a.p[2][0] / s};
+  for (int i = 0; i < 3; ++i) a.x[i] += k[i] * innov;
+  const double p0[3] = {a.p[0][0], a.p[0][1], a.p[0][2]};
+  for (int i = 0; i < 3; ++i) {
+    for (int j = 0; j < 3; ++j) a.p[i][j] -= k[i] * p0[j];
+  }
+  for (int i = 0; i < 3; ++i) {
+    for (int j = i + 1; j < 3; ++j) a.p[i][j] = a.p[j][i] = 0.5 * (a.p[i][j] + a.p[j][i]);
+  }
+}
+
+template <typename Axis>
+bool axis_finite(const Axis& a) {
+  return std::isfinite(a.x[0]) && std::isfinite(a.x[1]) && std::isfinite(a.x[2]) &&
+         std::isfinite(a.p[0][0]) && std::isfinite(a.p[1][1]) && std::isfinite(a.p[2][2]);
+}
+
+}  // namespace
+
+std::string MocapEstimatorConfig::validate() const {
+  if (!finite_pos(position_noise_m) || !finite_pos(attitude_noise_rad)) {
+    return "position_noise_m and attitude_noise_rad must be > 0";
+  }
+  if (!finite_pos(position_jerk_psd) || !finite_pos(attitude_jerk_psd)) {
+    return "position_jerk_psd and attitude_jerk_psd must be > 0";
+  }
+  if (min_frames < 1) return "min_frames must be >= 1";
+  if (!finite_pos(stale_timeout_ms)) return "stale_timeout_ms must be > 0";
+  if (!finite_pos(restart_gap_ms) || restart_gap_ms < stale_timeout_ms) {
+    return "restart_gap_ms must be >= stale_timeout_ms";
+  }
+  if (!finite_pos(prediction_step_ms) || prediction_step_ms > stale_timeout_ms) {
+    return "prediction_step_ms must be in (0, stale_timeout_ms]";
+  }
+  return {};
+}
+
+Status MocapEstimator::configure(const MocapEstimatorConfig& config, const QuadParams& params) {
+  configured_ = false;
+  if (!config.validate().empty()) return Status::kInvalidArgument;
+  if (!(params.mass_kg > 0.0f) || !(params.gravity_m_s2 > 0.0f) || !(params.rate_gain_per_s > 0.0f)) {
+    return Status::kInvalidArgument;
+  }
+  cfg_ = config;
+  params_ = params;
+  configured_ = true;
+  reset();
+  return Status::kOk;
+}
+
+void MocapEstimator::reset() noexcept {
+  running_ = false;
+  last_ns_ = 0;
+  frames_since_start_ = 0;
+  cmd_head_ = 0;
+  cmd_count_ = 0;
+  frames_used_ = frames_occluded_ = frames_rejected_ = restarts_ = commands_rejected_ = 0;
+}
+
+void MocapEstimator::start(const MocapFrame& f) noexcept {
+  const double r_p = cfg_.position_noise_m * cfg_.position_noise_m;
+  const double r_a = cfg_.attitude_noise_rad * cfg_.attitude_noise_rad;
+  for (int i = 0; i < 3; ++i) {
+    init_axis(pos_[i], f.position_m[i], r_p, kInitVelStd, kInitAccStd);
+    init_axis(att_[i], wrap_pi(f.attitude_rad[i]), r_a, kInitRateStd, kInitAngAccStd);
+  }
+  running_ = true;
+  last_ns_ = f.measured_ns;
+  frames_since_start_ = 1;
+}
+
+void MocapEstimator::on_frame(const MocapFrame& f) noexcept {
+  if (!configured_) return;
+  if (f.occluded) {
+    ++frames_occluded_;
+    return;
+  }
+  bool finite = true;
+  for (int i = 0; i < 3; ++i) finite = finite && std::isfinite(f.position_m[i]) && std::isfinite(f.attitude_rad[i]);
+  if (!finite || (running_ && f.measured_ns <= last_ns_)) {
+    ++frames_rejected_;
+    return;
+  }
+  ++frames_used_;
+  const double gap_ms = static_cast<double>(f.measured_ns - last_ns_) * 1e-6;
+  if (!running_ || gap_ms > cfg_.restart_gap_ms) {
+    if (running_) ++restarts_;
+    start(f);
+    return;
+  }
+  const double dt = gap_ms * 1e-3;
+  const double r_p = cfg_.position_noise_m * cfg_.position_noise_m;
+  const double r_a = cfg_.attitude_noise_rad * cfg_.attitude_noise_rad;
+  bool ok = true;
+  for (int i = 0; i < 3; ++i) {
+    predict_axis(pos_[i], dt, cfg_.position_jerk_psd);
+    update_axis(pos_[i], f.position_m[i] - pos_[i].x[0], r_p);
+    predict_axis(att_[i], dt, cfg_.attitude_jerk_psd);
+    update_axis(att_[i], wrap_pi(f.attitude_rad[i] - att_[i].x[0]), r_a);
+    att_[i].x[0] = wrap_pi(att_[i].x[0]);
+    ok = ok && axis_finite(pos_[i]) && axis_finite(att_[i]);
+  }
+  if (!ok) {
+    ++restarts_;
+    start(f);
+    return;
+  }
+  last_ns_ = f.measured_ns;
+  ++frames_since_start_;
+}
+
+void MocapEstimator::on_command(TimeNs applied_ns, const Control& cmd) noexcept {
+  if (cmd_count_ > 0) {
+    Command& last = cmds_[(cmd_head_ + cmd_count_ - 1) % kCommandHistory];
+    if (applied_ns < last.applied_ns) {
+      ++commands_rejected_;
+      return;
+    }
+    if (applied_ns == last.applied_ns) {
+      last.u = cmd;
+      return;
+    }
+  }
+  if (cmd_count_ == kCommandHistory) {
+    cmd_head_ = (cmd_head_ + 1) % kCommandHistory;
+    --cmd_count_;
+  }
+  cmds_[(cmd_head_ + cmd_count_) % kCommandHistory] = Command{applied_ns, cmd};
+  ++cmd_count_;
+}
+
+bool MocapEstimator::valid(TimeNs now_ns) const noexcept {
+  if (!configured_ || !running_ || frames_since_start_ < cfg_.min_frames) return false;
+  return static_cast<double>(now_ns - last_ns_) * 1e-6 <= cfg_.stale_timeout_ms;
+}
+
+void MocapEstimator::acceleration_m_s2(double out[3]) const noexcept {
+  for (int i = 0; i < 3; ++i) out[i] = running_ ? pos_[i].x[2] : 0.0;
+}
+
+void MocapEstimator::filtered_state(State* s) const noexcept {
+  double euler_rate[3];
+  for (int i = 0; i < 3; ++i) {
+    (*s)[kPx + i] = pos_[i].x[0];
+    (*s)[kVx + i] = pos_[i].x[1];
+    (*s)[kRoll + i] = att_[i].x[0];
+    euler_rate[i] = att_[i].x[1];
+  }
+  body_rates_from_euler_rates(att_[0].x[0], att_[1].x[0], euler_rate, &(*s)[kRateP]);
+}
+
+void MocapEstimator::predict(TimeNs from_ns, TimeNs to_ns, State* s) const noexcept {
+  const double mass = params_.mass_kg, g = params_.gravity_m_s2, k = params_.rate_gain_per_s;
+  const double acc[3] = {pos_[0].x[2], pos_[1].x[2], pos_[2].x[2]};
+  const auto step_ns = std::max<TimeNs>(1, static_cast<TimeNs>(cfg_.prediction_step_ms * 1e6));
+
+  // Newest command applied at or before from_ns (-1: none yet).
+  int j = cmd_count_ - 1;
+  while (j >= 0 && command(j).applied_ns > from_ns) --j;
+
+  // d/dt of the state: the analytic model under command u, or kinematic extrapolation without one.
+  auto deriv = [&](const double* x, const Control* u, double* xdot) {
+    if (u != nullptr) {
+      const double rate_cmd[3] = {(*u)[kCmdP], (*u)[kCmdQ], (*u)[kCmdR]};
+      rigid_body_derivative<double>(x, rate_cmd, static_cast<double>((*u)[kThrust]), mass, g, k,
+                                    nullptr, xdot);
+      return;
+    }
+    const SinCos3<double> sc = sincos3(x[kRoll], x[kPitch], x[kYaw]);
+    for (int i = 0; i < 3; ++i) {
+      xdot[kPx + i] = x[kVx + i];
+      xdot[kVx + i] = acc[i];
+      xdot[kRateP + i] = 0.0;
+    }
+    euler_rates(sc, x[kRateP], x[kRateQ], x[kRateR], &xdot[kRoll]);
+  };
+
+  TimeNs t = from_ns;
+  while (t < to_ns) {
+    const Control* u = j >= 0 ? &command(j).u : nullptr;
+    TimeNs seg_end = to_ns;
+    if (j + 1 < cmd_count_) seg_end = std::min(seg_end, command(j + 1).applied_ns);
+    while (t < seg_end) {
+      const TimeNs h_ns = std::min(step_ns, seg_end - t);
+      const double h = static_cast<double>(h_ns) * 1e-9;
+      double k1[kStateDim], k2[kStateDim], k3[kStateDim], k4[kStateDim], tmp[kStateDim];
+      deriv(s->v, u, k1);
+      for (int i = 0; i < kStateDim; ++i) tmp[i] = s->v[i] + 0.5 * h * k1[i];
+      deriv(tmp, u, k2);
+      for (int i = 0; i < kStateDim; ++i) tmp[i] = s->v[i] + 0.5 * h * k2[i];
+      deriv(tmp, u, k3);
+      for (int i = 0; i < kStateDim; ++i) tmp[i] = s->v[i] + h * k3[i];
+      deriv(tmp, u, k4);
+      for (int i = 0; i < kStateDim; ++i) s->v[i] += h / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i]);
+      t += h_ns;
+    }
+    ++j;
+  }
+}
+
+bool MocapEstimator::estimate(TimeNs now_ns, State* out) const noexcept {
+  if (!configured_ || !running_ || out == nullptr) return false;
+  State s;
+  filtered_state(&s);
+  if (cfg_.compensate_latency && now_ns > last_ns_) {
+    const auto horizon_ns = static_cast<TimeNs>(cfg_.stale_timeout_ms * 1e6);
+    predict(last_ns_, std::min(now_ns, last_ns_ + horizon_ns), &s);
+  }
+  for (int i = kRoll; i <= kYaw; ++i) s[i] = wrap_pi(s[i]);
+  *out = s;
+  return valid(now_ns);
+}
+
+}  // namespace pi2rh

@@ -1,0 +1,127 @@
+#include "sim/mocap_sim.h"
+
+#include <cmath>
+
+namespace pi2rh {
+namespace {
+
+constexpr std::uint64_t kStreamNoise = 11;
+constexpr std::uint64_t kStreamEvents = 12;
+constexpr double kPi = 3.14159265358979323846;
+
+double wrap_pi(double a) {
+  a = std::remainder(a, 2.0 * kPi);  // [-pi, pi]
+  return a <= -kPi ? a + 2.0 * kPi : a;
+}
+
+bool finite_nonneg(double v) { return std::isfinite(v) && v >= 0.0; }
+
+}  // namespace
+
+std::string MocapSimConfig::validate() const {
+  if (!std::isfinite(rate_hz) || rate_hz <= 0.0 || rate_hz > 10000.0) {
+    return "rate_hz must be in (0, 10000]";
+  }
+  if (!finite_nonneg(position_noise_m) || !finite_nonneg(attitude_noise_rad)) {
+    return "position_noise_m and attitude_noise_rad must be >= 0";
+  }
+  if (!finite_nonneg(latency_ms) || !finite_nonneg(jitter_ms)) {
+    return "latency_ms and jitter_ms must be >= 0";
+  }
+  if (!std::isfinite(dropout_probability) || dropout_probability < 0.0 || dropout_probability > 1.0) {
+    return "dropout_probability must be in [0, 1]";
+  }
+  if (dropout_burst_frames < 1) return "dropout_burst_frames must be >= 1";
+  if (!std::isfinite(occlusion_probability) || occlusion_probability < 0.0 ||
+      occlusion_probability > 1.0) {
+    return "occlusion_probability must be in [0, 1]";
+  }
+  const double in_flight = rate_hz * (latency_ms + jitter_ms) * 1e-3;
+  if (queue_capacity < 2 || queue_capacity < in_flight + 2.0) {
+    return "queue_capacity must be >= 2 and exceed rate_hz x (latency_ms + jitter_ms) / 1000 + 1";
+  }
+  return {};
+}
+
+Status MocapSim::configure(const MocapSimConfig& config) {
+  configured_ = false;
+  if (!config.validate().empty()) return Status::kInvalidArgument;
+  cfg_ = config;
+  ring_.assign(static_cast<std::size_t>(cfg_.queue_capacity), MocapFrame{});
+  configured_ = true;
+  reset(0, 0);
+  return Status::kOk;
+}
+
+void MocapSim::reset(std::uint64_t seed, TimeNs start_ns) {
+  head_ = 0;
+  count_ = 0;
+  start_ns_ = start_ns;
+  next_index_ = 0;
+  last_arrival_ns_ = start_ns;
+  frame_number_ = 0;
+  burst_left_ = 0;
+  captured_ = dropped_ = overflowed_ = 0;
+  rng_noise_.seed(seed, kStreamNoise);
+  rng_events_.seed(seed, kStreamEvents);
+}
+
+void MocapSim::observe(TimeNs now_ns, const State& truth) noexcept {
+  if (!configured_) return;
+  const double period_ns = 1e9 / cfg_.rate_hz;
+  const TimeNs due = start_ns_ + static_cast<TimeNs>(std::llround(static_cast<double>(next_index_) * period_ns));
+  if (now_ns < due) return;
+  // Skip schedule slots that the caller stepped over (called slower than rate_hz).
+  const auto slot = static_cast<std::int64_t>(std::floor(static_cast<double>(now_ns - start_ns_) / period_ns));
+  next_index_ = slot >= next_index_ ? slot + 1 : next_index_ + 1;
+
+  ++captured_;
+  const std::uint32_t number = frame_number_++;
+  // Event draws happen for every frame, so noise draws do not depend on the dropout settings.
+  const double u_drop = rng_events_.uniform();
+  const double u_occl = rng_events_.uniform();
+  const double u_jit = rng_events_.uniform();
+  if (burst_left_ == 0 && u_drop < cfg_.dropout_probability) burst_left_ = cfg_.dropout_burst_frames;
+  double noise[6];
+  for (double& n : noise) n = rng_noise_.normal();
+  if (burst_left_ > 0) {
+    --burst_left_;
+    ++dropped_;
+    return;
+  }
+
+  MocapFrame f;
+  f.measured_ns = now_ns;
+  const double lat_ms = cfg_.latency_ms + cfg_.jitter_ms * u_jit;
+  f.arrival_ns = now_ns + static_cast<TimeNs>(std::llround(lat_ms * 1e6));
+  if (f.arrival_ns < last_arrival_ns_) f.arrival_ns = last_arrival_ns_;
+  last_arrival_ns_ = f.arrival_ns;
+  f.frame_number = number;
+  f.occluded = u_occl < cfg_.occlusion_probability;
+  if (!f.occluded) {
+    for (int i = 0; i < 3; ++i) {
+      f.position_m[i] = truth[kPx + i] + cfg_.position_noise_m * noise[i];
+      f.attitude_rad[i] = wrap_pi(truth[kRoll + i] + cfg_.attitude_noise_rad * noise[3 + i]);
+    }
+  }
+
+  if (count_ == cfg_.queue_capacity) {
+    head_ = (head_ + 1) % cfg_.queue_capacity;
+    --count_;
+    ++overflowed_;
+  }
+  ring_[static_cast<std::size_t>((head_ + count_) % cfg_.queue_capacity)] = f;
+  ++count_;
+}
+
+bool MocapSim::pop_arrived(TimeNs now_ns, MocapFrame* out) noexcept {
+  if (count_ == 0 || out == nullptr) return false;
+  const MocapFrame& f = ring_[static_cast<std::size_t>(head_)];
+  if (f.arrival_ns > now_ns) return false;
+  *out = f;
+  head_ = (head_ + 1) % cfg_.queue_capacity;
+  --count_;
+  return true;
+}
+
+}  // namespace pi2rh
