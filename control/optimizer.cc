@@ -17,6 +17,7 @@ std::string OptimizerConfig::validate() const {
   for (int c = 0; c < kControlDim; ++c) {
     if (!(noise_std[c] >= 0.f) || !std::isfinite(noise_std[c])) e << "noise_std[" << c << "] must be >= 0; ";
   }
+  if (noise_hold_steps < 1 || noise_hold_steps > horizon) e << "noise_hold_steps must be in [1, horizon] (got " << noise_hold_steps << "); ";
   if (threads < 1 || threads > 256) e << "threads must be in [1, 256] (got " << threads << "); ";
   std::string s = e.str();
   if (!s.empty()) s.resize(s.size() - 2);

@@ -21,6 +21,9 @@ struct OptimizerConfig {
   float lambda = 1.0f;       // temperature, in units of the summed rollout cost S
   // Exploration noise std per control channel: roll, pitch, yaw rate (rad/s), thrust (N).
   float noise_std[kControlDim] = {1.0f, 1.0f, 0.5f, 0.05f};
+  // Each sampled perturbation is held for this many steps (piecewise-constant noise): white noise
+  // on body rates at 50 Hz averages out before it moves the vehicle, so held noise explores more.
+  int noise_hold_steps = 5;
   int threads = 2;           // CPU worker threads, caller included
   std::uint64_t seed = 1;
   std::string validate() const;

@@ -189,6 +189,7 @@ class SamplingOptimizer final : public Optimizer {
     const float dt = cfg_.dt_s;
     const std::uint32_t stream = stream_;
     const int t_n = cfg_.horizon;
+    const int hold = cfg_.noise_hold_steps;
     const float sd[kControlDim] = {cfg_.noise_std[0], cfg_.noise_std[1], cfg_.noise_std[2], cfg_.noise_std[3]};
     const float lam_ctrl = cfg_.lambda * cost.control_cost_scale();
     float inv_var[kControlDim];
@@ -216,7 +217,7 @@ class SamplingOptimizer final : public Optimizer {
           const int k = k0 + j;
           float g[kControlDim];
           const std::uint32_t idx = static_cast<std::uint32_t>(k) * static_cast<std::uint32_t>(t_n) +
-                                    static_cast<std::uint32_t>(t);
+                                    static_cast<std::uint32_t>(t / hold);
           gaussian_pair(stream, 2U * idx, &g[0], &g[1]);
           gaussian_pair(stream, 2U * idx + 1U, &g[2], &g[3]);
           const float on = k == 0 ? 0.f : 1.f;  // rollout 0 follows the nominal plan

@@ -10,10 +10,10 @@ namespace {
 
 constexpr double kPi = 3.14159265358979323846;
 // Initial uncertainty of the unobserved rate and acceleration states at a (re)start.
-constexpr double kInitVelStd = 3.0;     // m/s
-constexpr double kInitAccStd = 10.0;    // m/s^2
-constexpr double kInitRateStd = 5.0;    // rad/s
-constexpr double kInitAngAccStd = 50.0; // rad/s^2
+constexpr double kInitVelStd = 3.0;      // m/s
+constexpr double kInitAccStd = 10.0;     // m/s^2
+constexpr double kInitRateStd = 5.0;     // rad/s
+constexpr double kInitAngAccStd = 50.0;  // rad/s^2
 
 double wrap_pi(double a) {
   a = std::remainder(a, 2.0 * kPi);
@@ -109,7 +109,8 @@ std::string MocapEstimatorConfig::validate() const {
 Status MocapEstimator::configure(const MocapEstimatorConfig& config, const QuadParams& params) {
   configured_ = false;
   if (!config.validate().empty()) return Status::kInvalidArgument;
-  if (!(params.mass_kg > 0.0f) || !(params.gravity_m_s2 > 0.0f) || !(params.rate_gain_per_s > 0.0f)) {
+  if (!(params.mass_kg > 0.0f) || !(params.gravity_m_s2 > 0.0f) ||
+      !(params.rate_gain_per_s > 0.0f)) {
     return Status::kInvalidArgument;
   }
   cfg_ = config;
@@ -147,7 +148,8 @@ void MocapEstimator::on_frame(const MocapFrame& f) noexcept {
     return;
   }
   bool finite = true;
-  for (int i = 0; i < 3; ++i) finite = finite && std::isfinite(f.position_m[i]) && std::isfinite(f.attitude_rad[i]);
+  for (int i = 0; i < 3; ++i)
+    finite = finite && std::isfinite(f.position_m[i]) && std::isfinite(f.attitude_rad[i]);
   if (!finite || (running_ && f.measured_ns <= last_ns_)) {
     ++frames_rejected_;
     return;
@@ -262,7 +264,8 @@ void MocapEstimator::predict(TimeNs from_ns, TimeNs to_ns, State* s) const noexc
       deriv(tmp, u, k3);
       for (int i = 0; i < kStateDim; ++i) tmp[i] = s->v[i] + h * k3[i];
       deriv(tmp, u, k4);
-      for (int i = 0; i < kStateDim; ++i) s->v[i] += h / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i]);
+      for (int i = 0; i < kStateDim; ++i)
+        s->v[i] += h / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i]);
       t += h_ns;
     }
     ++j;

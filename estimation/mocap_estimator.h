@@ -36,13 +36,13 @@ struct MocapEstimatorConfig {
   double attitude_noise_rad = 0.001;  // mocap Euler-angle std
   // White-jerk spectral densities of the CA filters, tuned (minimum RMS error) on excitation
   // flights of the default TruthSim seen by the default MocapSim: ~0.02 m/s, ~0.08 rad/s RMS.
-  double position_jerk_psd = 20.0;    // (m/s^3)^2 / Hz
-  double attitude_jerk_psd = 300.0;   // (rad/s^3)^2 / Hz
-  int min_frames = 10;                // frames since (re)start before the estimate is valid
-  double stale_timeout_ms = 50.0;     // invalid when the last measurement is older than this
-  double restart_gap_ms = 200.0;      // a frame after a longer gap restarts the filters
-  bool compensate_latency = true;     // false: estimate() returns the state at the last measurement
-  double prediction_step_ms = 1.0;    // RK4 step of the forward prediction
+  double position_jerk_psd = 20.0;   // (m/s^3)^2 / Hz
+  double attitude_jerk_psd = 300.0;  // (rad/s^3)^2 / Hz
+  int min_frames = 10;               // frames since (re)start before the estimate is valid
+  double stale_timeout_ms = 50.0;    // invalid when the last measurement is older than this
+  double restart_gap_ms = 200.0;     // a frame after a longer gap restarts the filters
+  bool compensate_latency = true;    // false: estimate() returns the state at the last measurement
+  double prediction_step_ms = 1.0;   // RK4 step of the forward prediction
 
   std::string validate() const;
 };
@@ -105,7 +105,7 @@ class MocapEstimator {
   Axis att_[3] = {};
 
   Command cmds_[kCommandHistory] = {};
-  int cmd_head_ = 0;   // oldest
+  int cmd_head_ = 0;  // oldest
   int cmd_count_ = 0;
 
   std::uint64_t frames_used_ = 0;

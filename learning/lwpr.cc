@@ -5,6 +5,7 @@
 #include <cstring>
 #include <limits>
 #include <sstream>
+#include <type_traits>
 
 #include "learning/lwpr_internal.h"
 
@@ -62,65 +63,136 @@ Kernel eval_kernel(LwprKernel k, double q) {
   return {t * t, -0.5 * t, 0.125};
 }
 
-// q = d^T D d with d = xn - c, for `count` RFs of an activation table (see Lwpr::Sub::act).
-// Fixed-size versions for small n_in; all versions use the same summation order.
+// Layout of one RF's record in Lwpr::Sub::cache: what prediction needs, contiguously.
+struct CacheLayout {
+  std::size_t d, mean, slope, g, beta0, noise, trust, stride;
+  CacheLayout(int n_in, bool diag) {
+    const std::size_t n = static_cast<std::size_t>(n_in);
+    d = n;  // the centre comes first
+    mean = d + (diag ? n : n * n);
+    slope = mean + n;
+    g = slope + n;
+    beta0 = g + n * n;
+    noise = beta0 + 1;
+    trust = noise + 1;
+    stride = trust + 1;
+  }
+};
+
+// q = d^T D d, d = xn - c, from a cache record. N > 0: compile-time n_in; N = 0: runtime n.
 template <int N, bool kDiag>
-void distances_fixed(const double* act, std::size_t count, const double* xn, double* q) {
-  constexpr int kStride = N + (kDiag ? N : N * N);
-  for (std::size_t k = 0; k < count; ++k) {
-    const double* a = act + k * kStride;
-    double d[N];
-    for (int i = 0; i < N; ++i) d[i] = xn[i] - a[i];
-    double acc = 0.0;
-    if constexpr (kDiag) {
-      for (int i = 0; i < N; ++i) acc += a[N + i] * d[i] * d[i];
-    } else {
-      for (int i = 0; i < N; ++i) {
-        double t = 0.0;
-        for (int j = 0; j < N; ++j) t += a[N + i * N + j] * d[j];
-        acc += d[i] * t;
-      }
+double record_distance(const double* a, const CacheLayout& L, int n_rt, const double* xn) {
+  const int n = N > 0 ? N : n_rt;
+  double d[N > 0 ? N : kLwprMaxIn];
+  for (int i = 0; i < n; ++i) d[i] = xn[i] - a[i];
+  double q = 0.0;
+  if constexpr (kDiag) {
+    for (int i = 0; i < n; ++i) q += a[L.d + static_cast<std::size_t>(i)] * d[i] * d[i];
+  } else {
+    for (int i = 0; i < n; ++i) {
+      double t = 0.0;
+      for (int j = 0; j < n; ++j) t += a[L.d + static_cast<std::size_t>(i * n + j)] * d[j];
+      q += d[i] * t;
     }
-    q[k] = acc;
   }
+  return q;
 }
 
-void distances_generic(const double* act, std::size_t count, int n, bool diag, const double* xn,
-                       double* q) {
-  const std::size_t stride = static_cast<std::size_t>(n) +
-                             (diag ? static_cast<std::size_t>(n) : static_cast<std::size_t>(n * n));
-  for (std::size_t k = 0; k < count; ++k) {
-    const double* a = act + k * stride;
-    double d[kLwprMaxIn];
-    for (int i = 0; i < n; ++i) d[i] = xn[i] - a[i];
-    double acc = 0.0;
-    if (diag) {
-      for (int i = 0; i < n; ++i) acc += a[n + i] * d[i] * d[i];
-    } else {
-      for (int i = 0; i < n; ++i) {
-        double t = 0.0;
-        for (int j = 0; j < n; ++j) t += a[n + i * n + j] * d[j];
-        acc += d[i] * t;
-      }
-    }
-    q[k] = acc;
-  }
-}
-
-void distances(const double* act, std::size_t count, int n, bool diag, const double* xn,
-               double* q) {
+// Calls f(integral_constant N) with N = n_in for n_in <= 4, else N = 0.
+template <class F>
+void dispatch_n(int n, F&& f) {
   switch (n) {
-    case 1: return distances_fixed<1, true>(act, count, xn, q);
+    case 1: return f(std::integral_constant<int, 1>{});
+    case 2: return f(std::integral_constant<int, 2>{});
+    case 3: return f(std::integral_constant<int, 3>{});
+    case 4: return f(std::integral_constant<int, 4>{});
+    default: return f(std::integral_constant<int, 0>{});
+  }
+}
+
+// Calls f(integral_constant N, bool_constant diag) with N = n_in for n_in <= 4, else N = 0.
+template <class F>
+void dispatch_dims(int n, bool diag, F&& f) {
+  using T = std::true_type;
+  using Fl = std::false_type;
+  switch (n) {
+    case 1: return f(std::integral_constant<int, 1>{}, T{});
     case 2:
-      return diag ? distances_fixed<2, true>(act, count, xn, q)
-                  : distances_fixed<2, false>(act, count, xn, q);
+      return diag ? f(std::integral_constant<int, 2>{}, T{})
+                  : f(std::integral_constant<int, 2>{}, Fl{});
     case 3:
-      return diag ? distances_fixed<3, true>(act, count, xn, q)
-                  : distances_fixed<3, false>(act, count, xn, q);
+      return diag ? f(std::integral_constant<int, 3>{}, T{})
+                  : f(std::integral_constant<int, 3>{}, Fl{});
     case 4:
-      return diag ? distances_fixed<4, true>(act, count, xn, q)
-                  : distances_fixed<4, false>(act, count, xn, q);
-    default: return distances_generic(act, count, n, diag, xn, q);
+      return diag ? f(std::integral_constant<int, 4>{}, T{})
+                  : f(std::integral_constant<int, 4>{}, Fl{});
+    default:
+      return diag ? f(std::integral_constant<int, 0>{}, T{})
+                  : f(std::integral_constant<int, 0>{}, Fl{});
+  }
+}
+
+struct PredictSums {
+  double sum_w = 0.0, sum_wy = 0.0, sum_wyy = 0.0, sum_conf = 0.0, w_max = 0.0;
+};
+
+// The RF loop of a prediction over cache records (lwpr.md §4).
+template <int N, bool kDiag, bool kConf>
+void predict_records(const double* cache, std::size_t count, const CacheLayout& L, int n_rt,
+                     const double* xn, bool gauss, double q_skip, double cutoff, PredictSums& acc) {
+  const int n = N > 0 ? N : n_rt;
+  for (std::size_t k = 0; k < count; ++k) {
+    const double* a = cache + k * L.stride;
+    const double q = record_distance<N, kDiag>(a, L, n, xn);
+    if (q > q_skip) continue;
+    double w;
+    if (gauss) {
+      w = std::exp(-0.5 * q);
+    } else {
+      const double t = 1.0 - 0.25 * q;
+      w = t > 0.0 ? t * t : 0.0;
+    }
+    if (!(w > cutoff)) continue;
+    acc.w_max = std::max(acc.w_max, w);
+    if (a[L.trust] == 0.0) continue;
+    double xr[N > 0 ? N : kLwprMaxIn];
+    double y = a[L.beta0];
+    for (int i = 0; i < n; ++i) {
+      xr[i] = xn[i] - a[L.mean + static_cast<std::size_t>(i)];
+      y += a[L.slope + static_cast<std::size_t>(i)] * xr[i];
+    }
+    acc.sum_w += w;
+    acc.sum_wy += w * y;
+    if constexpr (kConf) {
+      double v = 0.0;  // sum_r s_r^2 / SSs2_r
+      for (int r = 0; r < n; ++r) {
+        double z = 0.0;
+        for (int i = 0; i < n; ++i) z += a[L.g + static_cast<std::size_t>(r * n + i)] * xr[i];
+        v += z * z;
+      }
+      const double s2 = a[L.noise] * (1.0 + w * v);
+      acc.sum_wyy += w * y * y;
+      acc.sum_conf += w * s2;
+    }
+  }
+}
+
+// Gradients g_r = d s_r / d xn of the PLS projections: s_r = u_r.x - sum_{k<r} (u_r.p_k) s_k, so
+// g_r = u_r - sum_{k<r} (u_r.p_k) g_k. g is R x n, row-major.
+template <int N = 0>
+void projection_gradients(const double* U, const double* P, int R, int n_rt, double* g) {
+  const int n = N > 0 ? N : n_rt;
+  for (int r = 0; r < R; ++r) {
+    const double* ur = U + r * n;
+    double* gr = g + r * n;
+    for (int i = 0; i < n; ++i) gr[i] = ur[i];
+    for (int k = 0; k < r; ++k) {
+      const double* pk = P + k * n;
+      double up = 0.0;
+      for (int i = 0; i < n; ++i) up += ur[i] * pk[i];
+      const double* gk = g + k * n;
+      for (int i = 0; i < n; ++i) gr[i] -= up * gk[i];
+    }
   }
 }
 
@@ -255,29 +327,46 @@ void Lwpr::reset() {
   sub_.assign(static_cast<std::size_t>(n_out_), Sub{});
 }
 
-std::size_t Lwpr::act_stride() const {
-  const std::size_t n = static_cast<std::size_t>(n_in_);
-  return n + (cfg_.diag_only ? n : n * n);
-}
-
-void Lwpr::sync_act(Sub& sub, std::size_t k) const {
-  const int n = n_in_;
-  const std::size_t stride = act_stride();
-  if (sub.act.size() < (k + 1) * stride) sub.act.resize((k + 1) * stride);
-  double* a = sub.act.data() + k * stride;
-  RfPtr<const double> p(sub.rfs[k].v.data(), n);
+// With U and P fixed, an RF's PLS prediction is affine in xn and sum_r s_r^2/SSs2_r is a
+// quadratic form; the cache holds both (slope, and G with rows g_r / sqrt(SSs2_r)), so a
+// prediction needs neither the PLS recursion nor divisions. The reference library caches slopes
+// the same way. Called after every change of the RF.
+template <int N>
+void Lwpr::sync_cache(Sub& sub, std::size_t k) const {
+  const int n = N > 0 ? N : n_in_;
+  const CacheLayout L(n, cfg_.diag_only);
+  if (sub.cache.size() < (k + 1) * L.stride) sub.cache.resize((k + 1) * L.stride);
+  double* a = sub.cache.data() + k * L.stride;
+  std::fill(a, a + L.stride, 0.0);
+  const LwprRf& rf = sub.rfs[k];
+  RfPtr<const double> p(rf.v.data(), n);
   for (int i = 0; i < n; ++i) a[i] = p.c[i];
   if (cfg_.diag_only) {
-    for (int i = 0; i < n; ++i) a[n + i] = p.D[i * (n + 1)];
+    for (int i = 0; i < n; ++i) a[L.d + static_cast<std::size_t>(i)] = p.D[i * (n + 1)];
   } else {
-    for (int i = 0; i < n * n; ++i) a[n + i] = p.D[i];
+    for (int i = 0; i < n * n; ++i) a[L.d + static_cast<std::size_t>(i)] = p.D[i];
   }
+  if (!rf.trustworthy) return;
+  const int R = used_directions(p.n_data, rf.n_reg, n);
+  double g[kLwprMaxIn * kLwprMaxIn];
+  projection_gradients<N>(p.U, p.P, R, n, g);
+  for (int i = 0; i < n; ++i) a[L.mean + static_cast<std::size_t>(i)] = p.mean_x[i];
+  for (int r = 0; r < R; ++r) {
+    const double inv_sd = 1.0 / std::sqrt(p.SSs2[r]);
+    for (int i = 0; i < n; ++i) {
+      a[L.slope + static_cast<std::size_t>(i)] += p.beta[r] * g[r * n + i];
+      a[L.g + static_cast<std::size_t>(r * n + i)] = g[r * n + i] * inv_sd;
+    }
+  }
+  a[L.beta0] = rf.beta0;
+  a[L.noise] = p.sum_e_cv2[R - 1] / (p.sum_w[R - 1] - rf.SSp);
+  a[L.trust] = 1.0;
 }
 
-void Lwpr::rebuild_act() {
+void Lwpr::rebuild_cache() {
   for (Sub& sub : sub_) {
-    sub.act.assign(sub.rfs.size() * act_stride(), 0.0);
-    for (std::size_t k = 0; k < sub.rfs.size(); ++k) sync_act(sub, k);
+    sub.cache.clear();
+    for (std::size_t k = 0; k < sub.rfs.size(); ++k) sync_cache<0>(sub, k);
   }
 }
 
@@ -317,23 +406,38 @@ Status Lwpr::update(std::span<const double> x, std::span<const double> y, std::s
   }
   for (int o = 0; o < n_out_; ++o) {
     const double yn = y[static_cast<std::size_t>(o)] / cfg_.norm_out[static_cast<std::size_t>(o)];
-    const double ypo = update_output(o, xn, yn);
+    double ypo = 0.0;
+    dispatch_n(n_in_, [&](auto N) { ypo = update_output<N.value>(o, xn, yn); });
     if (!yp.empty())
       yp[static_cast<std::size_t>(o)] = ypo * cfg_.norm_out[static_cast<std::size_t>(o)];
   }
   return Status::kOk;
 }
 
+template <int N>
 double Lwpr::update_output(int o, const double* xn, double yn) {
   Sub& sub = sub_[static_cast<std::size_t>(o)];
-  const int n = n_in_;
+  const int n = N > 0 ? N : n_in_;
   double w_max = 0.0, w_sec = 0.0;
   int i_max = -1, i_sec = -1;
   double sum_w = 0.0, sum_wy = 0.0;
 
   const int n_rf = static_cast<int>(sub.rfs.size());
   if (q_scratch_.size() < sub.rfs.size()) q_scratch_.resize(sub.rfs.size());
-  distances(sub.act.data(), sub.rfs.size(), n, cfg_.diag_only, xn, q_scratch_.data());
+  {
+    const CacheLayout L(n, cfg_.diag_only);
+    double* q = q_scratch_.data();
+    auto fill = [&](auto diag) {
+      for (std::size_t k = 0; k < sub.rfs.size(); ++k) {
+        q[k] = record_distance<N, diag.value>(sub.cache.data() + k * L.stride, L, n, xn);
+      }
+    };
+    if (cfg_.diag_only) {
+      fill(std::true_type{});
+    } else {
+      fill(std::false_type{});
+    }
+  }
   for (int k = 0; k < n_rf; ++k) {
     LwprRf& rf = sub.rfs[static_cast<std::size_t>(k)];
     const double q = q_scratch_[static_cast<std::size_t>(k)];
@@ -355,8 +459,8 @@ double Lwpr::update_output(int o, const double* xn, double yn) {
     }
     if (kr.w > kUpdateGate) {
       rf.w = kr.w;
-      const double yk = update_rf(rf, xn, yn, kr.w, kr.dwdq, kr.ddwdqdq);
-      if (cfg_.update_D) sync_act(sub, static_cast<std::size_t>(k));
+      const double yk = update_rf<N>(rf, xn, yn, kr.w, kr.dwdq, kr.ddwdqdq);
+      sync_cache<N>(sub, static_cast<std::size_t>(k));
       if (rf.trustworthy) {
         sum_w += kr.w;
         sum_wy += kr.w * yk;
@@ -379,7 +483,7 @@ double Lwpr::update_output(int o, const double* xn, double yn) {
     LwprRf fresh;
     init_rf(fresh, templ, xn, yn);
     sub.rfs.push_back(std::move(fresh));
-    sync_act(sub, sub.rfs.size() - 1);
+    sync_cache<N>(sub, sub.rfs.size() - 1);
   } else if (w_sec > cfg_.w_prune && i_sec >= 0) {
     // Step 4: prune one of the two most active RFs. We follow the Matlab code and the
     // documentation: remove the one with the larger trace(D), i.e. the narrower RF (the C library
@@ -398,9 +502,10 @@ double Lwpr::update_output(int o, const double* xn, double yn) {
       sub.rfs[static_cast<std::size_t>(victim)] = std::move(sub.rfs.back());
     }
     sub.rfs.pop_back();
-    sub.act.resize(sub.rfs.size() * act_stride());
-    if (static_cast<std::size_t>(victim) < sub.rfs.size())
-      sync_act(sub, static_cast<std::size_t>(victim));
+    sub.cache.resize(sub.rfs.size() * CacheLayout(n, cfg_.diag_only).stride);
+    if (static_cast<std::size_t>(victim) < sub.rfs.size()) {
+      sync_cache<N>(sub, static_cast<std::size_t>(victim));
+    }
     ++sub.n_pruned;
   }
   return sum_w > 0.0 ? sum_wy / sum_w : 0.0;
@@ -443,9 +548,10 @@ void Lwpr::init_rf(LwprRf& rf, const LwprRf* templ, const double* xn, double yn)
   }
 }
 
+template <int N>
 double Lwpr::update_rf(LwprRf& rf, const double* xn, double yn, double w, double dwdq,
                        double ddwdqdq) {
-  const int n = n_in_;
+  const int n = N > 0 ? N : n_in_;
   RfPtr<double> p(rf.v.data(), n);
 
   // 2.1 Means.
@@ -463,7 +569,7 @@ double Lwpr::update_rf(LwprRf& rf, const double* xn, double yn, double w, double
   // 2.2 Incremental weighted PLS. Residual inputs per direction with the current U, P.
   const int R = rf.n_reg;
   double xres[kLwprMaxIn * kLwprMaxIn];
-  double s_old[kLwprMaxIn], e_cv[kLwprMaxIn], target[kLwprMaxIn];
+  double s_old[kLwprMaxIn] = {}, e_cv[kLwprMaxIn] = {}, target[kLwprMaxIn] = {};
   std::copy(xmz, xmz + n, xres);
   for (int j = 0; j < R; ++j) {
     const double* xj = xres + j * n;
@@ -550,7 +656,7 @@ double Lwpr::update_rf(LwprRf& rf, const double* xn, double yn, double w, double
   if (p.n_data[0] > 2.0 * n) rf.trustworthy = true;
 
   // 2.4 - 2.6
-  if (cfg_.update_D) update_distance_metric(rf, xn, w, dwdq, ddwdqdq, e_cv_R, e);
+  if (cfg_.update_D) update_distance_metric<N>(rf, xn, w, dwdq, ddwdqdq, e_cv_R, e);
   check_add_projection(rf);
   const double tau = cfg_.tau_lambda;
   for (int j = 0; j < rf.n_reg; ++j) {
@@ -562,9 +668,10 @@ double Lwpr::update_rf(LwprRf& rf, const double* xn, double yn, double w, double
 
 // lwpr.md §3.1. Gradient descent on the upper-triangular factor M of D = M^T M for the
 // leave-one-out cost plus the penalty (gamma/N) sum_ij D_ij^2.
+template <int N>
 void Lwpr::update_distance_metric(LwprRf& rf, const double* xn, double w, double dwdq,
                                   double ddwdqdq, double e_cv, double e) {
-  const int n = n_in_;
+  const int n = N > 0 ? N : n_in_;
   const int R = rf.n_reg;
   RfPtr<double> p(rf.v.data(), n);
 
@@ -754,72 +861,30 @@ void Lwpr::predict_output(int o, const double* xn, double cutoff,
   const Sub& sub = sub_[static_cast<std::size_t>(o)];
   const bool gauss = cfg_.kernel == LwprKernel::kGaussian;
   // For the Gaussian, w > cutoff iff q < -2 ln(cutoff): far RFs skip the exp. The margin keeps
-  // the exact test w > cutoff below in charge near the boundary.
+  // the exact test w > cutoff in charge near the boundary.
   double q_skip = std::numeric_limits<double>::infinity();
   if (gauss && cutoff > 0.0) {
     q_skip =
         (cutoff == kLwprDefaultCutoff ? kDefaultQmax : -2.0 * std::log(cutoff)) * (1.0 + 1e-9) +
         1e-9;
   }
-  double sum_w = 0.0, sum_wy = 0.0, sum_wyy = 0.0, sum_conf = 0.0, w_max = 0.0;
-  constexpr std::size_t kChunk = 64;
-  double qbuf[kChunk];
-  const std::size_t n_rf = sub.rfs.size();
-  const std::size_t stride = act_stride();
-  for (std::size_t k0 = 0; k0 < n_rf; k0 += kChunk) {
-    const std::size_t count = std::min(kChunk, n_rf - k0);
-    distances(sub.act.data() + k0 * stride, count, n, cfg_.diag_only, xn, qbuf);
-    for (std::size_t kk = 0; kk < count; ++kk) {
-      const double q = qbuf[kk];
-      if (q > q_skip) continue;
-      double w;
-      if (gauss) {
-        w = std::exp(-0.5 * q);
-      } else {
-        const double t = 1.0 - 0.25 * q;
-        w = t > 0.0 ? t * t : 0.0;
-      }
-      if (!(w > cutoff)) continue;
-      w_max = std::max(w_max, w);
-      const LwprRf& rf = sub.rfs[k0 + kk];
-      if (!rf.trustworthy) continue;
-      RfPtr<const double> p(rf.v.data(), n);
-      double xr[kLwprMaxIn];
-      for (int i = 0; i < n; ++i) xr[i] = xn[i] - p.mean_x[i];
-      const int R = used_directions(p.n_data, rf.n_reg, n);
-      double y = rf.beta0;
-      double ss = 0.0;
-      for (int j = 0; j < R; ++j) {
-        const double* uj = p.U + j * n;
-        double s = 0.0;
-        for (int i = 0; i < n; ++i) s += uj[i] * xr[i];
-        y += p.beta[j] * s;
-        if constexpr (kWithConf) ss += s * s / p.SSs2[j];
-        if (j + 1 < R) {
-          const double* pj = p.P + j * n;
-          for (int i = 0; i < n; ++i) xr[i] -= pj[i] * s;
-        }
-      }
-      sum_w += w;
-      sum_wy += w * y;
-      if constexpr (kWithConf) {
-        const double s2 = p.sum_e_cv2[R - 1] / (p.sum_w[R - 1] - rf.SSp) * (1.0 + w * ss);
-        sum_wyy += w * y * y;
-        sum_conf += w * s2;
-      }
-    }
-  }
+  PredictSums acc;
+  const CacheLayout L(n, cfg_.diag_only);
+  dispatch_dims(n, cfg_.diag_only, [&](auto N, auto diag) {
+    predict_records<N.value, diag.value, kWithConf>(sub.cache.data(), sub.rfs.size(), L, n, xn,
+                                                    gauss, q_skip, cutoff, acc);
+  });
   const double no = cfg_.norm_out[static_cast<std::size_t>(o)];
-  out.sum_w = sum_w;
-  out.w_max = w_max;
-  if (sum_w > 0.0) {
-    const double mean = sum_wy / sum_w;
+  out.sum_w = acc.sum_w;
+  out.w_max = acc.w_max;
+  if (acc.sum_w > 0.0) {
+    const double mean = acc.sum_wy / acc.sum_w;
     out.mean = mean * no;
     if constexpr (kWithConf) {
       // sum_w * (mixture variance): sum w s2 + sum w (y_k - y)^2, as the reference computes it.
-      const double r = std::abs(sum_conf + sum_wyy - sum_wy * mean);
-      out.conf = std::sqrt(r) / sum_w * no;
-      out.variance = r / sum_w * no * no;
+      const double r = std::abs(acc.sum_conf + acc.sum_wyy - acc.sum_wy * mean);
+      out.conf = std::sqrt(r) / acc.sum_w * no;
+      out.variance = r / acc.sum_w * no * no;
     }
   } else {
     out.mean = 0.0;
@@ -873,25 +938,6 @@ Status Lwpr::predict_mean(std::span<const double> x, std::span<double> y,
   }
   return Status::kOk;
 }
-
-namespace {
-// Gradients g_r = d s_r / d xn of the PLS projections: s_r = u_r.x - sum_{k<r} (u_r.p_k) s_k, so
-// g_r = u_r - sum_{k<r} (u_r.p_k) g_k. g is R x n, row-major.
-void projection_gradients(const double* U, const double* P, int R, int n, double* g) {
-  for (int r = 0; r < R; ++r) {
-    const double* ur = U + r * n;
-    double* gr = g + r * n;
-    for (int i = 0; i < n; ++i) gr[i] = ur[i];
-    for (int k = 0; k < r; ++k) {
-      const double* pk = P + k * n;
-      double up = 0.0;
-      for (int i = 0; i < n; ++i) up += ur[i] * pk[i];
-      const double* gk = g + k * n;
-      for (int i = 0; i < n; ++i) gr[i] -= up * gk[i];
-    }
-  }
-}
-}  // namespace
 
 Status Lwpr::predict_jacobian(std::span<const double> x, std::span<double> y, std::span<double> jac,
                               double cutoff) const noexcept {

@@ -194,21 +194,26 @@ class Lwpr {
   struct Sub {
     std::vector<LwprRf> rfs;
     std::uint64_t n_pruned = 0;
-    // Derived cache for the activation pass, rebuilt from rfs: per RF contiguously its centre
-    // (n_in) then D's diagonal (diag_only) or all of D (n_in*n_in).
-    std::vector<double> act;
+    // Derived from rfs (rebuilt on load): per RF one contiguous record with what prediction
+    // needs (centre, D, mean_x, slope, variance factor, beta0, noise scale, trustworthy); see
+    // CacheLayout in lwpr.cc.
+    std::vector<double> cache;
   };
   friend struct LwprIo;
 
+  // N > 0: n_in known at compile time (n_in <= 4); N = 0: any n_in.
+  template <int N>
   double update_output(int o, const double* xn, double yn);
+  template <int N>
   double update_rf(LwprRf& rf, const double* xn, double yn, double w, double dwdq, double ddwdqdq);
+  template <int N>
   void update_distance_metric(LwprRf& rf, const double* xn, double w, double dwdq, double ddwdqdq,
                               double e_cv, double e);
   void check_add_projection(LwprRf& rf) const;
   void init_rf(LwprRf& rf, const LwprRf* templ, const double* xn, double yn) const;
-  std::size_t act_stride() const;
-  void sync_act(Sub& sub, std::size_t k) const;
-  void rebuild_act();
+  template <int N>
+  void sync_cache(Sub& sub, std::size_t k) const;
+  void rebuild_cache();
   template <bool kWithConf>
   void predict_output(int o, const double* xn, double cutoff, LwprPrediction& p) const noexcept;
 

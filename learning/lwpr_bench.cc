@@ -178,9 +178,10 @@ LwprConfig quad_config() {
   c.n_in = 4;
   c.n_out = 3;
   c.norm_in = {0.5, 0.5, 0.5, 0.2};
-  c.init_D_spherical = 0.6;
-  c.init_alpha = 50.0;
-  c.w_gen = 0.2;
+  // Wide RFs and a strong smoothness penalty keep about 20 RFs per output, the paper's scale.
+  c.init_D_spherical = 1.0;
+  c.penalty = 0.02;
+  c.w_gen = 0.1;
   return c;
 }
 

@@ -30,6 +30,18 @@
 #include <cstdint>
 #endif
 
+// Full unrolling of the fixed-size inner loops, so that the host compiler vectorizes the loop
+// over RFs (GCC only vectorizes innermost loops).
+#if defined(__CUDACC__)
+#define PI2RH_LWPR_UNROLL _Pragma("unroll")
+#elif defined(__clang__)
+#define PI2RH_LWPR_UNROLL _Pragma("clang loop unroll(full)")
+#elif defined(__GNUC__)
+#define PI2RH_LWPR_UNROLL _Pragma("GCC unroll 64")
+#else
+#define PI2RH_LWPR_UNROLL
+#endif
+
 namespace pi2rh {
 
 inline constexpr float kLwprFlatNoSupport = 1e20f;  // as kLwprNoSupport (lwpr_aux.c uses 1e20)
@@ -38,7 +50,7 @@ template <int MaxIn, int MaxOut, int MaxRf>
 struct LwprFlat {
   static_assert(MaxIn >= 1 && MaxIn <= 8, "flat export supports up to 8 inputs");
   static_assert(MaxOut >= 1, "at least one output");
-  static_assert(MaxRf >= 8 && MaxRf % 8 == 0, "RF capacity must be a positive multiple of 8");
+  static_assert(MaxRf >= 16 && MaxRf % 16 == 0, "RF capacity must be a positive multiple of 16");
   static constexpr int kMaxIn = MaxIn;
   static constexpr int kMaxOut = MaxOut;
   static constexpr int kMaxRf = MaxRf;
@@ -93,18 +105,25 @@ PI2RH_HD float exp_neg(float a) {
 #endif
 }
 
+// Index of (i, j), j >= i, in a row-by-row packed upper triangle of an I x I matrix.
+template <int I>
+PI2RH_HD constexpr int tri_index(int i, int j) {
+  return i * I - i * (i - 1) / 2 + (j - i);
+}
+
 // Weight, local prediction and local variance of RF k of output o at normalized input xn.
 template <bool kBisquare, bool kVar, int I, int O, int R>
 PI2RH_HD void eval_rf(const LwprFlat<I, O, R>& f, int o, int k, const float* xn, float& w_out,
                       float& y_out, float& v_out) {
   float d[I];
+  PI2RH_LWPR_UNROLL
   for (int i = 0; i < I; ++i) d[i] = xn[i] - f.c[o][i][k];
   float q = 0.0f;
-  int tri = 0;
+  PI2RH_LWPR_UNROLL
   for (int i = 0; i < I; ++i) {
     float z = 0.0f;
-    for (int j = i; j < I; ++j) z += f.m[o][tri + j - i][k] * d[j];
-    tri += I - i;
+    PI2RH_LWPR_UNROLL
+    for (int j = i; j < I; ++j) z += f.m[o][tri_index<I>(i, j)][k] * d[j];
     q += z * z;
   }
   float w;
@@ -116,18 +135,21 @@ PI2RH_HD void eval_rf(const LwprFlat<I, O, R>& f, int o, int k, const float* xn,
   }
   w = w > f.cutoff ? w : 0.0f;
   float xr[I];
-  for (int i = 0; i < I; ++i) xr[i] = xn[i] - f.mean_x[o][i][k];
   float y = f.beta0[o][k];
-  for (int i = 0; i < I; ++i) y += f.slope[o][i][k] * xr[i];
+  PI2RH_LWPR_UNROLL
+  for (int i = 0; i < I; ++i) {
+    xr[i] = xn[i] - f.mean_x[o][i][k];
+    y += f.slope[o][i][k] * xr[i];
+  }
   w_out = w;
   y_out = y;
   if constexpr (kVar) {
     float qv = 0.0f;
-    tri = 0;
+    PI2RH_LWPR_UNROLL
     for (int i = 0; i < I; ++i) {
       float z = 0.0f;
-      for (int j = i; j < I; ++j) z += f.t[o][tri + j - i][k] * xr[j];
-      tri += I - i;
+      PI2RH_LWPR_UNROLL
+      for (int j = i; j < I; ++j) z += f.t[o][tri_index<I>(i, j)][k] * xr[j];
       qv += z * z;
     }
     v_out = f.noise[o][k] * (1.0f + w * qv);
@@ -139,12 +161,18 @@ PI2RH_HD void eval_rf(const LwprFlat<I, O, R>& f, int o, int k, const float* xn,
 template <bool kBisquare, bool kVar, int I, int O, int R>
 PI2RH_HD float predict_blocked_k(const LwprFlat<I, O, R>& f, int o, const float* xn, float* mean,
                                  float* var) {
-  constexpr int kB = 8;
+  // Blocks of 16 RFs (one AVX-512 vector of floats): unused RFs beyond n_rf are zero in the
+  // export, give finite values, and are masked out below, so no scalar remainder loop runs.
+  constexpr int kB = 16;
   float w[R], y[R], v[R];
   const int n = f.n_rf[o];
-  for (int k = 0; k < n; ++k) eval_rf<kBisquare, kVar>(f, o, k, xn, w[k], y[k], v[k]);
   const int n_pad = (n + kB - 1) / kB * kB;
-  for (int k = n; k < n_pad; ++k) w[k] = y[k] = v[k] = 0.0f;
+  for (int kb = 0; kb < n_pad; kb += kB) {
+    for (int l = 0; l < kB; ++l) {
+      eval_rf<kBisquare, kVar>(f, o, kb + l, xn, w[kb + l], y[kb + l], v[kb + l]);
+    }
+  }
+  for (int k = n; k < n_pad; ++k) w[k] = 0.0f;
   float aw[kB] = {}, awy[kB] = {};
   for (int kb = 0; kb < n_pad; kb += kB) {
     for (int l = 0; l < kB; ++l) {
@@ -222,7 +250,7 @@ PI2RH_HD void lwpr_flat_normalize(const LwprFlat<I, O, R>& f, const float* x, fl
 }
 
 // One output at a normalized input. var may be null (mean only, cheaper). Returns sum_k w_k.
-// Blocked: per-RF values in stack arrays, reductions in 8 lanes (fast on CPUs). Fused: one pass,
+// Blocked: per-RF values in stack arrays, reductions in 16 lanes (fast on CPUs). Fused: one pass,
 // no arrays (for GPU threads). Both give the same values to float rounding.
 template <int I, int O, int R>
 PI2RH_HD float lwpr_flat_predict_blocked(const LwprFlat<I, O, R>& f, int o, const float* xn,

@@ -371,7 +371,7 @@ Lwpr Lwpr::from_bytes(std::span<const std::uint8_t> b) {
   Lwpr m;
   LwprIo::visit(r, m);
   if (r.pos != r.n) fail("corrupt payload: " + std::to_string(r.n - r.pos) + " unread bytes");
-  m.rebuild_act();
+  m.rebuild_cache();
   return m;
 }
 
@@ -435,7 +435,7 @@ Lwpr Lwpr::read_text(std::istream& is) {
   Lwpr m;
   LwprIo::visit(r, m);
   r.next("end", 0);
-  m.rebuild_act();
+  m.rebuild_cache();
   return m;
 }
 

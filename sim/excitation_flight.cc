@@ -22,11 +22,14 @@ double fade(const ExcitationFlightConfig& c, double t) {
 }  // namespace
 
 std::string ExcitationFlightConfig::validate() const {
-  if (!(duration_s > 0.0) || !(control_dt_s > 0.0)) return "duration_s and control_dt_s must be > 0";
+  if (!(duration_s > 0.0) || !(control_dt_s > 0.0))
+    return "duration_s and control_dt_s must be > 0";
   if (!(hover_s >= 0.0) || !(ramp_s > 0.0)) return "hover_s must be >= 0 and ramp_s > 0";
   if (n_sines < 0 || n_sines > 16) return "n_sines must be in [0, 16]";
-  if (!(sine_min_hz > 0.0) || !(sine_max_hz >= sine_min_hz)) return "need 0 < sine_min_hz <= sine_max_hz";
-  if (!(kp_pos_per_s2 > 0.0) || !(kd_pos_per_s > 0.0) || !(k_att_per_s > 0.0) || !(k_yaw_per_s >= 0.0)) {
+  if (!(sine_min_hz > 0.0) || !(sine_max_hz >= sine_min_hz))
+    return "need 0 < sine_min_hz <= sine_max_hz";
+  if (!(kp_pos_per_s2 > 0.0) || !(kd_pos_per_s > 0.0) || !(k_att_per_s > 0.0) ||
+      !(k_yaw_per_s >= 0.0)) {
     return "controller gains must be > 0";
   }
   if (!(max_tilt_rad > 0.0) || !(max_tilt_rad < 1.4)) return "max_tilt_rad must be in (0, 1.4)";
@@ -90,8 +93,8 @@ Control ExcitationController::command(double t, const State& x) const {
   u[kCmdP] = static_cast<float>(c_.k_att_per_s * (roll_d - x[kRoll]) + w * ex_p_.at(t));
   u[kCmdQ] = static_cast<float>(c_.k_att_per_s * (pitch_d - x[kPitch]) + w * ex_q_.at(t));
   u[kCmdR] = static_cast<float>(-c_.k_yaw_per_s * x[kYaw] + w * ex_r_.at(t));
-  u[kThrust] = static_cast<float>(params_.mass_kg * std::sqrt(a[0] * a[0] + a[1] * a[1] + a[2] * a[2]) +
-                                  w * ex_f_.at(t));
+  u[kThrust] = static_cast<float>(
+      params_.mass_kg * std::sqrt(a[0] * a[0] + a[1] * a[1] + a[2] * a[2]) + w * ex_f_.at(t));
   clamp_control(params_, u.v);
   return u;
 }
@@ -123,13 +126,15 @@ FlightLog fly_excitation(const TruthSimConfig& truth, const QuadParams& params, 
   return log;
 }
 
-PropagationErrorTable analytic_vs_truth_example(const TruthSimConfig& truth, const QuadParams& params,
-                                                int flights, std::uint64_t seed,
+PropagationErrorTable analytic_vs_truth_example(const TruthSimConfig& truth,
+                                                const QuadParams& params, int flights,
+                                                std::uint64_t seed,
                                                 const ExcitationFlightConfig& flight) {
   const Arena arena;
   std::vector<FlightLog> real, ideal;
   for (int i = 0; i < flights; ++i) {
-    real.push_back(fly_excitation(truth, params, arena, flight, seed + static_cast<std::uint64_t>(i)));
+    real.push_back(
+        fly_excitation(truth, params, arena, flight, seed + static_cast<std::uint64_t>(i)));
     ideal.push_back(fly_excitation(TruthSimConfig::ideal(), params, arena, flight,
                                    seed + static_cast<std::uint64_t>(i)));
   }

@@ -16,16 +16,16 @@ namespace pi2rh {
 
 struct ExcitationFlightConfig {
   double duration_s = 40.0;
-  double control_dt_s = 0.02;              // the paper's 50 Hz
-  double hover_s = 2.0;                    // hover at start_position_m first
-  double ramp_s = 3.0;                     // then path and excitation fade in over this time
+  double control_dt_s = 0.02;  // the paper's 50 Hz
+  double hover_s = 2.0;        // hover at start_position_m first
+  double ramp_s = 3.0;         // then path and excitation fade in over this time
   double start_position_m[3] = {0.0, 0.0, 1.2};
   // Reference path: start + amplitude .* sin(2 pi f t), per world axis.
   double path_amplitude_m[3] = {1.2, 1.2, 0.35};
   double path_frequency_hz[3] = {0.13, 0.09, 0.17};
   // Excitation: on each rate axis and on thrust, n_sines sines with frequencies drawn uniformly in
   // [sine_min_hz, sine_max_hz] and random phases; the amplitudes below are the sum's peak.
-  double rate_excitation_rad_s = 1.5;      // roll and pitch rate
+  double rate_excitation_rad_s = 1.5;  // roll and pitch rate
   double yaw_rate_excitation_rad_s = 0.6;
   double thrust_excitation_n = 0.03;
   int n_sines = 3;
@@ -72,8 +72,9 @@ FlightLog fly_excitation(const TruthSimConfig& truth, const QuadParams& params, 
 // The analytic model's Table 1 errors on `flights` excitation flights of `truth` (column
 // "analytic") and, as the integration-error floor, on the same flights of TruthSimConfig::ideal()
 // (column "analytic/ideal"). Default arena, seeds seed, seed+1, ...
-PropagationErrorTable analytic_vs_truth_example(const TruthSimConfig& truth, const QuadParams& params,
-                                                int flights = 4, std::uint64_t seed = 1,
+PropagationErrorTable analytic_vs_truth_example(const TruthSimConfig& truth,
+                                                const QuadParams& params, int flights = 4,
+                                                std::uint64_t seed = 1,
                                                 const ExcitationFlightConfig& flight = {});
 
 }  // namespace pi2rh

@@ -28,7 +28,8 @@ std::string MocapSimConfig::validate() const {
   if (!finite_nonneg(latency_ms) || !finite_nonneg(jitter_ms)) {
     return "latency_ms and jitter_ms must be >= 0";
   }
-  if (!std::isfinite(dropout_probability) || dropout_probability < 0.0 || dropout_probability > 1.0) {
+  if (!std::isfinite(dropout_probability) || dropout_probability < 0.0 ||
+      dropout_probability > 1.0) {
     return "dropout_probability must be in [0, 1]";
   }
   if (dropout_burst_frames < 1) return "dropout_burst_frames must be >= 1";
@@ -69,10 +70,12 @@ void MocapSim::reset(std::uint64_t seed, TimeNs start_ns) {
 void MocapSim::observe(TimeNs now_ns, const State& truth) noexcept {
   if (!configured_) return;
   const double period_ns = 1e9 / cfg_.rate_hz;
-  const TimeNs due = start_ns_ + static_cast<TimeNs>(std::llround(static_cast<double>(next_index_) * period_ns));
+  const TimeNs due =
+      start_ns_ + static_cast<TimeNs>(std::llround(static_cast<double>(next_index_) * period_ns));
   if (now_ns < due) return;
   // Skip schedule slots that the caller stepped over (called slower than rate_hz).
-  const auto slot = static_cast<std::int64_t>(std::floor(static_cast<double>(now_ns - start_ns_) / period_ns));
+  const auto slot =
+      static_cast<std::int64_t>(std::floor(static_cast<double>(now_ns - start_ns_) / period_ns));
   next_index_ = slot >= next_index_ ? slot + 1 : next_index_ + 1;
 
   ++captured_;
@@ -81,7 +84,8 @@ void MocapSim::observe(TimeNs now_ns, const State& truth) noexcept {
   const double u_drop = rng_events_.uniform();
   const double u_occl = rng_events_.uniform();
   const double u_jit = rng_events_.uniform();
-  if (burst_left_ == 0 && u_drop < cfg_.dropout_probability) burst_left_ = cfg_.dropout_burst_frames;
+  if (burst_left_ == 0 && u_drop < cfg_.dropout_probability)
+    burst_left_ = cfg_.dropout_burst_frames;
   double noise[6];
   for (double& n : noise) n = rng_noise_.normal();
   if (burst_left_ > 0) {

@@ -1,6 +1,6 @@
-// Simulated motion capture: samples the truth at rate_hz, adds Gaussian noise to position and to each
-// Euler angle, and delivers each frame latency (+ jitter) later. Frames can be lost (dropouts) or
-// marked occluded. Angles come out wrapped to (-pi, pi], as a mocap system reports them.
+// Simulated motion capture: samples the truth at rate_hz, adds Gaussian noise to position and to
+// each Euler angle, and delivers each frame latency (+ jitter) later. Frames can be lost (dropouts)
+// or marked occluded. Angles come out wrapped to (-pi, pi], as a mocap system reports them.
 //
 // measured_ns is the capture instant (the sim sample at which the truth was taken), arrival_ns the
 // instant the frame reaches the station. Arrival order equals capture order (a single LAN hop does
@@ -23,19 +23,19 @@
 namespace pi2rh {
 
 struct MocapSimConfig {
-  double rate_hz = 100.0;            // Vicon/OptiTrack streams are typically 100-120 Hz (mocap-udp.md §2.1)
+  double rate_hz = 100.0;  // Vicon/OptiTrack streams are typically 100-120 Hz (mocap-udp.md §2.1)
   // mocap-udp.md gives no accuracy figures; sub-millimetre and ~1 mrad are assumed.
-  double position_noise_m = 0.0005;  // per-axis std
-  double attitude_noise_rad = 0.001; // per-angle std
+  double position_noise_m = 0.0005;   // per-axis std
+  double attitude_noise_rad = 0.001;  // per-angle std
   // Capture-to-station latency. The UDP stream carries no timestamp (mocap-udp.md §2.2); 6 ms is
   // assumed, below Crazyswarm's 8-23 ms mocap-to-onboard figure (crazyflie-protocol.md §10), which
   // also includes the radio.
   double latency_ms = 6.0;
-  double jitter_ms = 0.0;            // extra latency, uniform on [0, jitter_ms]
-  double dropout_probability = 0.0;  // chance that a captured frame starts a dropout
-  int dropout_burst_frames = 1;      // frames lost per dropout (this one and the next ones)
+  double jitter_ms = 0.0;              // extra latency, uniform on [0, jitter_ms]
+  double dropout_probability = 0.0;    // chance that a captured frame starts a dropout
+  int dropout_burst_frames = 1;        // frames lost per dropout (this one and the next ones)
   double occlusion_probability = 0.0;  // chance that a delivered frame has occluded = true
-  int queue_capacity = 64;           // frames in flight; must exceed rate_hz x (latency + jitter)
+  int queue_capacity = 64;             // frames in flight; must exceed rate_hz x (latency + jitter)
 
   std::string validate() const;
 };
@@ -55,8 +55,8 @@ class MocapSim {
   // Oldest frame whose arrival_ns <= now_ns into *out; false when none has arrived.
   bool pop_arrived(TimeNs now_ns, MocapFrame* out) noexcept;
 
-  std::uint64_t frames_captured() const { return captured_; }   // including lost ones
-  std::uint64_t frames_dropped() const { return dropped_; }     // lost to dropouts
+  std::uint64_t frames_captured() const { return captured_; }      // including lost ones
+  std::uint64_t frames_dropped() const { return dropped_; }        // lost to dropouts
   std::uint64_t frames_overflowed() const { return overflowed_; }  // discarded, queue full
   int frames_in_flight() const { return count_; }
   const MocapSimConfig& config() const { return cfg_; }

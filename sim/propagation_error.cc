@@ -31,7 +31,8 @@ PropagationError propagation_error(const std::vector<FlightLog>& flights, const 
     if (f.x.size() != n || f.u.size() != n) {
       throw std::invalid_argument("propagation_error: t_s, x and u differ in length");
     }
-    for (std::size_t i0 = 0; i0 + static_cast<std::size_t>(h) < n; i0 += static_cast<std::size_t>(config.stride)) {
+    for (std::size_t i0 = 0; i0 + static_cast<std::size_t>(h) < n;
+         i0 += static_cast<std::size_t>(config.stride)) {
       bool regular = true;
       for (int k = 0; k < h && regular; ++k) {
         const double d = f.t_s[i0 + k + 1] - f.t_s[i0 + k];
@@ -88,7 +89,8 @@ std::string format_table1(const PropagationErrorTable& table) {
   }
   out += '\n';
   for (int row = 0; row < 6; ++row) {
-    std::snprintf(buf, sizeof buf, "%-18s %14.2f %14.2f", kRows[row], kPaperAnalytic[row], kPaperLwpr[row]);
+    std::snprintf(buf, sizeof buf, "%-18s %14.2f %14.2f", kRows[row], kPaperAnalytic[row],
+                  kPaperLwpr[row]);
     out += buf;
     for (std::size_t c = 0; c < n; ++c) {
       const PropagationError& e = table.columns[c];
@@ -108,6 +110,8 @@ std::string format_table1(const PropagationErrorTable& table) {
   return out;
 }
 
-void print_table1(std::ostream& os, const PropagationErrorTable& table) { os << format_table1(table); }
+void print_table1(std::ostream& os, const PropagationErrorTable& table) {
+  os << format_table1(table);
+}
 
 }  // namespace pi2rh

@@ -28,18 +28,18 @@ struct FlightLog {
 using ModelStepper = std::function<void(float* x, const float* u, float dt)>;
 
 struct PropagationErrorConfig {
-  double dt_s = 0.02;      // the log's sample interval and the model's step (paper: 50 Hz)
-  int horizon_steps = 50;  // 50 x 0.02 s = the paper's 1 s
-  int stride = 5;          // start a window at every stride-th sample
+  double dt_s = 0.02;            // the log's sample interval and the model's step (paper: 50 Hz)
+  int horizon_steps = 50;        // 50 x 0.02 s = the paper's 1 s
+  int stride = 5;                // start a window at every stride-th sample
   double dt_tolerance_s = 1e-6;  // a window whose samples are not dt_s apart is skipped
 
   std::string validate() const;
 };
 
 struct PropagationError {
-  double position_m[3] = {};   // mean |error| in x, y, z
+  double position_m[3] = {};  // mean |error| in x, y, z
   double velocity_m_s[3] = {};
-  long windows = 0;            // start points used
+  long windows = 0;  // start points used
 };
 
 // Throws std::invalid_argument for a bad config or a log whose arrays differ in length.
@@ -50,7 +50,7 @@ PropagationError propagation_error(const std::vector<FlightLog>& flights, const 
 ModelStepper analytic_stepper(const QuadParams& params);
 
 struct PropagationErrorTable {
-  std::vector<std::string> names;        // one per column
+  std::vector<std::string> names;  // one per column
   std::vector<PropagationError> columns;
 };
 

@@ -1,7 +1,7 @@
-// Deterministic random numbers for the simulators. std::mt19937_64's output sequence is fixed by the
-// C++ standard and the normal deviate is computed here (Box-Muller), so a seed gives the same run
-// with any standard library, unlike std::normal_distribution. Each consumer takes its own stream id
-// so that switching one effect on does not shift another effect's draws. No allocation.
+// Deterministic random numbers for the simulators. std::mt19937_64's output sequence is fixed by
+// the C++ standard and the normal deviate is computed here (Box-Muller), so a seed gives the same
+// run with any standard library, unlike std::normal_distribution. Each consumer takes its own
+// stream id so that switching one effect on does not shift another effect's draws. No allocation.
 #pragma once
 
 #include <cmath>

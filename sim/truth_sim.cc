@@ -104,7 +104,8 @@ Status TruthSim::configure(const TruthSimConfig& config, const QuadParams& param
   configured_ = false;
   reset_done_ = false;
   if (!config.validate().empty()) return Status::kInvalidArgument;
-  if (!(params.mass_kg > 0.0f) || !(params.gravity_m_s2 > 0.0f) || !(params.rate_gain_per_s > 0.0f)) {
+  if (!(params.mass_kg > 0.0f) || !(params.gravity_m_s2 > 0.0f) ||
+      !(params.rate_gain_per_s > 0.0f)) {
     return Status::kInvalidArgument;
   }
   cfg_ = config;
@@ -134,10 +135,12 @@ void TruthSim::reset(std::uint64_t seed, const State& initial) {
                : 1.0;
   for (int i = 0; i < 3; ++i) {
     bias_[i] = cfg_.rate_loop.gyro_noise_enabled ? b_draw[i] : 0.0;
-    wind_n_[i] = cfg_.wind.enabled ? cfg_.wind.mean_force_n[i] + cfg_.wind.gust_sigma_n * rng_wind_.normal()
-                                   : 0.0;
-    dist_[i] = cfg_.rate_loop.disturbance_enabled ? cfg_.rate_loop.disturbance_rad_s * rng_dist_.normal()
-                                                  : 0.0;
+    wind_n_[i] = cfg_.wind.enabled
+                     ? cfg_.wind.mean_force_n[i] + cfg_.wind.gust_sigma_n * rng_wind_.normal()
+                     : 0.0;
+    dist_[i] = cfg_.rate_loop.disturbance_enabled
+                   ? cfg_.rate_loop.disturbance_rad_s * rng_dist_.normal()
+                   : 0.0;
   }
 
   x_ = initial;
@@ -161,7 +164,8 @@ void TruthSim::derivative(double t_s, const double y[kN], const Held& in, double
   const double target_n = gain0_ * sag(t_s) * in.thrust_cmd_n;
   double thrust_n;
   if (cfg_.motor_lag.enabled) {
-    const double tau = target_n > y[kStateDim] ? cfg_.motor_lag.tau_up_s : cfg_.motor_lag.tau_down_s;
+    const double tau =
+        target_n > y[kStateDim] ? cfg_.motor_lag.tau_up_s : cfg_.motor_lag.tau_down_s;
     dy[kStateDim] = (target_n - y[kStateDim]) / tau;
     thrust_n = y[kStateDim];
   } else {
@@ -210,7 +214,8 @@ void TruthSim::step(const Control& cmd, double dt_s) noexcept {
   const int n = std::max(1, static_cast<int>(std::ceil(dt_s / cfg_.max_substep_s - 1e-9)));
   const double h = dt_s / n;
 
-  double rate_sat[3] = {finite_or_zero(cmd[kCmdP]), finite_or_zero(cmd[kCmdQ]), finite_or_zero(cmd[kCmdR])};
+  double rate_sat[3] = {finite_or_zero(cmd[kCmdP]), finite_or_zero(cmd[kCmdQ]),
+                        finite_or_zero(cmd[kCmdR])};
   if (cfg_.rate_loop.saturation_enabled) {
     const double rp = cfg_.rate_loop.max_rate_rp_rad_s, ry = cfg_.rate_loop.max_rate_yaw_rad_s;
     rate_sat[0] = std::clamp(rate_sat[0], -rp, rp);

@@ -5,10 +5,10 @@
 // Crazyflie has and the model lacks, each effect with its own switch:
 //   motor lag        first-order thrust response, separate up/down time constants
 //   thrust gain      per-flight gain error drawn from the seed, times a battery-sag factor of time
-//   drag             linear + quadratic, BODY frame: f_b = -(k1 .* v_b + k2 .* v_b |v_b|),
-//                    v_b = R^T v (velocity relative to still air; wind enters as a force)
+//   drag             linear + quadratic, BODY frame: f_b = -(k1 + k2 |v_b|) .* v_b, v_b = R^T v
+//                    (velocity relative to still air; wind enters as a force)
 //   rate loop        onboard rate controller: its own bandwidth, command saturation, angular-
-//                    acceleration limit, gyro white noise and a per-flight gyro bias
+//                    acceleration limit, gyro noise and bias, coloured rate disturbance
 //   thrust limit     the collective command is clamped to [0, max_thrust_n] before the gain
 //   wind             world-frame force: constant mean + Ornstein-Uhlenbeck gusts (off by default)
 //   mass             a true mass different from QuadParams::mass_kg (off by default)
@@ -71,16 +71,18 @@ struct TruthDrag {
   double quadratic_n_s2_m2[3] = {0.002, 0.002, 0.004};
 };
 
-// Onboard rate loop: r_dot = bandwidth (r_cmd_sat + d - r_measured), r_measured = r + bias + noise,
-// r_dot clamped to the angular-acceleration limits. d is a coloured rate disturbance (OU, per axis):
-// the slowly varying torques the firmware's rate PID leaves partly uncorrected (centre-of-mass
-// offset, propeller imbalance, airflow); a 1 mm CoM offset alone is 17 rad/s^2, i.e. ~1 rad/s of
-// P-only rate error at 15 /s, which the PID's integral (ki 500, §5.4) removes over ~0.5 s.
+// Onboard rate loop, per body axis:
+//   r_dot = clamp(bandwidth (sat(r_cmd) + d - (r + bias + noise)), +-max_accel)
+// noise is white, drawn once per substep (so its effect scales with sqrt(max_substep_s)); bias is
+// drawn once per flight; d is a coloured disturbance (OU): the slowly varying torques the
+// firmware's rate PID leaves partly uncorrected (centre-of-mass offset, propeller imbalance,
+// airflow). A 1 mm CoM offset alone is 17 rad/s^2, ~1 rad/s of P-only rate error at 15 /s, which
+// the PID's integral (ki/kp = 2 /s, crazyflie-protocol.md §5.4) removes over ~0.5 s.
 // Each part has its own switch; with bandwidth_enabled off the loop runs at
 // QuadParams::rate_gain_per_s (the model's 25 /s). Bandwidth, saturation, noise and disturbance
-// are assumed values. Acceleration limits: the torque left from the
-// 0.12 N per-motor limit at hover, on the 0.0325 m roll/pitch arm and the 0.007 m thrust-to-torque
-// ratio, over the Förster inertia (crazyflie-protocol.md §11): about 380 and 45 rad/s^2.
+// are assumed values. Acceleration limits: the torque left from the 0.12 N per-motor limit at
+// hover, on the 0.0325 m roll/pitch arm and the 0.007 m thrust-to-torque ratio, over the Förster
+// inertia (crazyflie-protocol.md §11): about 380 and 45 rad/s^2.
 struct TruthRateLoop {
   bool bandwidth_enabled = true;
   double bandwidth_per_s = 15.0;
@@ -91,16 +93,16 @@ struct TruthRateLoop {
   double max_accel_rp_rad_s2 = 380.0;
   double max_accel_yaw_rad_s2 = 45.0;
   bool gyro_noise_enabled = true;
-  double gyro_noise_rad_s = 0.05;        // white, drawn once per substep
-  double gyro_bias_sigma_rad_s = 0.02;   // per axis, drawn once per flight
+  double gyro_noise_rad_s = 0.05;       // white, drawn once per substep
+  double gyro_bias_sigma_rad_s = 0.02;  // per axis, drawn once per flight
   bool disturbance_enabled = true;
   double disturbance_rad_s = 0.25;           // stationary std of d, per axis
   double disturbance_time_constant_s = 0.5;  // correlation time of d
 };
 
 // Collective thrust limit: 4 x 0.12 N (crazyflie-protocol.md §5.4, 2.1+ propellers). The command is
-// clamped to [0, max_thrust_n] and then scaled by the thrust gain, so a weak battery also lowers the
-// reachable thrust.
+// clamped to [0, max_thrust_n] and then scaled by the thrust gain, so a weak battery also lowers
+// the reachable thrust.
 struct TruthThrustLimit {
   bool enabled = true;
   double max_thrust_n = 0.48;
@@ -140,8 +142,8 @@ struct TruthSimConfig {
 
 struct ContactEvent {
   Contact kind = Contact::kNone;
-  double time_s = 0.0;            // sim time of the substep that ended in contact
-  double position_m[3] = {};      // where the vehicle stopped
+  double time_s = 0.0;        // sim time of the substep that ended in contact
+  double position_m[3] = {};  // where the vehicle stopped
 };
 
 class TruthSim {
@@ -150,9 +152,9 @@ class TruthSim {
   Status configure(const TruthSimConfig& config, const QuadParams& params, const Arena& arena);
 
   // Time 0, the given state, per-flight draws (thrust gain, gyro bias, initial gust and rate
-  // disturbance) from the seed.
-  // The motor output starts at true mass x g, so a hover start does not dip. An initial state already
-  // in contact is reported at time 0. Does nothing before a successful configure().
+  // disturbance) from the seed. The motor output starts at true mass x g, so a hover start does not
+  // dip. An initial state already in contact is reported at time 0. Does nothing before a
+  // successful configure().
   void reset(std::uint64_t seed, const State& initial);
 
   // Advances by dt_s > 0 under cmd (held). Once in contact the vehicle stays where it stopped, with
@@ -166,10 +168,10 @@ class TruthSim {
   const ContactEvent& contact_event() const { return contact_; }
 
   // For logging.
-  double thrust_gain() const;                          // effective gain now (draw x sag)
-  double thrust_gain_draw() const { return gain0_; }   // per-flight factor
-  double actual_thrust_n() const { return thrust_n_; }  // motor output now
-  const double* wind_force_n() const { return wind_n_; }
+  double thrust_gain() const;                             // effective gain now (draw x sag)
+  double thrust_gain_draw() const { return gain0_; }      // per-flight factor
+  double actual_thrust_n() const { return thrust_n_; }    // motor output now
+  const double* wind_force_n() const { return wind_n_; }  // world frame, 0 when wind is off
   const double* gyro_bias_rad_s() const { return bias_; }
   const double* rate_disturbance_rad_s() const { return dist_; }
   double true_mass_kg() const { return mass_kg_; }

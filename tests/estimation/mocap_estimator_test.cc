@@ -1,8 +1,8 @@
 #include "estimation/mocap_estimator.h"
 
-#include <doctest/doctest.h>
-
 #include <cmath>
+
+#include <doctest/doctest.h>
 
 #include "sim/excitation_flight.h"
 #include "sim/mocap_sim.h"
@@ -15,7 +15,6 @@ namespace {
 // doctest::Approx adds 1 to the scale of its tolerance, which makes it absolute for small values;
 // this comparison is purely relative.
 doctest::Approx rel(double v, double eps) { return doctest::Approx(v).epsilon(eps).scale(0.0); }
-
 
 constexpr double kPi = 3.14159265358979323846;
 const QuadParams kParams;
@@ -101,7 +100,8 @@ TEST_CASE("converges to the true velocity and body rates on a manoeuvre") {
       const State& t = rig.truth.state();
       rms.add(e, t);
       max_speed = std::max(max_speed, std::hypot(t[kVx], t[kVy], t[kVz]));
-      max_rate = std::max({max_rate, std::abs(t[kRateP]), std::abs(t[kRateQ]), std::abs(t[kRateR])});
+      max_rate =
+          std::max({max_rate, std::abs(t[kRateP]), std::abs(t[kRateQ]), std::abs(t[kRateR])});
       max_tilt = std::max({max_tilt, std::abs(t[kRoll]), std::abs(t[kPitch])});
     }
     rig.advance();
@@ -272,8 +272,8 @@ TEST_CASE("yaw through +-pi: no jumps in the yaw or its rate") {
   }
   CHECK(rig.truth.state()[kYaw] > 9.0);  // the truth's yaw is continuous: 2 rad/s for ~5 s
   CHECK(crossings >= 2);
-  CHECK(max_yaw_err < 0.005);   // ~5 sigma of 1 mrad noise
-  CHECK(max_rate_err < 0.3);    // a wrap glitch would be ~2 pi / 10 ms = 600 rad/s
+  CHECK(max_yaw_err < 0.005);  // ~5 sigma of 1 mrad noise
+  CHECK(max_rate_err < 0.3);   // a wrap glitch would be ~2 pi / 10 ms = 600 rad/s
 }
 
 TEST_CASE("on_frame, on_command and estimate do not allocate") {

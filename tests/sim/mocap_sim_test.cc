@@ -1,9 +1,9 @@
 #include "sim/mocap_sim.h"
 
-#include <doctest/doctest.h>
-
 #include <cmath>
 #include <vector>
+
+#include <doctest/doctest.h>
 
 namespace pi2rh {
 namespace {
@@ -11,7 +11,6 @@ namespace {
 // doctest::Approx adds 1 to the scale of its tolerance, which makes it absolute for small values;
 // this comparison is purely relative.
 doctest::Approx rel(double v, double eps) { return doctest::Approx(v).epsilon(eps).scale(0.0); }
-
 
 constexpr double kPi = 3.14159265358979323846;
 
@@ -23,7 +22,8 @@ MocapSim make(const MocapSimConfig& c, std::uint64_t seed = 1) {
 }
 
 // Runs the mocap at a 1 kHz sim rate for `seconds` on a fixed truth, popping as frames arrive.
-std::vector<MocapFrame> run(MocapSim& m, const State& truth, double seconds, TimeNs step_ns = kNsPerMs) {
+std::vector<MocapFrame> run(MocapSim& m, const State& truth, double seconds,
+                            TimeNs step_ns = kNsPerMs) {
   std::vector<MocapFrame> out;
   const TimeNs end = s_to_ns(seconds);
   for (TimeNs now = 0; now < end; now += step_ns) {
@@ -177,7 +177,8 @@ TEST_CASE("same seed, same frames; other seed, other noise") {
   MocapSimConfig c;
   c.dropout_probability = 0.05;
   MocapSim a = make(c, 9), b = make(c, 9), d = make(c, 10);
-  const std::vector<MocapFrame> fa = run(a, truth, 2.0), fb = run(b, truth, 2.0), fd = run(d, truth, 2.0);
+  const std::vector<MocapFrame> fa = run(a, truth, 2.0), fb = run(b, truth, 2.0),
+                                fd = run(d, truth, 2.0);
   REQUIRE(fa.size() == fb.size());
   for (std::size_t i = 0; i < fa.size(); ++i) {
     CHECK(fa[i].frame_number == fb[i].frame_number);

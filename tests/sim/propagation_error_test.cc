@@ -1,10 +1,10 @@
 #include "sim/propagation_error.h"
 
-#include <doctest/doctest.h>
-
 #include <cmath>
 #include <sstream>
 #include <stdexcept>
+
+#include <doctest/doctest.h>
 
 #include "models/analytic_model.h"
 #include "sim/excitation_flight.h"
@@ -15,7 +15,6 @@ namespace {
 // doctest::Approx adds 1 to the scale of its tolerance, which makes it absolute for small values;
 // this comparison is purely relative.
 doctest::Approx rel(double v, double eps) { return doctest::Approx(v).epsilon(eps).scale(0.0); }
-
 
 const QuadParams kParams;
 
@@ -92,7 +91,8 @@ TEST_CASE("analytic model on ideal-truth flights: only integration error") {
       m.derivative(t, u, k3);
       for (int i = 0; i < kStateDim; ++i) t[i] = x[i] + h * k3[i];
       m.derivative(t, u, k4);
-      for (int i = 0; i < kStateDim; ++i) x[i] += h / 6.0f * (k1[i] + 2 * k2[i] + 2 * k3[i] + k4[i]);
+      for (int i = 0; i < kStateDim; ++i)
+        x[i] += h / 6.0f * (k1[i] + 2 * k2[i] + 2 * k3[i] + k4[i]);
     }
   };
   const PropagationError e_fine = propagation_error(flights, fine);

@@ -1,9 +1,9 @@
 #include "sim/truth_sim.h"
 
-#include <doctest/doctest.h>
-
 #include <cmath>
 #include <cstring>
+
+#include <doctest/doctest.h>
 
 #include "models/analytic_model.h"
 #include "tests/sim/alloc_counter.h"
@@ -15,7 +15,6 @@ namespace {
 // this comparison is purely relative.
 doctest::Approx rel(double v, double eps) { return doctest::Approx(v).epsilon(eps).scale(0.0); }
 
-
 const QuadParams kParams;
 const double kG = kParams.gravity_m_s2;
 const double kM = kParams.mass_kg;
@@ -24,7 +23,8 @@ const double kHover = kM * kG;
 // Controls are float: expectations use the value the simulator actually receives.
 double f32(double v) { return static_cast<double>(static_cast<float>(v)); }
 
-TruthSim make(const TruthSimConfig& c, const State& x0, std::uint64_t seed = 1, const Arena& a = {}) {
+TruthSim make(const TruthSimConfig& c, const State& x0, std::uint64_t seed = 1,
+              const Arena& a = {}) {
   TruthSim s;
   REQUIRE(s.configure(c, kParams, a) == Status::kOk);
   s.reset(seed, x0);
@@ -73,8 +73,8 @@ TEST_CASE("ideal() follows the analytic model") {
   float y[kStateDim];
   for (int i = 0; i < kStateDim; ++i) y[i] = static_cast<float>(x0[i]);
   for (int k = 0; k < 50; ++k) {
-    const Control u = cmd(1.5 * std::sin(0.7 * k), -1.2 * std::cos(0.45 * k), 0.8 * std::sin(0.3 * k + 1.0),
-                          kHover * (1.0 + 0.2 * std::sin(0.5 * k)));
+    const Control u = cmd(1.5 * std::sin(0.7 * k), -1.2 * std::cos(0.45 * k),
+                          0.8 * std::sin(0.3 * k + 1.0), kHover * (1.0 + 0.2 * std::sin(0.5 * k)));
     sim.step(u, 0.02);
     for (int s = 0; s < 20; ++s) {
       const float h = 0.001f;
@@ -86,7 +86,8 @@ TEST_CASE("ideal() follows the analytic model") {
       model.derivative(t, u.v, k3);
       for (int i = 0; i < kStateDim; ++i) t[i] = y[i] + h * k3[i];
       model.derivative(t, u.v, k4);
-      for (int i = 0; i < kStateDim; ++i) y[i] += h / 6.0f * (k1[i] + 2 * k2[i] + 2 * k3[i] + k4[i]);
+      for (int i = 0; i < kStateDim; ++i)
+        y[i] += h / 6.0f * (k1[i] + 2 * k2[i] + 2 * k3[i] + k4[i]);
     }
   }
   CHECK(sim.time_s() == rel(1.0, 1e-12));
@@ -147,8 +148,9 @@ TEST_CASE("motor lag delays the thrust response by about tau") {
   const double df = 0.1;
   TruthSim sim = make(c, at_height(1.0));
   CHECK(sim.actual_thrust_n() == rel(kHover, 1e-9));
-  const double t_up = crossing_time(sim, cmd(0, 0, 0, kHover + df), kHover + (1 - std::exp(-1.0)) * df, true,
-                                    [&] { return sim.actual_thrust_n(); });
+  const double t_up =
+      crossing_time(sim, cmd(0, 0, 0, kHover + df), kHover + (1 - std::exp(-1.0)) * df, true,
+                    [&] { return sim.actual_thrust_n(); });
   CHECK(t_up == rel(c.motor_lag.tau_up_s, 0.08));  // 1 ms resolution on 12.5 ms
 
   // Velocity lags the lag-free response by df/m * tau once t >> tau.
@@ -158,13 +160,15 @@ TEST_CASE("motor lag delays the thrust response by about tau") {
     lag.step(cmd(0, 0, 0, kHover + df), 0.02);
     none.step(cmd(0, 0, 0, kHover + df), 0.02);
   }
-  const double expected = df / kM * c.motor_lag.tau_up_s * (1.0 - std::exp(-0.3 / c.motor_lag.tau_up_s));
+  const double expected =
+      df / kM * c.motor_lag.tau_up_s * (1.0 - std::exp(-0.3 / c.motor_lag.tau_up_s));
   CHECK(none.state()[kVz] - lag.state()[kVz] == rel(expected, 1e-6));
 
   // Down steps use tau_down.
   TruthSim down = make(c, at_height(1.0));
-  const double t_down = crossing_time(down, cmd(0, 0, 0, kHover - df), kHover - (1 - std::exp(-1.0)) * df, false,
-                                      [&] { return down.actual_thrust_n(); });
+  const double t_down =
+      crossing_time(down, cmd(0, 0, 0, kHover - df), kHover - (1 - std::exp(-1.0)) * df, false,
+                    [&] { return down.actual_thrust_n(); });
   CHECK(t_down == rel(c.motor_lag.tau_down_s, 0.05));
 }
 
@@ -181,7 +185,7 @@ TEST_CASE("thrust gain: drawn per flight from the seed, scales the thrust") {
   }
   const double mean = sum / n, sd = std::sqrt(sum2 / n - mean * mean);
   CHECK(std::abs(mean - 1.0) < 3 * 0.1 / std::sqrt(n));  // 3 standard errors
-  CHECK(sd == rel(0.1, 0.12));      // ~4 standard errors of a sample std (n = 400)
+  CHECK(sd == rel(0.1, 0.12));  // ~4 standard errors of a sample std (n = 400)
 
   TruthSim sim = make(c, at_height(1.0), 7);
   const double g0 = sim.thrust_gain_draw();
@@ -258,7 +262,8 @@ TEST_CASE("drag acts in the body frame against the velocity") {
     double vb[3], fb[3], fw[3];
     for (int i = 0; i < 3; ++i) vb[i] = r[0][i] * x0[kVx] + r[1][i] * x0[kVy] + r[2][i] * x0[kVz];
     const double speed = std::hypot(vb[0], vb[1], vb[2]);
-    for (int i = 0; i < 3; ++i) fb[i] = -(d.linear_n_s_m[i] + d.quadratic_n_s2_m2[i] * speed) * vb[i];
+    for (int i = 0; i < 3; ++i)
+      fb[i] = -(d.linear_n_s_m[i] + d.quadratic_n_s2_m2[i] * speed) * vb[i];
     for (int i = 0; i < 3; ++i) fw[i] = r[i][0] * fb[0] + r[i][1] * fb[1] + r[i][2] * fb[2];
     const double ax = (sim.state()[kVx] - x0[kVx]) / h;
     const double ay = (sim.state()[kVy] - x0[kVy]) / h;
@@ -356,7 +361,8 @@ TEST_CASE("thrust limit, true mass and wind") {
 TEST_CASE("noise: same seed bit-identical, different seeds differ") {
   auto run = [](const TruthSimConfig& c, std::uint64_t seed) {
     TruthSim sim = make(c, at_height(1.0), seed);
-    for (int k = 0; k < 100; ++k) sim.step(cmd(0.5 * std::sin(0.1 * k), 0.3, -0.2, kHover * 1.02), 0.02);
+    for (int k = 0; k < 100; ++k)
+      sim.step(cmd(0.5 * std::sin(0.1 * k), 0.3, -0.2, kHover * 1.02), 0.02);
     return sim.state();
   };
   const TruthSimConfig realistic;

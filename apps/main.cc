@@ -1,0 +1,93 @@
+// The pi2rh command line: experiment (lockstep flights of a task), bench (optimizer timing).
+#include <CLI/CLI.hpp>
+
+#include <exception>
+#include <iostream>
+#include <string>
+#include <vector>
+
+#include "apps/config_io.h"
+#include "apps/experiment.h"
+#include "control/cpu_optimizer.h"
+
+namespace {
+
+int run(int argc, char** argv) {
+  using namespace pi2rh;
+  CLI::App app{"pi2rh: receding-horizon path-integral control for Crazyflie quadrotors"};
+  app.require_subcommand(1);
+
+  ExperimentOptions ex;
+  std::string task_path = "configs/tasks/paper.yaml", model = "analytic", controller_path, sim_path;
+  auto* exp = app.add_subcommand("experiment", "Fly a task in lockstep simulation and print the paper's Table 3");
+  exp->add_option("--task", task_path, "task file (YAML)")->capture_default_str();
+  exp->add_option("--model", model, "dynamics model the controller uses: analytic")->capture_default_str();
+  exp->add_option("--trials", ex.trials, "number of trials")->check(CLI::Range(1, 100))->capture_default_str();
+  exp->add_option("--seed", ex.seed, "base seed (trial i uses a seed derived from it)")->capture_default_str();
+  exp->add_option("--rollouts", ex.optimizer.rollouts, "rollouts K")->check(CLI::Range(1, 1000000))->capture_default_str();
+  exp->add_option("--iterations", ex.optimizer.iterations, "optimizer iterations per control step")->check(CLI::Range(1, 100))->capture_default_str();
+  exp->add_option("--lambda", ex.optimizer.lambda, "temperature")->check(CLI::PositiveNumber)->capture_default_str();
+  exp->add_option("--noise-hold", ex.optimizer.noise_hold_steps, "steps each sampled perturbation is held")->check(CLI::Range(1, 128))->capture_default_str();
+  std::vector<float> noise_std;
+  exp->add_option("--noise-std", noise_std, "exploration std: roll rate, pitch rate, yaw rate (rad/s), thrust (N)")->expected(4);
+  exp->add_option("--threads", ex.optimizer.threads, "CPU threads for rollouts")->check(CLI::Range(1, 256))->capture_default_str();
+  exp->add_option("--latency-ms", ex.lockstep.compute_latency_ms, "compute latency: a plan takes effect this long after its state")->check(CLI::Range(0.0, 200.0))->capture_default_str();
+  exp->add_option("--controller", controller_path, "controller file (YAML) with OptimizerConfig keys");
+  exp->add_option("--sim", sim_path, "simulator file (YAML): truth / mocap / estimator overrides");
+  exp->add_option("--out", ex.out_dir, "run folder (default runs/<time>_<model>)");
+  bool no_plots = false;
+  exp->add_flag("--no-plots", no_plots, "do not draw the PNG plots");
+
+  BenchOptions bench;
+  auto* ben = app.add_subcommand("bench", "Print the CPU optimizer timing table");
+  ben->add_option("--json", bench.json_path, "also write the table as JSON here");
+  ben->add_option("--iterations", bench.iterations, "timed iterations per row")->check(CLI::Range(200, 100000))->capture_default_str();
+  ben->add_option("--threads", bench.threads, "CPU threads")->check(CLI::Range(1, 256))->capture_default_str();
+  ben->add_option("--rollouts", bench.rollouts, "rollout counts to time")->capture_default_str();
+
+  CLI11_PARSE(app, argc, argv);
+
+  if (exp->parsed()) {
+    ex.lockstep.task = load_task(task_path);
+    ex.task_name = task_path;
+    if (!controller_path.empty()) load_optimizer_config(controller_path, &ex.optimizer);
+    if (!sim_path.empty()) load_sim_config(sim_path, &ex.lockstep.truth, &ex.lockstep.mocap, &ex.lockstep.estimator);
+    for (size_t c = 0; c < noise_std.size(); ++c) ex.optimizer.noise_std[c] = noise_std[c];
+    if (std::string e = ex.optimizer.validate(); !e.empty()) throw ConfigError(e);
+    ex.plots = !no_plots;
+    ex.model_name = model;
+    OptimizerFactory factory;
+    if (model == "analytic") {
+      const AnalyticModel m{ex.lockstep.model_params};
+      const Task task = ex.lockstep.task;
+      factory = [m, task](const OptimizerConfig& c, std::string* err) { return make_cpu_optimizer(c, m, task, err); };
+    } else {
+      throw ConfigError("unknown --model '" + model + "' (expected: analytic)");
+    }
+    const auto results = run_experiment(ex, factory, std::cout, std::cerr);
+    for (const auto& r : results) {
+      if (!r.completed) return 3;  // the table is printed; a failed trial is a non-zero exit
+    }
+    return 0;
+  }
+  if (ben->parsed()) {
+    const Task task = load_task("configs/tasks/paper.yaml");
+    run_optimizer_bench(bench, task, std::cout);
+    return 0;
+  }
+  return 0;
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  try {
+    return run(argc, argv);
+  } catch (const pi2rh::ConfigError& e) {
+    std::cerr << "pi2rh: config error: " << e.what() << "\n";
+    return 2;
+  } catch (const std::exception& e) {
+    std::cerr << "pi2rh: error: " << e.what() << "\n";
+    return 1;
+  }
+}
