@@ -116,6 +116,7 @@ std::vector<TrialResult> run_experiment(const ExperimentOptions& opt, const Opti
       << " iterations/step, lambda " << opt.optimizer.lambda << ", compute latency " << opt.lockstep.compute_latency_ms
       << " ms\n  run folder: " << dir << "\n";
   std::vector<TrialResult> results;
+  std::vector<FlightLog> flights;
   for (int trial = 0; trial < opt.trials; ++trial) {
     OptimizerConfig oc = opt.optimizer;
     oc.seed = opt.seed * 1000003ULL + static_cast<std::uint64_t>(trial);
@@ -132,7 +133,8 @@ std::vector<TrialResult> run_experiment(const ExperimentOptions& opt, const Opti
       progress << "\r  trial " << tr + 1 << "/" << opt.trials << ": t = " << std::fixed << std::setprecision(1) << t_s
                << " s, lap " << laps + 1 << "/" << opt.lockstep.task.laps << "   " << std::flush;
     };
-    TrialResult r = run_trial(opt.lockstep, *optimizer, trial, oc.seed, &csv, prog);
+    flights.emplace_back();
+    TrialResult r = run_trial(opt.lockstep, *optimizer, trial, oc.seed, &csv, prog, &flights.back());
     const double wall = std::chrono::duration<double>(std::chrono::steady_clock::now() - w0).count();
     progress << "\r  trial " << trial + 1 << "/" << opt.trials << ": " << outcome(r) << " after " << std::fixed
              << std::setprecision(1) << r.time_s << " s (" << r.laps_done << " laps), " << wall << " s wall            \n"
@@ -145,6 +147,12 @@ std::vector<TrialResult> run_experiment(const ExperimentOptions& opt, const Opti
     sj << js;
   }
   out << "  wrote " << dir << "/summary.json, task.json and trial_NN.csv\n";
+  // The analytic model's 1-second Euler propagation error on these flights (the paper's Table 1).
+  PropagationErrorTable table;
+  table.names.push_back("analytic vs truth sim");
+  table.columns.push_back(propagation_error(flights, analytic_stepper(opt.lockstep.model_params)));
+  out << "\n1-second Euler propagation error of the analytic model on the flown trajectories:\n";
+  print_table1(out, table);
   if (opt.plots) {
     const std::string cmd = "/usr/bin/python3 tools/plot_trial.py '" + dir + "' > '" + dir + "/plots.log' 2>&1";
     if (std::system(cmd.c_str()) == 0) {

@@ -90,7 +90,7 @@ class PassTracker {
 }  // namespace
 
 TrialResult run_trial(const LockstepConfig& cfg, Optimizer& optimizer, int trial, std::uint64_t seed,
-                      std::ostream* csv, const ProgressFn& progress) {
+                      std::ostream* csv, const ProgressFn& progress, FlightLog* flight) {
   if (std::string e = cfg.validate(); !e.empty()) throw std::runtime_error(e);
   const Task& task = cfg.task;
   TruthSim truth;
@@ -198,6 +198,11 @@ TrialResult run_trial(const LockstepConfig& cfg, Optimizer& optimizer, int trial
     }
     if (std::memcmp(&next, &cmd, sizeof cmd) != 0 || t == 0) estimator.on_command(t, next);
     cmd = next;
+    if (flight && (t % period) == 0) {
+      flight->t_s.push_back(ns_to_s(t));
+      flight->x.push_back(truth.state());
+      flight->u.push_back(cmd);
+    }
     truth.step(cmd, ns_to_s(sim_dt));
     t += sim_dt;
     passes.update(truth.state());

@@ -13,6 +13,7 @@
 #include "estimation/mocap_estimator.h"
 #include "models/quad_params.h"
 #include "sim/mocap_sim.h"
+#include "sim/propagation_error.h"
 #include "sim/truth_sim.h"
 
 namespace pi2rh {
@@ -51,9 +52,11 @@ struct TrialResult {
 using ProgressFn = std::function<void(int trial, double t_s, int laps_done)>;
 
 // Runs one trial. csv (may be null) receives the per-control-step log (header included) in the
-// format tools/plot_trial.py reads. Throws std::runtime_error for a bad config.
+// format tools/plot_trial.py reads; flight (may be null) the true states and the commands in
+// effect at each control step, for model-error analysis. Throws std::runtime_error for a bad
+// config.
 TrialResult run_trial(const LockstepConfig& cfg, Optimizer& optimizer, int trial, std::uint64_t seed,
-                      std::ostream* csv, const ProgressFn& progress);
+                      std::ostream* csv, const ProgressFn& progress, FlightLog* flight = nullptr);
 
 // Mean of the n smallest values (all of them if fewer); 0 for none.
 double mean_of_smallest(std::vector<double> values, int n);

@@ -81,16 +81,16 @@ class MocapEstimator {
 
  private:
   struct Axis {  // constant-acceleration Kalman filter: value, rate, acceleration
-    double x[3];
-    double p[3][3];
+    double x[3] = {};
+    double p[3][3] = {};
   };
   struct Command {
-    TimeNs applied_ns;
+    TimeNs applied_ns = 0;
     Control u;
   };
 
   void start(const MocapFrame& f) noexcept;
-  void filtered_state(State* out) const noexcept;
+  void filtered_state(State* s) const noexcept;
   void predict(TimeNs from_ns, TimeNs to_ns, State* s) const noexcept;
   const Command& command(int i) const { return cmds_[(cmd_head_ + i) % kCommandHistory]; }
 

@@ -100,7 +100,8 @@ Control ExcitationController::command(double t, const State& x) const {
 }
 
 FlightLog fly_excitation(const TruthSimConfig& truth, const QuadParams& params, const Arena& arena,
-                         const ExcitationFlightConfig& c, std::uint64_t seed) {
+                         const ExcitationFlightConfig& flight, std::uint64_t seed) {
+  const ExcitationFlightConfig& c = flight;
   const ExcitationController ctrl(c, params, seed);
   TruthSim sim;
   if (sim.configure(truth, params, arena) != Status::kOk) {

@@ -282,6 +282,9 @@ TEST_CASE("on_frame, on_command and estimate do not allocate") {
     rig.step();
     rig.advance();
   }
+  void* probe = ::operator new(16);  // the counter works
+  ::operator delete(probe);
+  REQUIRE(test::allocations() > 0);
   const long before = test::allocations();
   State e;
   while (rig.now < 2 * kNsPerS) {

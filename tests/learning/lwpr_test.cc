@@ -1,0 +1,785 @@
+#include "learning/lwpr.h"
+
+#include <atomic>
+#include <cmath>
+#include <cstdlib>
+#include <cstring>
+#include <filesystem>
+#include <fstream>
+#include <memory>
+#include <new>
+#include <random>
+#include <sstream>
+#include <string>
+#include <thread>
+#include <vector>
+
+#include <doctest/doctest.h>
+
+#include "learning/lwpr_bench.h"
+#include "learning/lwpr_flat.h"
+#include "learning/lwpr_flat_export.h"
+
+// Counting global allocator: predictions must not change the count. GCC 12 flags free() inside a
+// replaced operator delete once both are inlined (-Wmismatched-new-delete); the pairing is
+// correct here because every replaced operator new uses malloc.
+#pragma GCC diagnostic ignored "-Wmismatched-new-delete"
+namespace {
+std::atomic<long> g_allocs{0};
+}  // namespace
+
+void* operator new(std::size_t n) {
+  g_allocs.fetch_add(1, std::memory_order_relaxed);
+  if (void* p = std::malloc(n == 0 ? 1 : n)) return p;
+  throw std::bad_alloc();
+}
+void* operator new[](std::size_t n) {
+  g_allocs.fetch_add(1, std::memory_order_relaxed);
+  if (void* p = std::malloc(n == 0 ? 1 : n)) return p;
+  throw std::bad_alloc();
+}
+void* operator new(std::size_t n, const std::nothrow_t&) noexcept {
+  g_allocs.fetch_add(1, std::memory_order_relaxed);
+  return std::malloc(n == 0 ? 1 : n);
+}
+void* operator new[](std::size_t n, const std::nothrow_t&) noexcept {
+  g_allocs.fetch_add(1, std::memory_order_relaxed);
+  return std::malloc(n == 0 ? 1 : n);
+}
+void operator delete(void* p) noexcept { std::free(p); }
+void operator delete[](void* p) noexcept { std::free(p); }
+void operator delete(void* p, std::size_t) noexcept { std::free(p); }
+void operator delete[](void* p, std::size_t) noexcept { std::free(p); }
+
+namespace pi2rh {
+namespace {
+
+Lwpr make_model(const LwprConfig& c) {
+  Lwpr m;
+  std::string err;
+  REQUIRE_MESSAGE(m.configure(c, &err) == Status::kOk, err);
+  return m;
+}
+
+LwprConfig cross_config() {
+  LwprConfig c;
+  c.n_in = 2;
+  c.init_D_spherical = 50.0;
+  c.init_alpha = 250.0;
+  c.w_gen = 0.2;
+  return c;
+}
+
+// Trains on the cross function with uniform noise; n_out outputs y_k = f + 10 k.
+void train_cross(Lwpr& m, int n, std::uint64_t seed) {
+  std::mt19937_64 g(seed);
+  std::uniform_real_distribution<double> u(-1.0, 1.0);
+  std::vector<double> y(static_cast<std::size_t>(m.n_out()));
+  for (int i = 0; i < n; ++i) {
+    const double x[2] = {u(g), u(g)};
+    const double f = lwpr_cross_function(x[0], x[1]) + 0.05 * u(g);
+    for (std::size_t k = 0; k < y.size(); ++k) y[k] = f + 10.0 * static_cast<double>(k);
+    REQUIRE(m.update(x, y) == Status::kOk);
+  }
+}
+
+std::vector<std::vector<double>> random_points(int n, int dim, double lo, double hi,
+                                               std::uint64_t seed) {
+  std::mt19937_64 g(seed);
+  std::uniform_real_distribution<double> u(lo, hi);
+  std::vector<std::vector<double>> pts(static_cast<std::size_t>(n),
+                                       std::vector<double>(static_cast<std::size_t>(dim)));
+  for (auto& p : pts) {
+    for (double& v : p) v = u(g);
+  }
+  return pts;
+}
+
+bool same_bits(double a, double b) { return std::memcmp(&a, &b, sizeof a) == 0; }
+
+// Quadrotor-like data (as the speed benchmark): roll, pitch, yaw, thrust -> accelerations.
+void train_quad(Lwpr& m, int n, std::uint64_t seed) {
+  std::mt19937_64 g(seed);
+  std::uniform_real_distribution<double> ua(-0.5, 0.5), uf(0.15, 0.55);
+  for (int i = 0; i < n; ++i) {
+    const double phi = ua(g), th = ua(g), psi = ua(g), f = uf(g);
+    const double x[4] = {phi, th, psi, f};
+    const double a = f / 0.033;
+    const double y[3] = {
+        a * (std::cos(phi) * std::sin(th) * std::cos(psi) + std::sin(phi) * std::sin(psi)),
+        a * (std::cos(phi) * std::sin(th) * std::sin(psi) - std::sin(phi) * std::cos(psi)),
+        a * std::cos(phi) * std::cos(th) - 9.81};
+    REQUIRE(m.update(x, y) == Status::kOk);
+  }
+}
+
+LwprConfig quad_config() {
+  LwprConfig c;
+  c.n_in = 4;
+  c.n_out = 3;
+  c.norm_in = {0.5, 0.5, 0.5, 0.2};
+  c.norm_out = {5.0, 5.0, 2.0};
+  c.init_D_spherical = 1.0;
+  c.penalty = 0.02;
+  c.w_gen = 0.1;
+  return c;
+}
+
+std::filesystem::path temp_path(const std::string& name) {
+  return std::filesystem::temp_directory_path() /
+         ("pi2rh_lwpr_test_" + std::to_string(::getpid()) + "_" + name);
+}
+
+template <class F>
+std::string error_of(F&& f) {
+  try {
+    f();
+  } catch (const LwprFileError& e) {
+    return e.what();
+  }
+  return "";
+}
+
+// ---------------------------------------------------------------------------------------------
+
+TEST_CASE("configure rejects bad parameters with a readable message") {
+  Lwpr m;
+  std::string err;
+  LwprConfig c;
+  c.n_in = 0;
+  CHECK(m.configure(c, &err) == Status::kInvalidArgument);
+  CHECK(err.find("n_in") != std::string::npos);
+  CHECK_FALSE(m.configured());
+
+  c = LwprConfig{};
+  c.n_in = 2;
+  c.init_D_full = {1.0, 2.0, 2.0, 1.0};  // eigenvalues 3 and -1
+  c.diag_only = false;
+  CHECK(m.configure(c, &err) == Status::kInvalidArgument);
+  CHECK(err.find("positive definite") != std::string::npos);
+
+  c.init_D_full = {2.0, 0.5, 0.5, 2.0};
+  c.diag_only = true;
+  CHECK(m.configure(c, &err) == Status::kInvalidArgument);
+  CHECK(err.find("diag_only") != std::string::npos);
+
+  c = LwprConfig{};
+  c.w_gen = 1.5;
+  CHECK(m.configure(c, &err) == Status::kInvalidArgument);
+  CHECK(err.find("w_gen") != std::string::npos);
+
+  c = LwprConfig{};
+  c.n_out = 2;
+  c.norm_out = {1.0};
+  CHECK(m.configure(c, &err) == Status::kInvalidArgument);
+  CHECK(err.find("norm_out") != std::string::npos);
+
+  CHECK(LwprConfig{}.validate().empty());
+}
+
+TEST_CASE("reference defaults") {
+  const LwprConfig c;
+  CHECK(c.init_D_spherical == 25.0);
+  CHECK(c.init_alpha == 50.0);
+  CHECK(c.w_gen == 0.1);
+  CHECK(c.w_prune == 1.0);
+  CHECK(c.diag_only);
+  CHECK_FALSE(c.meta);
+  CHECK(c.meta_rate == 250.0);
+  CHECK(c.penalty == 1e-6);
+  CHECK(c.init_lambda == 0.999);
+  CHECK(c.final_lambda == 0.99999);
+  CHECK(c.tau_lambda == 0.9999);
+  CHECK(c.init_S2 == 1e-10);
+  CHECK(c.add_threshold == 0.5);
+  CHECK(c.update_D);
+  CHECK(c.kernel == LwprKernel::kGaussian);
+}
+
+TEST_CASE("update validates its input and leaves the model untouched on NaN") {
+  Lwpr m = make_model(cross_config());
+  train_cross(m, 200, 1);
+  const Lwpr before = m;
+  const double x[2] = {0.1, std::nan("")};
+  const double y[1] = {0.5};
+  CHECK(m.update(x, y) == Status::kNonFinite);
+  CHECK(m.same_state(before));
+  const double x3[3] = {0, 0, 0};
+  CHECK(m.update(x3, y) == Status::kInvalidArgument);
+  Lwpr unconfigured;
+  CHECK(unconfigured.update(x, y) == Status::kNotConfigured);
+  LwprPrediction p[1];
+  CHECK(m.predict(x, p) == Status::kNonFinite);
+}
+
+TEST_CASE("a linear function is fitted exactly after a few samples (1-D)") {
+  // In 1-D the single PLS direction is the input itself, and the RF's weighted means of x and y
+  // follow the same recursion, so the local slope is exact from the start (up to init_S2).
+  LwprConfig c;
+  c.init_D_spherical = 0.01;  // one RF covers [0, 1]
+  Lwpr m = make_model(c);
+  const double xs[] = {0.2, 0.9, 0.5, 0.1, 0.7, 0.35};
+  for (double x : xs) {
+    const double y = 3.0 - 2.0 * x;
+    REQUIRE(m.update(std::span<const double>(&x, 1), std::span<const double>(&y, 1)) ==
+            Status::kOk);
+  }
+  CHECK(m.num_rfs(0) == 1);
+  for (double x = 0.0; x <= 1.0; x += 0.125) {
+    const LwprPrediction p = m.predict_one(std::span<const double>(&x, 1), 0);
+    CHECK(p.sum_w > 0.0);
+    CHECK(std::abs(p.mean - (3.0 - 2.0 * x)) < 1e-8);  // rounding plus init_S2 = 1e-10
+  }
+}
+
+TEST_CASE("a linear function is fitted in 2-D with both PLS directions") {
+  LwprConfig c;
+  c.n_in = 2;
+  c.init_D_spherical = 0.05;
+  Lwpr m = make_model(c);
+  const auto pts = random_points(60, 2, -1.0, 1.0, 7);
+  auto f = [](const std::vector<double>& x) { return 1.0 + 0.5 * x[0] - 2.0 * x[1]; };
+  for (const auto& x : pts) {
+    const double y = f(x);
+    REQUIRE(m.update(x, std::span<const double>(&y, 1)) == Status::kOk);
+  }
+  CHECK(m.num_rfs(0) == 1);
+  CHECK(m.rf_info(0, 0).n_reg == 2);
+  // Incremental PLS mixes statistics gathered under slowly changing projections, so the fit is
+  // exact only asymptotically; after 60 samples the error is below 1e-3 of the output range.
+  for (const auto& x : random_points(50, 2, -0.8, 0.8, 8)) {
+    const LwprPrediction p = m.predict_one(x, 0);
+    CHECK(std::abs(p.mean - f(x)) < 5e-3);
+  }
+}
+
+TEST_CASE("RFs are added where the data appears, and only there") {
+  LwprConfig c;
+  c.init_D_spherical = 50.0;
+  Lwpr m = make_model(c);
+  std::mt19937_64 g(3);
+  std::uniform_real_distribution<double> ua(0.0, 1.0), ub(3.0, 4.0);
+  for (int i = 0; i < 500; ++i) {
+    const double x = ua(g), y = std::sin(3.0 * x);
+    REQUIRE(m.update(std::span<const double>(&x, 1), std::span<const double>(&y, 1)) ==
+            Status::kOk);
+  }
+  const int n_a = m.num_rfs(0);
+  CHECK(n_a >= 2);
+  for (int k = 0; k < n_a; ++k) {
+    const double cx = m.rf_info(0, k).c[0];
+    CHECK(cx >= 0.0);
+    CHECK(cx <= 1.0);
+  }
+  const double probe = 0.5;
+  const LwprPrediction before = m.predict_one(std::span<const double>(&probe, 1), 0);
+  for (int i = 0; i < 500; ++i) {
+    const double x = ub(g), y = std::cos(x);
+    REQUIRE(m.update(std::span<const double>(&x, 1), std::span<const double>(&y, 1)) ==
+            Status::kOk);
+  }
+  CHECK(m.num_rfs(0) > n_a);
+  for (int k = n_a; k < m.num_rfs(0); ++k) {
+    const double cx = m.rf_info(0, k).c[0];
+    CHECK(cx >= 3.0);
+    CHECK(cx <= 4.0);
+  }
+  // Data far away leaves the first region's RFs untouched (their activations are below the gate).
+  const LwprPrediction after = m.predict_one(std::span<const double>(&probe, 1), 0);
+  CHECK(same_bits(before.mean, after.mean));
+}
+
+TEST_CASE("overlapping RFs are pruned, the narrower of the two (w_prune < 1)") {
+  LwprConfig c = cross_config();
+  c.w_prune = 0.7;
+  Lwpr m = make_model(c);
+  Lwpr no_prune = make_model(cross_config());
+  std::mt19937_64 g(11);
+  std::uniform_real_distribution<double> u(-1.0, 1.0);
+  int checked = 0;
+  for (int i = 0; i < 6000; ++i) {
+    const double x[2] = {u(g), u(g)};
+    const double y = lwpr_cross_function(x[0], x[1]) + 0.05 * u(g);
+    // Activations of all RFs before the update, to identify the two most active ones.
+    const int n_before = m.num_rfs(0);
+    std::vector<LwprRfInfo> info;
+    std::vector<double> w;
+    for (int k = 0; k < n_before; ++k) {
+      info.push_back(m.rf_info(0, k));
+      const LwprRfInfo& r = info.back();
+      const double d0 = x[0] - r.c[0], d1 = x[1] - r.c[1];
+      w.push_back(std::exp(-0.5 * (r.D[0] * d0 * d0 + 2.0 * r.D[1] * d0 * d1 + r.D[3] * d1 * d1)));
+    }
+    const std::uint64_t pruned_before = m.n_pruned(0);
+    REQUIRE(m.update(x, std::span<const double>(&y, 1)) == Status::kOk);
+    REQUIRE(no_prune.update(x, std::span<const double>(&y, 1)) == Status::kOk);
+    if (m.n_pruned(0) == pruned_before) continue;
+    REQUIRE(m.num_rfs(0) == n_before - 1);
+    int i1 = -1, i2 = -1;
+    for (int k = 0; k < n_before; ++k) {
+      if (i1 < 0 || w[static_cast<std::size_t>(k)] > w[static_cast<std::size_t>(i1)]) {
+        i2 = i1;
+        i1 = k;
+      } else if (i2 < 0 || w[static_cast<std::size_t>(k)] > w[static_cast<std::size_t>(i2)]) {
+        i2 = k;
+      }
+    }
+    auto trace = [](const LwprRfInfo& r) { return r.D[0] + r.D[3]; };
+    const int narrower =
+        trace(info[static_cast<std::size_t>(i1)]) > trace(info[static_cast<std::size_t>(i2)]) ? i1
+                                                                                              : i2;
+    const int wider = narrower == i1 ? i2 : i1;
+    auto present = [&m](const std::vector<double>& centre) {
+      for (int k = 0; k < m.num_rfs(0); ++k) {
+        if (m.rf_info(0, k).c == centre) return true;
+      }
+      return false;
+    };
+    CHECK_FALSE(present(info[static_cast<std::size_t>(narrower)].c));
+    CHECK(present(info[static_cast<std::size_t>(wider)].c));
+    ++checked;
+  }
+  CHECK(m.n_pruned(0) > 0);
+  CHECK(checked > 0);
+  CHECK(no_prune.n_pruned(0) == 0);
+  CHECK(m.num_rfs(0) < no_prune.num_rfs(0));
+}
+
+TEST_CASE("confidence and variance grow away from the data") {
+  LwprConfig c;
+  c.init_D_spherical = 20.0;
+  Lwpr m = make_model(c);
+  std::mt19937_64 g(5);
+  std::uniform_real_distribution<double> u(0.0, 1.0);
+  std::normal_distribution<double> nrm(0.0, 0.1);
+  for (int i = 0; i < 3000; ++i) {
+    const double x = u(g), y = std::sin(4.0 * x) + nrm(g);
+    REQUIRE(m.update(std::span<const double>(&x, 1), std::span<const double>(&y, 1)) ==
+            Status::kOk);
+  }
+  auto at = [&m](double x) { return m.predict_one(std::span<const double>(&x, 1), 0); };
+  const LwprPrediction inside = at(0.5), edge = at(1.15), outside = at(1.4), far = at(30.0);
+  CHECK(inside.sum_w > edge.sum_w);
+  CHECK(edge.sum_w > outside.sum_w);
+  CHECK(inside.conf < edge.conf);
+  CHECK(edge.conf < outside.conf);
+  CHECK(inside.variance < outside.variance);
+  // Inside the data the mixture variance is about the noise variance 0.01.
+  CHECK(inside.variance > 0.003);
+  CHECK(inside.variance < 0.03);
+  CHECK(far.sum_w == 0.0);
+  CHECK(far.mean == 0.0);
+  CHECK(far.conf == kLwprNoSupport);
+  CHECK(far.variance == kLwprNoSupport);
+  // conf^2 = variance / sum_w (division by sum_w outside the square root, §4).
+  CHECK(inside.conf * inside.conf ==
+        doctest::Approx(inside.variance / inside.sum_w).epsilon(1e-12));
+}
+
+TEST_CASE("the Jacobian matches finite differences") {
+  Lwpr m = make_model(quad_config());
+  train_quad(m, 3000, 4);
+  for (const auto& x : random_points(20, 4, -0.3, 0.3, 9)) {
+    std::vector<double> xq = x;
+    xq[3] = 0.3 + 0.1 * x[3];
+    std::vector<double> y(3), jac(12);
+    REQUIRE(m.predict_jacobian(xq, y, jac, 0.0) == Status::kOk);
+    std::vector<double> ym(3);
+    REQUIRE(m.predict_mean(xq, ym, 0.0) == Status::kOk);
+    for (int o = 0; o < 3; ++o)
+      CHECK(y[static_cast<std::size_t>(o)] ==
+            doctest::Approx(ym[static_cast<std::size_t>(o)]).epsilon(1e-12));
+    for (int j = 0; j < 4; ++j) {
+      const double h = 1e-6;
+      std::vector<double> xp = xq, xm = xq, yp(3), yn(3);
+      xp[static_cast<std::size_t>(j)] += h;
+      xm[static_cast<std::size_t>(j)] -= h;
+      REQUIRE(m.predict_mean(xp, yp, 0.0) == Status::kOk);
+      REQUIRE(m.predict_mean(xm, yn, 0.0) == Status::kOk);
+      for (int o = 0; o < 3; ++o) {
+        const double fd =
+            (yp[static_cast<std::size_t>(o)] - yn[static_cast<std::size_t>(o)]) / (2 * h);
+        // Central differences: truncation O(h^2), rounding ~1e-16 * |y| / h.
+        CHECK(jac[static_cast<std::size_t>(o * 4 + j)] ==
+              doctest::Approx(fd).epsilon(1e-5).scale(1.0));
+      }
+    }
+  }
+}
+
+// ---------------------------------------------------------------------------------------------
+// Model files
+
+struct FileCase {
+  const char* name;
+  LwprConfig cfg;
+};
+
+std::vector<FileCase> file_cases() {
+  std::vector<FileCase> v;
+  LwprConfig a = cross_config();
+  a.n_out = 2;
+  a.norm_out = {1.0, 4.0};
+  v.push_back({"diag gaussian 2 outputs", a});
+  LwprConfig b = cross_config();
+  b.diag_only = false;
+  b.meta = true;
+  b.init_D_full = {30.0, 5.0, 5.0, 20.0};
+  b.norm_in = {0.5, 2.0};
+  v.push_back({"full D meta", b});
+  LwprConfig c = cross_config();
+  c.kernel = LwprKernel::kBisquare;
+  c.w_prune = 0.8;
+  v.push_back({"bisquare with pruning", c});
+  return v;
+}
+
+void check_same_predictions(const Lwpr& a, const Lwpr& b) {
+  std::vector<LwprPrediction> pa(static_cast<std::size_t>(a.n_out())), pb(pa.size());
+  for (const auto& x : random_points(300, 2, -1.2, 1.2, 21)) {
+    REQUIRE(a.predict(x, pa) == Status::kOk);
+    REQUIRE(b.predict(x, pb) == Status::kOk);
+    for (std::size_t o = 0; o < pa.size(); ++o) {
+      CHECK(same_bits(pa[o].mean, pb[o].mean));
+      CHECK(same_bits(pa[o].conf, pb[o].conf));
+      CHECK(same_bits(pa[o].variance, pb[o].variance));
+    }
+  }
+}
+
+TEST_CASE("binary and text files round-trip exactly") {
+  for (const FileCase& fc : file_cases()) {
+    CAPTURE(fc.name);
+    Lwpr m = make_model(fc.cfg);
+    train_cross(m, 3000, 2);
+    REQUIRE(m.num_rfs_total() > 3);
+
+    const auto bin = temp_path("roundtrip.bin");
+    m.save_binary(bin.string());
+    Lwpr b = Lwpr::load_binary(bin.string());
+    CHECK(b.same_state(m));
+    check_same_predictions(m, b);
+    std::filesystem::remove(bin);
+
+    const auto txt = temp_path("roundtrip.txt");
+    m.save_text(txt.string());
+    Lwpr t = Lwpr::load_text(txt.string());
+    CHECK(t.same_state(m));
+    check_same_predictions(m, t);
+    std::filesystem::remove(txt);
+
+    CHECK(b.config().w_prune == fc.cfg.w_prune);
+    CHECK(b.config().kernel == fc.cfg.kernel);
+    CHECK(b.n_data() == m.n_data());
+
+    // Training continues identically from a loaded model: nothing was lost or left stale.
+    train_cross(m, 500, 3);
+    train_cross(b, 500, 3);
+    train_cross(t, 500, 3);
+    CHECK(b.same_state(m));
+    CHECK(t.same_state(m));
+  }
+}
+
+TEST_CASE("binary format is little-endian with the documented header") {
+  Lwpr m = make_model(cross_config());
+  train_cross(m, 100, 1);
+  const std::vector<std::uint8_t> bytes = m.to_bytes();
+  REQUIRE(bytes.size() > 28);
+  CHECK(std::memcmp(bytes.data(), "PI2RHLWP", 8) == 0);
+  CHECK(bytes[8] == 1);  // version 1, least significant byte first
+  CHECK(bytes[9] == 0);
+  CHECK(bytes[24] == 2);  // first payload field: n_in = 2 as a little-endian u32
+  CHECK(bytes[25] == 0);
+  std::uint64_t payload = 0;
+  for (int i = 0; i < 8; ++i)
+    payload |= static_cast<std::uint64_t>(bytes[16 + static_cast<std::size_t>(i)]) << (8 * i);
+  CHECK(payload + 28 == bytes.size());
+}
+
+TEST_CASE("corrupt, truncated, foreign and newer files are rejected with a message") {
+  Lwpr m = make_model(cross_config());
+  train_cross(m, 1000, 1);
+  const std::vector<std::uint8_t> good = m.to_bytes();
+  REQUIRE_NOTHROW((void)Lwpr::from_bytes(good));
+
+  auto rejects = [](std::vector<std::uint8_t> bytes, const char* needle) {
+    const std::string e = error_of([&] { (void)Lwpr::from_bytes(bytes); });
+    CAPTURE(e);
+    CHECK_FALSE(e.empty());
+    CHECK(e.find(needle) != std::string::npos);
+  };
+  SUBCASE("truncated") {
+    rejects(std::vector<std::uint8_t>(good.begin(), good.end() - 100), "truncated");
+    rejects(std::vector<std::uint8_t>(good.begin(), good.begin() + 20), "truncated");
+    rejects(std::vector<std::uint8_t>(good.begin(), good.begin() + 3), "truncated");
+    rejects({}, "truncated");
+  }
+  SUBCASE("trailing data") {
+    std::vector<std::uint8_t> b = good;
+    b.push_back(0);
+    rejects(b, "trailing");
+  }
+  SUBCASE("one flipped bit anywhere in the payload") {
+    for (std::size_t pos : {std::size_t{30}, good.size() / 2, good.size() - 10}) {
+      std::vector<std::uint8_t> b = good;
+      b[pos] ^= 0x10;
+      rejects(b, "checksum");
+    }
+  }
+  SUBCASE("wrong magic") {
+    std::vector<std::uint8_t> b = good;
+    b[0] = 'X';
+    rejects(b, "magic");
+  }
+  SUBCASE("newer version") {
+    std::vector<std::uint8_t> b = good;
+    b[8] = 2;
+    rejects(b, "newer");
+  }
+  SUBCASE("consistent checksum but impossible contents") {
+    // n_in = 99 with a recomputed CRC: the semantic checks catch it.
+    std::vector<std::uint8_t> b(good.begin(), good.end() - 4);
+    b[24] = 99;
+    std::uint32_t c = 0xFFFFFFFFu;
+    for (std::uint8_t byte : b) {
+      c ^= byte;
+      for (int k = 0; k < 8; ++k) c = (c & 1u) ? (0xEDB88320u ^ (c >> 1)) : (c >> 1);
+    }
+    c ^= 0xFFFFFFFFu;
+    for (int i = 0; i < 4; ++i) b.push_back(static_cast<std::uint8_t>(c >> (8 * i)));
+    rejects(b, "n_in");
+  }
+  SUBCASE("missing file") {
+    const std::string e = error_of([] { (void)Lwpr::load_binary("/nonexistent/dir/model.bin"); });
+    CHECK(e.find("cannot open") != std::string::npos);
+  }
+  SUBCASE("text: truncated, newer, garbled") {
+    std::ostringstream os;
+    m.write_text(os);
+    const std::string text = os.str();
+    auto text_rejects = [](const std::string& t, const char* needle) {
+      std::istringstream is(t);
+      const std::string e = error_of([&] { (void)Lwpr::read_text(is); });
+      CAPTURE(e);
+      CHECK_FALSE(e.empty());
+      CHECK(e.find(needle) != std::string::npos);
+    };
+    {
+      std::istringstream is(text);
+      CHECK(Lwpr::read_text(is).same_state(m));
+    }
+    text_rejects(text.substr(0, text.size() / 2), "line");
+    text_rejects(text.substr(0, text.size() - 4), "end");
+    std::string newer = text;
+    newer.replace(newer.find(" 1\n"), 3, " 7\n");
+    text_rejects(newer, "newer");
+    std::string garbled = text;
+    garbled.replace(garbled.find("w_gen 0.2"), 9, "w_gen 0.2x");
+    text_rejects(garbled, "bad number");
+    text_rejects("hello\n", "not a pi2rh");
+  }
+}
+
+// ---------------------------------------------------------------------------------------------
+// Real-time properties
+
+TEST_CASE("predictions do not allocate") {
+  Lwpr m = make_model(quad_config());
+  train_quad(m, 2000, 1);
+  auto flat = std::make_unique<LwprFlat<4, 3, 64>>();
+  REQUIRE(export_lwpr_flat(m, *flat) == Status::kOk);
+  const auto pts = random_points(200, 4, -0.4, 0.4, 3);
+  std::vector<LwprPrediction> p(3);
+  std::vector<double> y(3), jac(12);
+  float fm[3], fv[3];
+  double sink = 0.0;
+  const long before = g_allocs.load();
+  for (const auto& x : pts) {
+    REQUIRE(m.predict(x, p) == Status::kOk);
+    REQUIRE(m.predict_mean(x, y) == Status::kOk);
+    REQUIRE(m.predict_jacobian(x, y, jac) == Status::kOk);
+    sink += m.predict_one(x, 1).mean + p[0].variance + y[2] + jac[5];
+    const float xf[4] = {static_cast<float>(x[0]), static_cast<float>(x[1]),
+                         static_cast<float>(x[2]), static_cast<float>(x[3])};
+    lwpr_flat_predict(*flat, xf, fm, fv);
+    sink += fm[0] + fv[2];
+  }
+  const long after = g_allocs.load();
+  CHECK(after == before);
+  CHECK(std::isfinite(sink));
+  // The counter works: an update that adds an RF allocates.
+  Lwpr fresh = make_model(quad_config());
+  const double x[4] = {0, 0, 0, 0.3}, yy[3] = {0, 0, 0};
+  const long b2 = g_allocs.load();
+  REQUIRE(fresh.update(x, yy) == Status::kOk);
+  CHECK(g_allocs.load() > b2);
+}
+
+TEST_CASE("concurrent predictions give the single-threaded answers") {
+  Lwpr m = make_model(cross_config());
+  train_cross(m, 5000, 4);
+  const auto pts = random_points(2000, 2, -1.1, 1.1, 5);
+  std::vector<LwprPrediction> ref(pts.size());
+  for (std::size_t i = 0; i < pts.size(); ++i) {
+    REQUIRE(m.predict(pts[i], std::span<LwprPrediction>(&ref[i], 1)) == Status::kOk);
+  }
+  constexpr int kThreads = 4;
+  std::vector<int> mismatches(kThreads, 0);
+  std::vector<std::thread> threads;
+  for (int t = 0; t < kThreads; ++t) {
+    threads.emplace_back([&, t] {
+      for (int rep = 0; rep < 5; ++rep) {
+        for (std::size_t k = 0; k < pts.size(); ++k) {
+          const std::size_t i =
+              (k * 7 + static_cast<std::size_t>(t) * 131) % pts.size();  // different orders
+          LwprPrediction p;
+          if (m.predict(pts[i], std::span<LwprPrediction>(&p, 1)) != Status::kOk ||
+              !same_bits(p.mean, ref[i].mean) || !same_bits(p.conf, ref[i].conf) ||
+              !same_bits(p.variance, ref[i].variance)) {
+            ++mismatches[static_cast<std::size_t>(t)];
+          }
+        }
+      }
+    });
+  }
+  for (auto& th : threads) th.join();
+  for (int t = 0; t < kThreads; ++t) CHECK(mismatches[static_cast<std::size_t>(t)] == 0);
+}
+
+TEST_CASE("training is deterministic") {
+  Lwpr a = make_model(cross_config()), b = make_model(cross_config());
+  train_cross(a, 2000, 9);
+  train_cross(b, 2000, 9);
+  CHECK(a.same_state(b));
+  train_cross(b, 1, 10);
+  CHECK_FALSE(a.same_state(b));
+}
+
+// ---------------------------------------------------------------------------------------------
+// Flat export
+
+template <int I, int O, int R>
+void check_flat_matches(const Lwpr& m, const std::vector<std::vector<double>>& pts) {
+  auto flat = std::make_unique<LwprFlat<I, O, R>>();
+  std::string err;
+  REQUIRE_MESSAGE(export_lwpr_flat(m, *flat, &err) == Status::kOk, err);
+  std::vector<LwprPrediction> p(static_cast<std::size_t>(m.n_out()));
+  double max_mean_err = 0.0, max_var_err = 0.0;
+  int supported = 0, unsupported = 0;
+  for (const auto& x : pts) {
+    REQUIRE(m.predict(x, p) == Status::kOk);
+    float xf[I] = {};
+    for (int i = 0; i < m.n_in(); ++i) xf[i] = static_cast<float>(x[static_cast<std::size_t>(i)]);
+    float xn[I];
+    lwpr_flat_normalize(*flat, xf, xn);
+    float mean_all[O], var_all[O];
+    lwpr_flat_predict(*flat, xf, mean_all, var_all);
+    for (int o = 0; o < m.n_out(); ++o) {
+      const LwprPrediction& d = p[static_cast<std::size_t>(o)];
+      float mb, vb, mf, vf, mo;
+      const float swb = lwpr_flat_predict_blocked(*flat, o, xn, &mb, &vb);
+      const float swf = lwpr_flat_predict_fused(*flat, o, xn, &mf, &vf);
+      lwpr_flat_predict_blocked(*flat, o, xn, &mo, static_cast<float*>(nullptr));
+      CHECK(mean_all[o] == mb);
+      CHECK(var_all[o] == vb);
+      CHECK(mo == mb);
+      if (d.sum_w == 0.0) {
+        ++unsupported;
+        CHECK(swb == 0.0f);
+        CHECK(mb == 0.0f);
+        CHECK(vb == kLwprFlatNoSupport);
+        CHECK(vf == kLwprFlatNoSupport);
+        continue;
+      }
+      ++supported;
+      // Float against double: relative errors of a few 1e-7 in q and w; the mean is a weighted
+      // average of local values, so its error scales with their spread (bounded by the range).
+      const double scale_m = 1.0 + std::abs(d.mean);
+      for (float mean_f : {mb, mf})
+        max_mean_err = std::max(max_mean_err, std::abs(mean_f - d.mean) / scale_m);
+      for (float var_f : {vb, vf})
+        max_var_err = std::max(max_var_err, std::abs(var_f - d.variance) / d.variance);
+      CHECK(swb == doctest::Approx(d.sum_w).epsilon(1e-4));
+      CHECK(swf == doctest::Approx(d.sum_w).epsilon(1e-4));
+    }
+  }
+  CAPTURE(max_mean_err);
+  CAPTURE(max_var_err);
+  CHECK(supported > 0);
+  CHECK(max_mean_err < 2e-5);
+  CHECK(max_var_err < 2e-4);
+  MESSAGE("flat vs Lwpr: max mean err " << max_mean_err << ", max rel var err " << max_var_err
+                                        << ", " << supported << " supported, " << unsupported
+                                        << " unsupported");
+}
+
+TEST_CASE("flat export predicts what Lwpr::predict does (mean and variance)") {
+  SUBCASE("cross 2-D diagonal, Gaussian, padded inputs") {
+    Lwpr m = make_model(cross_config());
+    train_cross(m, 20000, 1);
+    const auto pts = random_points(3000, 2, -1.5, 1.5, 31);
+    check_flat_matches<2, 1, 64>(m, pts);
+    check_flat_matches<4, 2, 64>(m, pts);  // more input and output capacity than used
+  }
+  SUBCASE("full D with meta learning, normalized inputs, 2 outputs") {
+    LwprConfig c = cross_config();
+    c.diag_only = false;
+    c.meta = true;
+    c.init_D_spherical = 25.0;
+    c.n_out = 2;
+    c.norm_in = {0.7, 1.3};
+    c.norm_out = {2.0, 0.5};
+    Lwpr m = make_model(c);
+    train_cross(m, 8000, 2);
+    check_flat_matches<2, 2, 64>(m, random_points(3000, 2, -1.2, 1.2, 32));
+  }
+  SUBCASE("quadrotor-like 4-D, 3 outputs") {
+    Lwpr m = make_model(quad_config());
+    train_quad(m, 5000, 3);
+    auto pts = random_points(3000, 4, -0.6, 0.6, 33);
+    for (auto& x : pts) x[3] = 0.35 + 0.4 * x[3];
+    check_flat_matches<4, 3, 64>(m, pts);
+  }
+  SUBCASE("1-D bisquare") {
+    LwprConfig c;
+    c.kernel = LwprKernel::kBisquare;
+    c.init_D_spherical = 20.0;
+    Lwpr m = make_model(c);
+    std::mt19937_64 g(6);
+    std::uniform_real_distribution<double> u(0.0, 3.0);
+    for (int i = 0; i < 4000; ++i) {
+      const double x = u(g), y = std::sin(2.0 * x) + 0.05 * u(g);
+      REQUIRE(m.update(std::span<const double>(&x, 1), std::span<const double>(&y, 1)) ==
+              Status::kOk);
+    }
+    check_flat_matches<1, 1, 64>(m, random_points(3000, 1, -0.5, 3.5, 34));
+  }
+}
+
+TEST_CASE("flat export refuses models beyond its capacity") {
+  Lwpr m = make_model(cross_config());
+  train_cross(m, 20000, 1);
+  REQUIRE(m.num_rfs(0) > 16);
+  auto small = std::make_unique<LwprFlat<2, 1, 16>>();
+  std::string err;
+  CHECK(export_lwpr_flat(m, *small, &err) == Status::kInvalidArgument);
+  CHECK(err.find("capacity") != std::string::npos);
+  auto narrow = std::make_unique<LwprFlat<1, 1, 64>>();
+  CHECK(export_lwpr_flat(m, *narrow, &err) == Status::kInvalidArgument);
+  CHECK(err.find("inputs") != std::string::npos);
+  Lwpr unconfigured;
+  CHECK(export_lwpr_flat(unconfigured, *narrow, &err) == Status::kInvalidArgument);
+}
+
+TEST_CASE("flat exp matches the library exp to float precision") {
+  double max_rel = 0.0;
+  for (float a = -87.0f; a <= 0.0f; a += 0.001f) {
+    const double ref = std::exp(static_cast<double>(a));
+    max_rel = std::max(max_rel, std::abs(lwpr_flat_detail::exp_neg(a) - ref) / ref);
+  }
+  CHECK(max_rel < 4e-7);  // about 3 float ulps
+}
+
+}  // namespace
+}  // namespace pi2rh

@@ -1,7 +1,8 @@
 #include "sim/truth_sim.h"
 
+#include <bit>
 #include <cmath>
-#include <cstring>
+#include <cstdint>
 
 #include <doctest/doctest.h>
 
@@ -19,6 +20,14 @@ const QuadParams kParams;
 const double kG = kParams.gravity_m_s2;
 const double kM = kParams.mass_kg;
 const double kHover = kM * kG;
+
+// Same bits in every element (NaN-safe, unlike ==).
+bool bit_identical(const State& a, const State& b) {
+  for (int i = 0; i < kStateDim; ++i) {
+    if (std::bit_cast<std::uint64_t>(a[i]) != std::bit_cast<std::uint64_t>(b[i])) return false;
+  }
+  return true;
+}
 
 // Controls are float: expectations use the value the simulator actually receives.
 double f32(double v) { return static_cast<double>(static_cast<float>(v)); }
@@ -367,8 +376,8 @@ TEST_CASE("noise: same seed bit-identical, different seeds differ") {
   };
   const TruthSimConfig realistic;
   const State a = run(realistic, 1), b = run(realistic, 1), c = run(realistic, 2);
-  CHECK(std::memcmp(&a, &b, sizeof a) == 0);
-  CHECK(std::memcmp(&a, &c, sizeof a) != 0);
+  CHECK(bit_identical(a, b));
+  CHECK(!bit_identical(a, c));
 
   TruthSimConfig gyro_only = TruthSimConfig::ideal();
   gyro_only.rate_loop.gyro_noise_enabled = true;
@@ -376,7 +385,7 @@ TEST_CASE("noise: same seed bit-identical, different seeds differ") {
   CHECK(std::abs(g1[kRoll] - g2[kRoll]) > 1e-6);
 
   const State i1 = run(TruthSimConfig::ideal(), 1), i2 = run(TruthSimConfig::ideal(), 2);
-  CHECK(std::memcmp(&i1, &i2, sizeof i1) == 0);
+  CHECK(bit_identical(i1, i2));
 }
 
 TEST_CASE("contacts are reported with their kind, time and place, and the vehicle stops") {
@@ -409,7 +418,7 @@ TEST_CASE("contacts are reported with their kind, time and place, and the vehicl
     const State stopped = sim.state();
     const double t = sim.time_s();
     for (int k = 0; k < 10; ++k) sim.step(cmd(1, 1, 1, 0.4), 0.02);
-    CHECK(std::memcmp(&stopped, &sim.state(), sizeof stopped) == 0);
+    CHECK(bit_identical(stopped, sim.state()));
     CHECK(sim.time_s() == rel(t + 0.2, 1e-9));
     CHECK(sim.contact_event().time_s == rel(0.85, 0.002));  // sticky
   }
@@ -469,6 +478,9 @@ TEST_CASE("step() does not allocate") {
   TruthSimConfig c;
   c.wind.enabled = true;
   TruthSim sim = make(c, at_height(1.0));
+  void* probe = ::operator new(16);  // the counter works
+  ::operator delete(probe);
+  REQUIRE(test::allocations() > 0);
   const long before = test::allocations();
   for (int k = 0; k < 500; ++k) sim.step(cmd(0.2, -0.1, 0.1, kHover), 0.02);
   CHECK(test::allocations() == before);
