@@ -13,8 +13,10 @@
 
 // Fully unroll a short fixed-trip loop in per-rollout code (lets the rollout loop around it
 // vectorize on the CPU; the usual unrolling on the GPU).
-#if defined(__CUDACC__)
+#if defined(__CUDA_ARCH__)
 #define PI2RH_UNROLL _Pragma("unroll")
+#elif defined(__CUDACC__)
+#define PI2RH_UNROLL  // nvcc's host pass: neither cudafe nor g++ take the other's pragma
 #elif defined(__GNUC__) && !defined(__clang__)
 #define PI2RH_UNROLL _Pragma("GCC unroll 16")
 #elif defined(__clang__)
