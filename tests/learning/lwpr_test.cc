@@ -358,13 +358,17 @@ TEST_CASE("overlapping RFs are pruned, the narrower of the two (w_prune < 1)") {
       }
       return false;
     };
-    MESSAGE("ratio " << trace(info[static_cast<std::size_t>(narrower)]) / trace(info[static_cast<std::size_t>(wider)]) << " ok " << !present(info[static_cast<std::size_t>(narrower)].c));
+    // The rule compares trace(D) after this sample's metric updates; the test sees the traces
+    // before, so it judges only clear cases (the updates change a trace by a few percent).
+    const double ratio = trace(info[static_cast<std::size_t>(narrower)]) /
+                         trace(info[static_cast<std::size_t>(wider)]);
+    if (ratio < 1.05) continue;
     CHECK_FALSE(present(info[static_cast<std::size_t>(narrower)].c));
     CHECK(present(info[static_cast<std::size_t>(wider)].c));
     ++checked;
   }
   CHECK(m.n_pruned(0) > 0);
-  CHECK(checked > 0);
+  CHECK(checked >= 10);  // 39 clear cases with this seed
   CHECK(no_prune.n_pruned(0) == 0);
   CHECK(m.num_rfs(0) < no_prune.num_rfs(0));
 }
@@ -742,9 +746,6 @@ void check_flat_matches(const Lwpr& m, const std::vector<std::vector<double>>& p
   CHECK(supported > 0);
   CHECK(max_mean_err < 1e-5);  // measured <= 8e-7 on these models
   CHECK(max_var_err < 2e-4);   // measured <= 2e-5
-  MESSAGE("flat vs Lwpr: max mean err " << max_mean_err << ", max rel var err " << max_var_err
-                                        << ", " << supported << " supported, " << unsupported
-                                        << " unsupported");
 }
 
 TEST_CASE("flat export predicts what Lwpr::predict does (mean and variance)") {
