@@ -2,13 +2,16 @@
 #include <CLI/CLI.hpp>
 
 #include <exception>
+#include <memory>
 #include <iostream>
 #include <string>
 #include <vector>
 
 #include "apps/config_io.h"
 #include "apps/experiment.h"
+#include "apps/train.h"
 #include "control/cpu_optimizer.h"
+#include "models/lwpr_dynamics_file.h"
 
 namespace {
 
@@ -21,7 +24,7 @@ int run(int argc, char** argv) {
   std::string task_path = "configs/tasks/paper.yaml", model = "analytic", controller_path, sim_path;
   auto* exp = app.add_subcommand("experiment", "Fly a task in lockstep simulation and print the paper's Table 3");
   exp->add_option("--task", task_path, "task file (YAML)")->capture_default_str();
-  exp->add_option("--model", model, "dynamics model the controller uses: analytic")->capture_default_str();
+  exp->add_option("--model", model, "dynamics model the controller uses: analytic, or lwpr:FILE (from pi2rh train)")->capture_default_str();
   exp->add_option("--trials", ex.trials, "number of trials")->check(CLI::Range(1, 100))->capture_default_str();
   exp->add_option("--seed", ex.seed, "base seed (trial i uses a seed derived from it)")->capture_default_str();
   exp->add_option("--rollouts", ex.optimizer.rollouts, "rollouts K")->check(CLI::Range(1, 1000000))->capture_default_str();
@@ -45,7 +48,25 @@ int run(int argc, char** argv) {
   ben->add_option("--threads", bench.threads, "CPU threads")->check(CLI::Range(1, 256))->capture_default_str();
   ben->add_option("--rollouts", bench.rollouts, "rollout counts to time")->capture_default_str();
 
+  TrainOptions tr;
+  auto* trn = app.add_subcommand("train", "Learn LWPR dynamics from experiment logs; print Table 1");
+  trn->add_option("--logs", tr.log_dirs, "run folders with trial_NN.csv logs")->required()->expected(1, 1000);
+  trn->add_option("--out", tr.out_path, "model file to write")->required();
+  trn->add_option("--inputs", tr.inputs, "LWPR inputs: roll,pitch,yaw,thrust[,vx,vy,vz]")->capture_default_str();
+  trn->add_option("--epochs", tr.epochs, "passes over the training samples")->check(CLI::Range(1, 1000))->capture_default_str();
+  trn->add_option("--holdout", tr.holdout_fraction, "share of flights held out")->check(CLI::Range(0.0, 0.9))->capture_default_str();
+  trn->add_option("--init-d", tr.init_d, "LWPR initial distance metric (spherical)")->check(CLI::PositiveNumber)->capture_default_str();
+  trn->add_option("--init-alpha", tr.init_alpha, "LWPR distance-metric learning rate")->check(CLI::PositiveNumber)->capture_default_str();
+  trn->add_option("--w-gen", tr.w_gen, "LWPR activation threshold for a new receptive field")->check(CLI::Range(0.0, 1.0))->capture_default_str();
+  trn->add_option("--penalty", tr.penalty, "LWPR smoothness penalty")->check(CLI::NonNegativeNumber)->capture_default_str();
+  trn->add_option("--seed", tr.seed, "shuffle seed")->capture_default_str();
+
   CLI11_PARSE(app, argc, argv);
+
+  if (trn->parsed()) {
+    train_lwpr_dynamics(tr, std::cout, std::cerr);
+    return 0;
+  }
 
   if (exp->parsed()) {
     ex.lockstep.task = load_task(task_path);
@@ -61,8 +82,17 @@ int run(int argc, char** argv) {
       const AnalyticModel m{ex.lockstep.model_params};
       const Task task = ex.lockstep.task;
       factory = [m, task](const OptimizerConfig& c, std::string* err) { return make_cpu_optimizer(c, m, task, err); };
+    } else if (model.rfind("lwpr:", 0) == 0) {
+      const std::string file = model.substr(5);
+      auto learned = std::make_shared<LwprRolloutModel>(
+          make_lwpr_rollout_model(load_lwpr_dynamics(file), ex.lockstep.model_params));
+      const Task task = ex.lockstep.task;
+      factory = [learned, task](const OptimizerConfig& c, std::string* err) {
+        return learned->wide ? make_cpu_optimizer(c, learned->model8, task, err)
+                             : make_cpu_optimizer(c, learned->model4, task, err);
+      };
     } else {
-      throw ConfigError("unknown --model '" + model + "' (expected: analytic)");
+      throw ConfigError("unknown --model '" + model + "' (expected analytic or lwpr:FILE)");
     }
     const auto results = run_experiment(ex, factory, std::cout, std::cerr);
     for (const auto& r : results) {

@@ -366,7 +366,10 @@ void Lwpr::sync_cache(Sub& sub, std::size_t k) const {
 void Lwpr::rebuild_cache() {
   for (Sub& sub : sub_) {
     sub.cache.clear();
-    for (std::size_t k = 0; k < sub.rfs.size(); ++k) sync_cache<0>(sub, k);
+    // The same instantiation as update() uses, so a loaded model's cache is bitwise the same.
+    dispatch_n(n_in_, [&](auto N) {
+      for (std::size_t k = 0; k < sub.rfs.size(); ++k) sync_cache<N.value>(sub, k);
+    });
   }
 }
 

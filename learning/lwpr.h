@@ -8,12 +8,27 @@
 //
 // Real-time contract:
 //  * predict*() are const, noexcept, allocation-free and safe to call from several threads at once
-//    on the same model (scratch lives on the stack; nothing is cached in the model). Inputs with
-//    n_in > kLwprMaxIn are rejected at configure().
+//    on the same model: scratch lives on the stack and nothing is written (the reference library
+//    writes through its const model pointer). n_in <= kLwprMaxIn is enforced at configure().
 //  * update() is training: it may allocate (new RFs) and is not real-time safe. It must not run
 //    concurrently with anything else on the same model.
-//  * configure() and the file functions may fail; file functions throw LwprFileError with a
-//  message.
+//  * configure() returns a status; the file functions throw LwprFileError with a message.
+//
+// Where the C library and the Matlab code differ (§5) we chose:
+//  1. pruning removes the RF with the larger trace(D), the narrower one (Matlab and the doc);
+//  2. a template RF passes on its number of PLS directions (C);
+//  3. derivOk uses lambda[0] for every direction, E and e_cv fall back to direction R-1 while the
+//     newest is not trusted (C);
+//  4. sum_w is discounted inside the regression step (C; the value used is the same);
+//  5. an RF is trustworthy once n_data[0] > 2 n_in (C);
+//  6. pruning is skipped in a step that added an RF (C).
+// Other choices: for n_in = 1 while the only direction is untrusted, e_cv is ymz (C reads e_cv[-1]);
+// the model's input statistics use Welford's exact variance; predictions use a per-RF cache of the
+// affine local model (the C library caches slopes too), rebuilt after every change of the RF.
+//
+// Known behaviour of the algorithm (also of the reference): the first update of a new RF carries
+// no spread, which leaves the PLS directions nearly parallel; u adapts slowly (lambda_slow), so
+// in n_in >= 2 a linear function is fitted exactly only asymptotically.
 #pragma once
 
 #include <cstddef>
@@ -77,10 +92,11 @@ struct LwprPrediction {
   double conf = kLwprNoSupport;
   // Mixture variance, Williams et al. 2014 Eq. 1: sum_k v_k ((y - y_k)^2 + s2_k) with normalized
   // weights v_k = w_k / sum_j w_j (they sum to one), i.e. the variance of the mixture of the local
-  // Gaussian predictions. Note conf^2 = variance / sum_w.
+  // Gaussian predictions, in output units^2. Note conf^2 = variance / sum_w. Unlike conf it does
+  // not grow away from the data: where one RF remains, s2_k = noise (1 + w_k h) with w_k h -> 0.
   double variance = kLwprNoSupport;
   double sum_w = 0.0;  // sum of the activations used; 0 means no RF was active (mean = 0)
-  double w_max = 0.0;  // largest activation over all RFs (trustworthy or not)
+  double w_max = 0.0;  // largest activation above the cutoff (trustworthy or not), else 0
 };
 
 // One RF's prediction as an affine function of the normalized input xn, valid while the model is
@@ -145,7 +161,7 @@ class Lwpr {
   // Means only (cheaper): y.size() == n_out.
   [[nodiscard]] Status predict_mean(std::span<const double> x, std::span<double> y,
                                     double cutoff = kLwprDefaultCutoff) const noexcept;
-  // One output. Precondition: x.size() == n_in, 0 <= out < n_out (not checked).
+  // One output. Preconditions (not checked): configured, x.size() == n_in, 0 <= out < n_out.
   LwprPrediction predict_one(std::span<const double> x, int out,
                              double cutoff = kLwprDefaultCutoff) const noexcept;
   // Means and the Jacobian d y_i / d x_j (jac: n_out*n_in, row-major), in caller units (§4).

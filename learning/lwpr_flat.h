@@ -32,8 +32,11 @@
 
 // Full unrolling of the fixed-size inner loops, so that the host compiler vectorizes the loop
 // over RFs (GCC only vectorizes innermost loops).
-#if defined(__CUDACC__)
+// (Under nvcc the host pass gets no pragma: the frontend rejects GCC's and GCC rejects nvcc's.)
+#if defined(__CUDA_ARCH__)
 #define PI2RH_LWPR_UNROLL _Pragma("unroll")
+#elif defined(__CUDACC__)
+#define PI2RH_LWPR_UNROLL
 #elif defined(__clang__)
 #define PI2RH_LWPR_UNROLL _Pragma("clang loop unroll(full)")
 #elif defined(__GNUC__)

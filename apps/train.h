@@ -1,0 +1,58 @@
+// `pi2rh train`: learn the quadrotor's accelerations with LWPR from the flight logs of lockstep
+// experiments, report the learning curve and the paper's Table 1 (analytic vs LWPR propagation
+// error on held-out flights), and write the model file. Set-up/tool code: allocates, throws.
+#pragma once
+
+#include <cstdint>
+#include <iosfwd>
+#include <string>
+#include <vector>
+
+#include "learning/lwpr.h"
+#include "models/lwpr_dynamics_file.h"
+#include "sim/propagation_error.h"
+
+namespace pi2rh {
+
+struct TrainOptions {
+  std::vector<std::string> log_dirs;  // run folders holding trial_NN.csv
+  std::string out_path;               // model file to write
+  std::string inputs = "roll,pitch,yaw,thrust";  // the paper's input set
+  int epochs = 5;
+  double holdout_fraction = 0.2;      // share of flights (at least one) kept for evaluation
+  std::uint64_t seed = 1;
+  // LWPR settings (learning/lwpr.h); inputs are normalized by their range in the training data.
+  double init_d = 25.0;
+  double init_alpha = 100.0;
+  double w_gen = 0.2;
+  double penalty = 1e-6;
+  bool diag_only = true;
+  bool plots = true;
+};
+
+// A flight log as read back from trial_NN.csv: estimated state (what the station saw), true state,
+// and the command in effect, per 20 ms control step.
+struct LoggedFlight {
+  std::string name;
+  std::vector<double> t_s;
+  std::vector<State> est;
+  std::vector<State> truth;
+  std::vector<Control> cmd;
+  FlightLog as_truth_log() const;
+};
+
+// Reads every trial_*.csv below the given folders; throws std::runtime_error with the file and
+// line on a malformed log.
+std::vector<LoggedFlight> read_flight_logs(const std::vector<std::string>& dirs);
+
+struct TrainReport {
+  int train_flights = 0, holdout_flights = 0;
+  long train_samples = 0, holdout_samples = 0;
+  int rfs[3] = {};
+  double holdout_nmse[3] = {};
+  PropagationErrorTable table1;  // analytic and LWPR on the held-out flights
+};
+
+TrainReport train_lwpr_dynamics(const TrainOptions& opt, std::ostream& out, std::ostream& progress);
+
+}  // namespace pi2rh
