@@ -15,7 +15,7 @@ std::string LockstepConfig::validate() const {
   std::ostringstream e;
   if (task.n_waypoints < 2) e << "the task needs at least 2 waypoints; ";
   if (!(control_period_ms >= 1.0 && control_period_ms <= 1000.0)) e << "control_period_ms must be in [1, 1000]; ";
-  if (!(compute_latency_ms >= 0.0 && compute_latency_ms < control_period_ms * 10)) e << "compute_latency_ms must be in [0, 10 periods); ";
+  if (!(compute_latency_ms >= 0.0 && compute_latency_ms <= 2000.0)) e << "compute_latency_ms must be in [0, 2000]; ";
   if (!(sim_step_ms > 0.0 && sim_step_ms <= control_period_ms)) e << "sim_step_ms must be in (0, control_period_ms]; ";
   if (std::string s = truth.validate(); !s.empty()) e << "truth: " << s << "; ";
   if (std::string s = mocap.validate(); !s.empty()) e << "mocap: " << s << "; ";

@@ -10,6 +10,7 @@
 #include "apps/config_io.h"
 #include "apps/experiment.h"
 #include "apps/train.h"
+#include "learning/lwpr_bench.h"
 #include "control/cpu_optimizer.h"
 #include "models/lwpr_dynamics_file.h"
 
@@ -47,6 +48,13 @@ int run(int argc, char** argv) {
   ben->add_option("--iterations", bench.iterations, "timed iterations per row")->check(CLI::Range(200, 100000))->capture_default_str();
   ben->add_option("--threads", bench.threads, "CPU threads")->check(CLI::Range(1, 256))->capture_default_str();
   ben->add_option("--rollouts", bench.rollouts, "rollout counts to time")->capture_default_str();
+  std::string lwpr_json;
+  std::uint64_t cross_seed = 1;
+  auto* ben_lwpr = ben->add_subcommand("lwpr", "LWPR update and prediction time per call (cross and quadrotor models)");
+  ben_lwpr->add_option("--json", lwpr_json, "also write the table as JSON here");
+  auto* ben_cross = ben->add_subcommand("lwpr-cross", "LWPR accuracy on the 2-D cross benchmark (nMSE, receptive fields)");
+  ben_cross->add_option("--json", lwpr_json, "also write the table as JSON here");
+  ben_cross->add_option("--seed", cross_seed, "sample seed")->capture_default_str();
 
   TrainOptions tr;
   auto* trn = app.add_subcommand("train", "Learn LWPR dynamics from experiment logs; print Table 1");
@@ -100,6 +108,8 @@ int run(int argc, char** argv) {
     }
     return 0;
   }
+  if (ben_lwpr->parsed()) return run_lwpr_speed_bench(std::cout, lwpr_json);
+  if (ben_cross->parsed()) return run_lwpr_cross_benchmark(std::cout, lwpr_json, cross_seed);
   if (ben->parsed()) {
     const Task task = load_task("configs/tasks/paper.yaml");
     run_optimizer_bench(bench, task, std::cout);

@@ -9,8 +9,12 @@
 
 #include "learning/lwpr_internal.h"
 
+// The algorithm keeps the notation of lwpr.md and the paper (D, M, R, SSs2, dJdM, ...), so the
+// lower_case naming check is off in this file.
+// NOLINTBEGIN(readability-identifier-naming)
 namespace pi2rh {
 
+using lwpr_detail::exp_nonpositive;
 using lwpr_detail::rf_block_size;
 using lwpr_detail::RfPtr;
 
@@ -18,7 +22,6 @@ namespace {
 
 constexpr double kUpdateGate = 1e-3;  // only RFs with w > this are updated (lwpr_aux.c)
 constexpr double kInitSumW = 1e-10;   // sum_w and n_data of a new direction (lwpr_aux_init_rf)
-constexpr double kDefaultQmax = 13.815510557964274;  // -2 ln(kLwprDefaultCutoff)
 
 std::size_t idx(int i, int j, int n) {
   return static_cast<std::size_t>(i) * static_cast<std::size_t>(n) + static_cast<std::size_t>(j);
@@ -26,7 +29,7 @@ std::size_t idx(int i, int j, int n) {
 
 // Upper-triangular M with M^T M = D (row-major); false if D is not positive definite.
 bool cholesky_upper(const std::vector<double>& D, int n, std::vector<double>& M) {
-  M.assign(static_cast<std::size_t>(n * n), 0.0);
+  M.assign(static_cast<std::size_t>(n) * static_cast<std::size_t>(n), 0.0);
   for (int i = 0; i < n; ++i) {
     double d = D[idx(i, i, n)];
     for (int k = 0; k < i; ++k) d -= M[idx(k, i, n)] * M[idx(k, i, n)];
@@ -49,23 +52,33 @@ bool all_finite(std::span<const double> v) {
   return true;
 }
 
-// Activation and its first two derivatives with respect to q (lwpr.md §3 step 1).
+// Activations of `count` RFs from their q (in place), in a loop that vectorizes.
+void activations(bool gauss, double* q_to_w, std::size_t count) {
+  if (gauss) {
+    for (std::size_t k = 0; k < count; ++k) q_to_w[k] = exp_nonpositive(-0.5 * q_to_w[k]);
+  } else {
+    for (std::size_t k = 0; k < count; ++k) {
+      const double t = 1.0 - 0.25 * q_to_w[k];
+      q_to_w[k] = t > 0.0 ? t * t : 0.0;
+    }
+  }
+}
+
+// Activation and its first two derivatives with respect to q (lwpr.md §3 step 1); w must be
+// the activation of q as computed by activations().
 struct Kernel {
   double w, dwdq, ddwdqdq;
 };
-Kernel eval_kernel(LwprKernel k, double q) {
-  if (k == LwprKernel::kGaussian) {
-    const double w = std::exp(-0.5 * q);
-    return {w, -0.5 * w, 0.25 * w};
-  }
+Kernel kernel_derivatives(LwprKernel k, double q, double w) {
+  if (k == LwprKernel::kGaussian) return {w, -0.5 * w, 0.25 * w};
   const double t = 1.0 - 0.25 * q;
   if (t < 0.0) return {0.0, 0.0, 0.0};
-  return {t * t, -0.5 * t, 0.125};
+  return {w, -0.5 * t, 0.125};
 }
 
 // Layout of one RF's record in Lwpr::Sub::cache: what prediction needs, contiguously.
 struct CacheLayout {
-  std::size_t d, mean, slope, g, beta0, noise, trust, stride;
+  std::size_t d, mean, slope, g, beta0, noise, trust, n_dirs, stride;
   CacheLayout(int n_in, bool diag) {
     const std::size_t n = static_cast<std::size_t>(n_in);
     d = n;  // the centre comes first
@@ -75,7 +88,8 @@ struct CacheLayout {
     beta0 = g + n * n;
     noise = beta0 + 1;
     trust = noise + 1;
-    stride = trust + 1;
+    n_dirs = trust + 1;
+    stride = n_dirs + 1;
   }
 };
 
@@ -136,43 +150,46 @@ struct PredictSums {
   double sum_w = 0.0, sum_wy = 0.0, sum_wyy = 0.0, sum_conf = 0.0, w_max = 0.0;
 };
 
-// The RF loop of a prediction over cache records (lwpr.md §4).
+// The RF loop of a prediction over cache records (lwpr.md §4), in chunks: distances, then all
+// activations at once (vectorized exp), then the local models of the active RFs.
 template <int N, bool kDiag, bool kConf>
 void predict_records(const double* cache, std::size_t count, const CacheLayout& L, int n_rt,
-                     const double* xn, bool gauss, double q_skip, double cutoff, PredictSums& acc) {
+                     const double* xn, bool gauss, double cutoff, PredictSums& acc) {
   const int n = N > 0 ? N : n_rt;
-  for (std::size_t k = 0; k < count; ++k) {
-    const double* a = cache + k * L.stride;
-    const double q = record_distance<N, kDiag>(a, L, n, xn);
-    if (q > q_skip) continue;
-    double w;
-    if (gauss) {
-      w = std::exp(-0.5 * q);
-    } else {
-      const double t = 1.0 - 0.25 * q;
-      w = t > 0.0 ? t * t : 0.0;
+  constexpr std::size_t kChunk = 32;
+  double wbuf[kChunk];
+  for (std::size_t k0 = 0; k0 < count; k0 += kChunk) {
+    const std::size_t m = std::min(kChunk, count - k0);
+    for (std::size_t kk = 0; kk < m; ++kk) {
+      wbuf[kk] = record_distance<N, kDiag>(cache + (k0 + kk) * L.stride, L, n, xn);
     }
-    if (!(w > cutoff)) continue;
-    acc.w_max = std::max(acc.w_max, w);
-    if (a[L.trust] == 0.0) continue;
-    double xr[N > 0 ? N : kLwprMaxIn];
-    double y = a[L.beta0];
-    for (int i = 0; i < n; ++i) {
-      xr[i] = xn[i] - a[L.mean + static_cast<std::size_t>(i)];
-      y += a[L.slope + static_cast<std::size_t>(i)] * xr[i];
-    }
-    acc.sum_w += w;
-    acc.sum_wy += w * y;
-    if constexpr (kConf) {
-      double v = 0.0;  // sum_r s_r^2 / SSs2_r
-      for (int r = 0; r < n; ++r) {
-        double z = 0.0;
-        for (int i = 0; i < n; ++i) z += a[L.g + static_cast<std::size_t>(r * n + i)] * xr[i];
-        v += z * z;
+    activations(gauss, wbuf, m);
+    for (std::size_t kk = 0; kk < m; ++kk) {
+      const double w = wbuf[kk];
+      if (!(w > cutoff)) continue;
+      acc.w_max = std::max(acc.w_max, w);
+      const double* a = cache + (k0 + kk) * L.stride;
+      if (a[L.trust] == 0.0) continue;
+      double xr[N > 0 ? N : kLwprMaxIn];
+      double y = a[L.beta0];
+      for (int i = 0; i < n; ++i) {
+        xr[i] = xn[i] - a[L.mean + static_cast<std::size_t>(i)];
+        y += a[L.slope + static_cast<std::size_t>(i)] * xr[i];
       }
-      const double s2 = a[L.noise] * (1.0 + w * v);
-      acc.sum_wyy += w * y * y;
-      acc.sum_conf += w * s2;
+      acc.sum_w += w;
+      acc.sum_wy += w * y;
+      if constexpr (kConf) {
+        double v = 0.0;  // sum_r s_r^2 / SSs2_r
+        const int R = static_cast<int>(a[L.n_dirs]);
+        for (int r = 0; r < R; ++r) {
+          double z = 0.0;
+          for (int i = 0; i < n; ++i) z += a[L.g + static_cast<std::size_t>(r * n + i)] * xr[i];
+          v += z * z;
+        }
+        const double s2 = a[L.noise] * (1.0 + w * v);
+        acc.sum_wyy += w * y * y;
+        acc.sum_conf += w * s2;
+      }
     }
   }
 }
@@ -194,6 +211,13 @@ void projection_gradients(const double* U, const double* P, int R, int n_rt, dou
       for (int i = 0; i < n; ++i) gr[i] -= up * gk[i];
     }
   }
+}
+
+double trace_of_D(const LwprRf& rf, int n) {
+  RfPtr<const double> p(rf.v.data(), n);
+  double t = 0.0;
+  for (int i = 0; i < n; ++i) t += p.D[idx(i, i, n)];
+  return t;
 }
 
 // Directions used in prediction: the newest is left out until it has seen more than 2 n_in
@@ -301,18 +325,11 @@ Status Lwpr::configure(const LwprConfig& cfg, std::string* error) {
   if (cfg_.init_alpha_full.empty()) cfg_.init_alpha_full.assign(nn, cfg.init_alpha);
   if (cfg_.norm_in.empty()) cfg_.norm_in.assign(static_cast<std::size_t>(n_in_), 1.0);
   if (cfg_.norm_out.empty()) cfg_.norm_out.assign(static_cast<std::size_t>(n_out_), 1.0);
-  init_D_ = cfg_.init_D_full;
+  init_d_ = cfg_.init_D_full;
   init_alpha_ = cfg_.init_alpha_full;
-  if (!cholesky_upper(init_D_, n_in_, init_M_)) {  // validate() already checked; keep the guard
+  if (!cholesky_upper(init_d_, n_in_, init_m_)) {  // validate() already checked; keep the guard
     if (error) *error = "init_D is not positive definite";
     return Status::kInvalidArgument;
-  }
-  // Gaussian RFs with q beyond this have w below the update gate, 0.1 w_gen and w_prune, so
-  // their exact activation cannot change what update() does.
-  update_q_skip_ = std::numeric_limits<double>::infinity();
-  if (cfg_.kernel == LwprKernel::kGaussian) {
-    const double w_floor = std::min({kUpdateGate, 0.1 * cfg_.w_gen, cfg_.w_prune});
-    update_q_skip_ = -2.0 * std::log(w_floor) * (1.0 + 1e-9) + 1e-9;
   }
   configured_ = true;
   reset();
@@ -361,6 +378,7 @@ void Lwpr::sync_cache(Sub& sub, std::size_t k) const {
   a[L.beta0] = rf.beta0;
   a[L.noise] = p.sum_e_cv2[R - 1] / (p.sum_w[R - 1] - rf.SSp);
   a[L.trust] = 1.0;
+  a[L.n_dirs] = R;
 }
 
 void Lwpr::rebuild_cache() {
@@ -441,14 +459,13 @@ double Lwpr::update_output(int o, const double* xn, double yn) {
       fill(std::false_type{});
     }
   }
+  if (w_scratch_.size() < sub.rfs.size()) w_scratch_.resize(sub.rfs.size());
+  std::copy(q_scratch_.begin(), q_scratch_.begin() + n_rf, w_scratch_.begin());
+  activations(cfg_.kernel == LwprKernel::kGaussian, w_scratch_.data(), sub.rfs.size());
   for (int k = 0; k < n_rf; ++k) {
     LwprRf& rf = sub.rfs[static_cast<std::size_t>(k)];
-    const double q = q_scratch_[static_cast<std::size_t>(k)];
-    if (q > update_q_skip_) {  // w below every threshold that could use it: skip the exp
-      rf.w = 0.0;
-      continue;
-    }
-    const Kernel kr = eval_kernel(cfg_.kernel, q);
+    const Kernel kr = kernel_derivatives(cfg_.kernel, q_scratch_[static_cast<std::size_t>(k)],
+                                         w_scratch_[static_cast<std::size_t>(k)]);
     if (kr.w > w_sec) {
       if (kr.w > w_max) {
         i_sec = i_max;
@@ -492,14 +509,8 @@ double Lwpr::update_output(int o, const double* xn, double yn) {
     // documentation: remove the one with the larger trace(D), i.e. the narrower RF (the C library
     // removes the wider one, marked "TODO ... CHECK" there). As in C, pruning is skipped in a step
     // that added an RF. The gap is filled by the last RF.
-    auto trace = [n](const LwprRf& rf) {
-      RfPtr<const double> p(rf.v.data(), n);
-      double t = 0.0;
-      for (int i = 0; i < n; ++i) t += p.D[i * (n + 1)];
-      return t;
-    };
-    const double tr_max = trace(sub.rfs[static_cast<std::size_t>(i_max)]);
-    const double tr_sec = trace(sub.rfs[static_cast<std::size_t>(i_sec)]);
+    const double tr_max = trace_of_D(sub.rfs[static_cast<std::size_t>(i_max)], n);
+    const double tr_sec = trace_of_D(sub.rfs[static_cast<std::size_t>(i_sec)], n);
     const int victim = tr_max > tr_sec ? i_max : i_sec;
     if (victim != static_cast<int>(sub.rfs.size()) - 1) {
       sub.rfs[static_cast<std::size_t>(victim)] = std::move(sub.rfs.back());
@@ -527,8 +538,8 @@ void Lwpr::init_rf(LwprRf& rf, const LwprRf* templ, const double* xn, double yn)
     rf.beta0 = templ->beta0;
     rf.n_reg = templ->n_reg;
   } else {
-    std::copy(init_D_.begin(), init_D_.end(), p.D);
-    std::copy(init_M_.begin(), init_M_.end(), p.M);
+    std::copy(init_d_.begin(), init_d_.end(), p.D);
+    std::copy(init_m_.begin(), init_m_.end(), p.M);
     std::copy(init_alpha_.begin(), init_alpha_.end(), p.alpha);
     rf.beta0 = yn;
     rf.n_reg = n > 1 ? 2 : 1;
@@ -746,7 +757,7 @@ void Lwpr::update_distance_metric(LwprRf& rf, const double* xn, double w, double
     double max_m = 0.0;
     for (int i = 0; i < n; ++i) max_m = std::max(max_m, std::abs(p.M[i * (n + 1)]));
     for (int i = 0; i < n; ++i) {
-      const std::size_t k = static_cast<std::size_t>(i * (n + 1));
+      const std::size_t k = idx(i, i, n);
       const double m = p.M[k];
       const double dqdM = 2.0 * m * d[i] * d[i];
       const double dwdM = dqdM * dwdq;
@@ -768,7 +779,7 @@ void Lwpr::update_distance_metric(LwprRf& rf, const double* xn, double w, double
       }
     }
     for (int i = 0; i < n; ++i) {
-      const std::size_t k = static_cast<std::size_t>(i * (n + 1));
+      const std::size_t k = idx(i, i, n);
       p.D[k] = p.M[k] * p.M[k];
     }
   } else {
@@ -863,19 +874,11 @@ void Lwpr::predict_output(int o, const double* xn, double cutoff,
   const int n = n_in_;
   const Sub& sub = sub_[static_cast<std::size_t>(o)];
   const bool gauss = cfg_.kernel == LwprKernel::kGaussian;
-  // For the Gaussian, w > cutoff iff q < -2 ln(cutoff): far RFs skip the exp. The margin keeps
-  // the exact test w > cutoff in charge near the boundary.
-  double q_skip = std::numeric_limits<double>::infinity();
-  if (gauss && cutoff > 0.0) {
-    q_skip =
-        (cutoff == kLwprDefaultCutoff ? kDefaultQmax : -2.0 * std::log(cutoff)) * (1.0 + 1e-9) +
-        1e-9;
-  }
   PredictSums acc;
   const CacheLayout L(n, cfg_.diag_only);
   dispatch_dims(n, cfg_.diag_only, [&](auto N, auto diag) {
     predict_records<N.value, diag.value, kWithConf>(sub.cache.data(), sub.rfs.size(), L, n, xn,
-                                                    gauss, q_skip, cutoff, acc);
+                                                    gauss, cutoff, acc);
   });
   const double no = cfg_.norm_out[static_cast<std::size_t>(o)];
   out.sum_w = acc.sum_w;
@@ -970,7 +973,9 @@ Status Lwpr::predict_jacobian(std::span<const double> x, std::span<double> y, st
         Dd[i] = t;
         q += d[i] * t;
       }
-      const Kernel kr = eval_kernel(cfg_.kernel, q);
+      double wq = q;
+      activations(cfg_.kernel == LwprKernel::kGaussian, &wq, 1);
+      const Kernel kr = kernel_derivatives(cfg_.kernel, q, wq);
       if (!(kr.w > cutoff)) continue;
       const int R = used_directions(p.n_data, rf.n_reg, n);
       double g[kLwprMaxIn * kLwprMaxIn];
@@ -1072,11 +1077,14 @@ std::vector<LwprLinearRf> Lwpr::linear_rfs(int out) const {
 }
 
 namespace {
+// Bitwise on purpose (NaN payloads and signed zeros count as differences).
+// NOLINTBEGIN(bugprone-suspicious-memory-comparison)
 bool bits_equal(const std::vector<double>& a, const std::vector<double>& b) {
   return a.size() == b.size() &&
          (a.empty() || std::memcmp(a.data(), b.data(), a.size() * sizeof(double)) == 0);
 }
 bool bits_equal(double a, double b) { return std::memcmp(&a, &b, sizeof(double)) == 0; }
+// NOLINTEND(bugprone-suspicious-memory-comparison)
 }  // namespace
 
 bool Lwpr::same_state(const Lwpr& o) const {
@@ -1094,7 +1102,7 @@ bool Lwpr::same_state(const Lwpr& o) const {
       !bits_equal(a.norm_out, b.norm_out) || a.update_D != b.update_D || a.kernel != b.kernel) {
     return false;
   }
-  if (!bits_equal(init_D_, o.init_D_) || !bits_equal(init_M_, o.init_M_) ||
+  if (!bits_equal(init_d_, o.init_d_) || !bits_equal(init_m_, o.init_m_) ||
       !bits_equal(init_alpha_, o.init_alpha_) || n_data_ != o.n_data_ ||
       !bits_equal(mean_x_, o.mean_x_) || !bits_equal(var_x_, o.var_x_) ||
       sub_.size() != o.sub_.size()) {
@@ -1116,3 +1124,4 @@ bool Lwpr::same_state(const Lwpr& o) const {
 }
 
 }  // namespace pi2rh
+// NOLINTEND(readability-identifier-naming)

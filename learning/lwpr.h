@@ -22,9 +22,10 @@
 //  4. sum_w is discounted inside the regression step (C; the value used is the same);
 //  5. an RF is trustworthy once n_data[0] > 2 n_in (C);
 //  6. pruning is skipped in a step that added an RF (C).
-// Other choices: for n_in = 1 while the only direction is untrusted, e_cv is ymz (C reads e_cv[-1]);
-// the model's input statistics use Welford's exact variance; predictions use a per-RF cache of the
-// affine local model (the C library caches slopes too), rebuilt after every change of the RF.
+// Other choices: for n_in = 1 while the only direction is untrusted, e_cv is ymz (C reads
+// e_cv[-1]); the model's input statistics use Welford's exact variance; predictions use a per-RF
+// cache of the affine local model (the C library caches slopes too), rebuilt after every change of
+// the RF.
 //
 // Known behaviour of the algorithm (also of the reference): the first update of a new RF carries
 // no spread, which leaves the PLS directions nearly parallel; u adapts slowly (lambda_slow), so
@@ -53,6 +54,9 @@ enum class LwprKernel : int {
 };
 
 // Model parameters (§1); defaults are those of lwpr_init_model() in the reference library.
+// Names keep the reference's spelling (init_D, init_S2, update_D, ...) so that configs and the
+// model files map one to one onto lwpr.md; the lower_case naming check is silenced for them.
+// NOLINTBEGIN(readability-identifier-naming)
 struct LwprConfig {
   int n_in = 1;
   int n_out = 1;
@@ -83,6 +87,7 @@ struct LwprConfig {
   // Empty string when valid, else what is wrong (first problem found).
   [[nodiscard]] std::string validate() const;
 };
+// NOLINTEND(readability-identifier-naming)
 
 // Prediction of one output, in output units.
 struct LwprPrediction {
@@ -103,6 +108,7 @@ struct LwprPrediction {
 // not updated (U, P fixed): y_k(xn) = beta0 + slope . (xn - mean_x), and
 // sum_r s_r^2 / SSs2_r = (xn - mean_x)^T Q (xn - mean_x), Q = G^T G, G = var_factor (rows).
 // Local predictive variance: s2_k = noise_scale * (1 + w_k * that quadratic form).
+// NOLINTBEGIN(readability-identifier-naming)
 struct LwprLinearRf {
   std::vector<double> center;      // n_in
   std::vector<double> metric_M;    // n_in*n_in row-major upper-triangular, D = M^T M
@@ -113,6 +119,7 @@ struct LwprLinearRf {
   double noise_scale = 0.0;  // sum_e_cv2 / (sum_w - SSp) of the last direction used
   int n_dirs = 0;            // PLS directions used in prediction
 };
+// NOLINTEND(readability-identifier-naming)
 
 class LwprFileError : public std::runtime_error {
  public:
@@ -120,7 +127,8 @@ class LwprFileError : public std::runtime_error {
 };
 
 // Per-RF state (§2). The numeric state lives in one block of doubles whose layout depends on n_in
-// only (see lwpr.cc); it is exposed read-only through Lwpr::rf_info().
+// only (see lwpr.cc); it is exposed read-only through Lwpr::rf_info(). Reference names (SSp).
+// NOLINTBEGIN(readability-identifier-naming)
 struct LwprRf {
   int n_reg = 0;
   bool trustworthy = false;
@@ -130,14 +138,17 @@ struct LwprRf {
   double w = 0.0;  // activation at the last update
   std::vector<double> v;
 };
+// NOLINTEND(readability-identifier-naming)
 
 // Copy of one RF's main quantities, for tests and tools (allocates).
+// NOLINTBEGIN(readability-identifier-naming)
 struct LwprRfInfo {
   std::vector<double> c, D, M, alpha, mean_x, beta, SSs2, n_data, lambda;
   double beta0 = 0.0;
   int n_reg = 0;
   bool trustworthy = false;
 };
+// NOLINTEND(readability-identifier-naming)
 
 class Lwpr {
  public:
@@ -193,8 +204,10 @@ class Lwpr {
   bool same_state(const Lwpr& other) const;
 
   // Model files. Binary: little-endian, magic, version, CRC-32; an exact round trip of the whole
-  // state. Text: "%.17g" numbers, also exact. Readers throw LwprFileError on a truncated, corrupt,
-  // foreign or newer-version file and never return a partly read model.
+  // state. Text: one "name values" line per field, shortest round-trip decimals (std::to_chars),
+  // also exact (no checksum: the text form is meant to be read and diffed). Readers throw
+  // LwprFileError on a truncated, corrupt, foreign or newer-version file and never return a
+  // partly read model.
   static constexpr std::uint32_t kBinaryVersion = 1;
   static constexpr std::uint32_t kTextVersion = 1;
   std::vector<std::uint8_t> to_bytes() const;
@@ -231,20 +244,19 @@ class Lwpr {
   void sync_cache(Sub& sub, std::size_t k) const;
   void rebuild_cache();
   template <bool kWithConf>
-  void predict_output(int o, const double* xn, double cutoff, LwprPrediction& p) const noexcept;
+  void predict_output(int o, const double* xn, double cutoff, LwprPrediction& out) const noexcept;
 
   LwprConfig cfg_;
   bool configured_ = false;
   int n_in_ = 0;
   int n_out_ = 0;
-  std::vector<double> init_D_;      // n_in*n_in row-major
-  std::vector<double> init_M_;      // upper Cholesky factor of init_D_
+  std::vector<double> init_d_;      // init_D, n_in*n_in row-major
+  std::vector<double> init_m_;      // upper Cholesky factor M of init_D (D = M^T M)
   std::vector<double> init_alpha_;  // n_in*n_in
   std::uint64_t n_data_ = 0;
   std::vector<double> mean_x_, var_x_;
   std::vector<Sub> sub_;
-  std::vector<double> q_scratch_;  // update() only
-  double update_q_skip_ = 0.0;
+  std::vector<double> q_scratch_, w_scratch_;  // update() only
 };
 
 }  // namespace pi2rh

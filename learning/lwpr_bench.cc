@@ -214,17 +214,17 @@ LwprCrossResult lwpr_cross_epochs(std::uint64_t seed, int n_epochs, std::ostream
   Lwpr m = make_model(c);
   Rng rng(seed);
   constexpr int kN = 500;
-  std::vector<std::array<double, 2>> X(kN);
-  std::vector<double> Y(kN);
+  std::vector<std::array<double, 2>> xs(kN);
+  std::vector<double> ys(kN);
   for (int i = 0; i < kN; ++i) {
-    X[static_cast<std::size_t>(i)] = {rng.uniform(-1.0, 1.0), rng.uniform(-1.0, 1.0)};
-    Y[static_cast<std::size_t>(i)] =
-        lwpr_cross_function(X[static_cast<std::size_t>(i)][0], X[static_cast<std::size_t>(i)][1]) +
-        0.1 * rng.normal();
+    xs[static_cast<std::size_t>(i)] = {rng.uniform(-1.0, 1.0), rng.uniform(-1.0, 1.0)};
+    ys[static_cast<std::size_t>(i)] = lwpr_cross_function(xs[static_cast<std::size_t>(i)][0],
+                                                          xs[static_cast<std::size_t>(i)][1]) +
+                                      0.1 * rng.normal();
   }
-  const double ymean = std::accumulate(Y.begin(), Y.end(), 0.0) / kN;
+  const double ymean = std::accumulate(ys.begin(), ys.end(), 0.0) / kN;
   double yvar = 0.0;
-  for (double y : Y) yvar += (y - ymean) * (y - ymean) / kN;
+  for (double y : ys) yvar += (y - ymean) * (y - ymean) / kN;
   std::vector<int> order(kN);
   std::iota(order.begin(), order.end(), 0);
   LwprCrossResult r;
@@ -234,10 +234,10 @@ LwprCrossResult lwpr_cross_epochs(std::uint64_t seed, int n_epochs, std::ostream
     double sse = 0.0;
     for (int i : order) {
       double yp = 0.0;
-      must(m.update(X[static_cast<std::size_t>(i)],
-                    std::span<const double>(&Y[static_cast<std::size_t>(i)], 1),
+      must(m.update(xs[static_cast<std::size_t>(i)],
+                    std::span<const double>(&ys[static_cast<std::size_t>(i)], 1),
                     std::span<double>(&yp, 1)));
-      sse += (Y[static_cast<std::size_t>(i)] - yp) * (Y[static_cast<std::size_t>(i)] - yp);
+      sse += (ys[static_cast<std::size_t>(i)] - yp) * (ys[static_cast<std::size_t>(i)] - yp);
     }
     if (progress) {
       *progress << "  cross (b) epoch " << std::setw(2) << e + 1 << "  #data " << std::setw(6)
@@ -266,19 +266,19 @@ LwprHeteroResult lwpr_hetero_1d(std::uint64_t seed, int n_epochs, std::ostream* 
   Lwpr m = make_model(c);
   Rng rng(seed);
   constexpr int kN = 500;
-  std::vector<double> X(kN), Y(kN);
+  std::vector<double> xs(kN), ys(kN);
   for (int i = 0; i < kN; ++i) {
-    X[static_cast<std::size_t>(i)] = rng.uniform(0.0, 10.0);
-    Y[static_cast<std::size_t>(i)] =
-        f(X[static_cast<std::size_t>(i)]) + 0.1 * rng.normal() * X[static_cast<std::size_t>(i)];
+    xs[static_cast<std::size_t>(i)] = rng.uniform(0.0, 10.0);
+    ys[static_cast<std::size_t>(i)] =
+        f(xs[static_cast<std::size_t>(i)]) + 0.1 * rng.normal() * xs[static_cast<std::size_t>(i)];
   }
   std::vector<int> order(kN);
   std::iota(order.begin(), order.end(), 0);
   for (int e = 0; e < n_epochs; ++e) {
     shuffle(order, rng);
     for (int i : order) {
-      must(m.update(std::span<const double>(&X[static_cast<std::size_t>(i)], 1),
-                    std::span<const double>(&Y[static_cast<std::size_t>(i)], 1)));
+      must(m.update(std::span<const double>(&xs[static_cast<std::size_t>(i)], 1),
+                    std::span<const double>(&ys[static_cast<std::size_t>(i)], 1)));
     }
     if (progress && (e + 1) % 5 == 0) {
       *progress << "  1-D (c) epoch " << std::setw(2) << e + 1 << "  #RFs " << m.num_rfs(0) << '\n';
@@ -392,15 +392,15 @@ volatile float g_sink_f = 0.0f;
 // Median over batches of the time per call, in nanoseconds.
 template <class F>
 double median_ns(F&& call, int calls_per_batch, int batches) {
-  using clock = std::chrono::steady_clock;
+  using Clock = std::chrono::steady_clock;
   for (int i = 0; i < calls_per_batch; ++i) call(i);  // warm-up
   std::vector<double> per_call;
   per_call.reserve(static_cast<std::size_t>(batches));
   int k = 0;
   for (int b = 0; b < batches; ++b) {
-    const auto t0 = clock::now();
+    const auto t0 = Clock::now();
     for (int i = 0; i < calls_per_batch; ++i) call(k++);
-    per_call.push_back(std::chrono::duration<double, std::nano>(clock::now() - t0).count() /
+    per_call.push_back(std::chrono::duration<double, std::nano>(Clock::now() - t0).count() /
                        calls_per_batch);
   }
   std::nth_element(per_call.begin(), per_call.begin() + batches / 2, per_call.end());
@@ -522,14 +522,23 @@ int run_lwpr_speed_bench(std::ostream& out, const std::string& json_path) {
 
   std::ostringstream t;
   t << std::fixed << std::setprecision(3);
-  t << "LWPR speed, median time per call in microseconds (all outputs per call)\n";
+  t << "LWPR speed: median time per call in microseconds, a call covers all outputs\n";
   t << "model                  n_in n_out  RFs    update  predict  pred_mean  flat_mean  "
        "flat_var\n";
+  auto line = [&t](const std::string& name, const SpeedRow& r, double div, bool head) {
+    t << std::left << std::setw(22) << name << std::right;
+    if (head) {
+      t << std::setw(5) << r.n_in << std::setw(6) << r.n_out << std::setw(5) << r.n_rf;
+    } else {
+      t << std::setw(16) << "";
+    }
+    t << std::setw(10) << r.update_ns / div / 1e3 << std::setw(9) << r.predict_ns / div / 1e3
+      << std::setw(11) << r.predict_mean_ns / div / 1e3 << std::setw(11)
+      << r.flat_mean_ns / div / 1e3 << std::setw(10) << r.flat_var_ns / div / 1e3 << '\n';
+  };
   for (const SpeedRow& r : rows) {
-    t << std::left << std::setw(22) << r.name << std::right << std::setw(5) << r.n_in
-      << std::setw(6) << r.n_out << std::setw(5) << r.n_rf << std::setw(10) << r.update_ns / 1e3
-      << std::setw(9) << r.predict_ns / 1e3 << std::setw(11) << r.predict_mean_ns / 1e3
-      << std::setw(11) << r.flat_mean_ns / 1e3 << std::setw(10) << r.flat_var_ns / 1e3 << '\n';
+    line(r.name, r, 1.0, true);
+    if (r.n_out > 1) line("  per output", r, r.n_out, false);
   }
   t << "targets: prediction <= " << kTargetPredictNs / 1e3
     << " us, update <= " << kTargetUpdateNs / 1e3 << " us\n";

@@ -6,8 +6,8 @@
 //
 // Why no PLS at prediction time: with U and P fixed, each RF's prediction is affine in the input,
 // y_k = beta0 + b . (xn - mean_x) with b the exact slope, and sum_r s_r^2/SSs2_r is a quadratic
-// form (xn - mean_x)^T Q (xn - mean_x). We export the upper-triangular factor T of Q = T^T T (from
-// a QR of the scaled projection gradients), so the form is |T (xn - mean_x)|^2 >= 0.
+// form (xn - mean_x)^T Q (xn - mean_x). We export the upper-triangular factor T of Q = T^T T (a
+// Givens QR of the scaled projection gradients), so the form is |T (xn - mean_x)|^2 >= 0.
 //
 // Semantics equal Lwpr::predict (same RFs: trustworthy ones with w > cutoff), in float:
 //   mean = sum_k w_k y_k / sum_k w_k,
@@ -66,9 +66,10 @@ struct LwprFlat {
   float inv_norm_in[MaxIn];  // unused inputs: 0
   float norm_out[MaxOut];
   int n_rf[MaxOut];
-  // Unused inputs and RFs are zero.
-  float c[MaxOut][MaxIn][MaxRf];  // centre, normalized input
-  float m[MaxOut][kTri][MaxRf];   // upper-triangular M, D = M^T M
+  // Unused inputs and RFs must be zero (export_lwpr_flat zeroes them): the host path evaluates
+  // RFs in blocks of 16 and masks the ones beyond n_rf. Rows are 64-byte aligned for SIMD loads.
+  alignas(64) float c[MaxOut][MaxIn][MaxRf];  // centre, normalized input
+  float m[MaxOut][kTri][MaxRf];               // upper-triangular M, D = M^T M
   float mean_x[MaxOut][MaxIn][MaxRf];
   float slope[MaxOut][MaxIn][MaxRf];  // d y_k / d xn
   float beta0[MaxOut][MaxRf];
@@ -258,25 +259,25 @@ PI2RH_HD void lwpr_flat_normalize(const LwprFlat<I, O, R>& f, const float* x, fl
 template <int I, int O, int R>
 PI2RH_HD float lwpr_flat_predict_blocked(const LwprFlat<I, O, R>& f, int o, const float* xn,
                                          float* mean, float* var) {
-  using namespace lwpr_flat_detail;
+  namespace d = lwpr_flat_detail;
   if (f.kernel == 1) {
-    return var ? predict_blocked_k<true, true>(f, o, xn, mean, var)
-               : predict_blocked_k<true, false>(f, o, xn, mean, var);
+    return var ? d::predict_blocked_k<true, true>(f, o, xn, mean, var)
+               : d::predict_blocked_k<true, false>(f, o, xn, mean, var);
   }
-  return var ? predict_blocked_k<false, true>(f, o, xn, mean, var)
-             : predict_blocked_k<false, false>(f, o, xn, mean, var);
+  return var ? d::predict_blocked_k<false, true>(f, o, xn, mean, var)
+             : d::predict_blocked_k<false, false>(f, o, xn, mean, var);
 }
 
 template <int I, int O, int R>
 PI2RH_HD float lwpr_flat_predict_fused(const LwprFlat<I, O, R>& f, int o, const float* xn,
                                        float* mean, float* var) {
-  using namespace lwpr_flat_detail;
+  namespace d = lwpr_flat_detail;
   if (f.kernel == 1) {
-    return var ? predict_fused_k<true, true>(f, o, xn, mean, var)
-               : predict_fused_k<true, false>(f, o, xn, mean, var);
+    return var ? d::predict_fused_k<true, true>(f, o, xn, mean, var)
+               : d::predict_fused_k<true, false>(f, o, xn, mean, var);
   }
-  return var ? predict_fused_k<false, true>(f, o, xn, mean, var)
-             : predict_fused_k<false, false>(f, o, xn, mean, var);
+  return var ? d::predict_fused_k<false, true>(f, o, xn, mean, var)
+             : d::predict_fused_k<false, false>(f, o, xn, mean, var);
 }
 
 template <int I, int O, int R>
@@ -289,7 +290,9 @@ PI2RH_HD float lwpr_flat_predict_one(const LwprFlat<I, O, R>& f, int o, const fl
 #endif
 }
 
-// All outputs at a raw input x (n_in values): mean[n_out], var[n_out] or null.
+// All outputs at a raw input x (n_in values): mean[n_out], var[n_out] or null. Where no RF is
+// active var is kLwprFlatNoSupport (1e20): a rollout that samples sqrt(var) noise must clamp it or
+// check support with lwpr_flat_predict_one, which returns the weight sum.
 template <int I, int O, int R>
 PI2RH_HD void lwpr_flat_predict(const LwprFlat<I, O, R>& f, const float* x, float* mean,
                                 float* var) {

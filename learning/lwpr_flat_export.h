@@ -16,23 +16,27 @@ namespace pi2rh {
 
 namespace lwpr_flat_detail {
 
-// Rotates the rows of G (rows x n, row-major) with Givens rotations into upper-trapezoidal form;
-// G^T G is unchanged. Afterwards rows >= min(rows, n) are zero.
-inline void triangularize(std::vector<double>& G, int rows, int n) {
+inline std::size_t at(int i, int j, int n) {
+  return static_cast<std::size_t>(i) * static_cast<std::size_t>(n) + static_cast<std::size_t>(j);
+}
+
+// Rotates the rows of g (rows x n, row-major) with Givens rotations into upper-trapezoidal form;
+// g^T g is unchanged. Afterwards rows >= min(rows, n) are zero.
+inline void triangularize(std::vector<double>& g, int rows, int n) {
   for (int j = 0; j < n && j < rows; ++j) {
     for (int i = j + 1; i < rows; ++i) {
-      const double a = G[static_cast<std::size_t>(j * n + j)];
-      const double b = G[static_cast<std::size_t>(i * n + j)];
+      const double a = g[at(j, j, n)];
+      const double b = g[at(i, j, n)];
       if (b == 0.0) continue;
       const double rr = std::hypot(a, b);
       const double cs = a / rr, sn = b / rr;
       for (int k = 0; k < n; ++k) {
-        const double gj = G[static_cast<std::size_t>(j * n + k)];
-        const double gi = G[static_cast<std::size_t>(i * n + k)];
-        G[static_cast<std::size_t>(j * n + k)] = cs * gj + sn * gi;
-        G[static_cast<std::size_t>(i * n + k)] = -sn * gj + cs * gi;
+        const double gj = g[at(j, k, n)];
+        const double gi = g[at(i, k, n)];
+        g[at(j, k, n)] = cs * gj + sn * gi;
+        g[at(i, k, n)] = -sn * gj + cs * gi;
       }
-      G[static_cast<std::size_t>(i * n + j)] = 0.0;
+      g[at(i, j, n)] = 0.0;
     }
   }
 }
@@ -82,14 +86,14 @@ template <int I, int O, int R>
     for (std::size_t kk = 0; kk < list.size(); ++kk) {
       const int k = static_cast<int>(kk);
       const LwprLinearRf& rf = list[kk];
-      std::vector<double> T = rf.var_factor;
-      lwpr_flat_detail::triangularize(T, n, n);
+      std::vector<double> tri_factor = rf.var_factor;  // becomes T with T^T T = Q
+      lwpr_flat_detail::triangularize(tri_factor, n, n);
       int tri = 0;
       for (int i = 0; i < I; ++i) {
         for (int j = i; j < I; ++j, ++tri) {
           if (i < n && j < n) {
-            out.m[o][tri][k] = static_cast<float>(rf.metric_M[static_cast<std::size_t>(i * n + j)]);
-            out.t[o][tri][k] = static_cast<float>(T[static_cast<std::size_t>(i * n + j)]);
+            out.m[o][tri][k] = static_cast<float>(rf.metric_M[lwpr_flat_detail::at(i, j, n)]);
+            out.t[o][tri][k] = static_cast<float>(tri_factor[lwpr_flat_detail::at(i, j, n)]);
           }
         }
       }

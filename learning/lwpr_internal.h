@@ -4,7 +4,9 @@
 // come first so one RF's prediction touches one contiguous stretch of memory.
 #pragma once
 
+#include <bit>
 #include <cstddef>
+#include <cstdint>
 
 namespace pi2rh::lwpr_detail {
 
@@ -56,7 +58,9 @@ constexpr std::size_t rf_field_offset(int f, int n) {
 
 constexpr std::size_t rf_block_size(int n) { return rf_field_offset(kNumRfFields, n); }
 
-// Typed pointers into one RF block (T = double or const double).
+// Typed pointers into one RF block (T = double or const double). Member names are the
+// reference's symbols (D, U, P, SSs2, ...).
+// NOLINTBEGIN(readability-identifier-naming)
 template <class T>
 struct RfPtr {
   T *c, *D, *mean_x, *U, *P, *beta, *SSs2, *n_data, *sum_w, *sum_e_cv2, *var_x, *M, *alpha, *b, *hm,
@@ -94,5 +98,35 @@ struct RfPtr {
     s = take(nn);
   }
 };
+// NOLINTEND(readability-identifier-naming)
+
+// exp(x) for x <= 0, within about 2 ulp of std::exp (results below exp(-708) are clamped to
+// it, where activations are 0 for every purpose). Branch-free, so loops over RFs vectorize:
+// round-to-nearest via the 1.5 * 2^52 shift, Cody-Waite reduction with fdlibm's split of ln 2, a
+// degree-13 Taylor polynomial on |r| <= ln2 / 2 (truncation < 4e-18 relative), exact scaling.
+inline double exp_nonpositive(double x) {
+  x = x < -708.0 ? -708.0 : x;
+  constexpr double kShift = 0x1.8p52;
+  const double t = x * 1.4426950408889634 + kShift;
+  const double nd = t - kShift;
+  const std::int64_t ni = std::bit_cast<std::int64_t>(t) - std::bit_cast<std::int64_t>(kShift);
+  double r = x - nd * 6.93147180369123816490e-01;
+  r -= nd * 1.90821492927058770002e-10;
+  double p = 1.0 / 6227020800.0;
+  p = p * r + 1.0 / 479001600.0;
+  p = p * r + 1.0 / 39916800.0;
+  p = p * r + 1.0 / 3628800.0;
+  p = p * r + 1.0 / 362880.0;
+  p = p * r + 1.0 / 40320.0;
+  p = p * r + 1.0 / 5040.0;
+  p = p * r + 1.0 / 720.0;
+  p = p * r + 1.0 / 120.0;
+  p = p * r + 1.0 / 24.0;
+  p = p * r + 1.0 / 6.0;
+  p = p * r + 0.5;
+  p = p * r + 1.0;
+  p = p * r + 1.0;
+  return p * std::bit_cast<double>(static_cast<std::uint64_t>(ni + 1023) << 52);
+}
 
 }  // namespace pi2rh::lwpr_detail

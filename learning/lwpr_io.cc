@@ -76,8 +76,8 @@ struct BinWriter {
 
 struct BinReader {
   static constexpr bool kReading = true;
-  const std::uint8_t* p;
-  std::size_t n;
+  const std::uint8_t* p = nullptr;
+  std::size_t n = 0;
   std::size_t pos = 0;
   std::uint64_t get(int bytes, const char* name) {
     if (n - pos < static_cast<std::size_t>(bytes)) {
@@ -212,27 +212,27 @@ struct LwprIo {
     std::uint32_t n_in = static_cast<std::uint32_t>(c.n_in),
                   n_out = static_cast<std::uint32_t>(c.n_out);
     std::uint32_t kernel = static_cast<std::uint32_t>(c.kernel);
-    std::uint32_t diag_only = c.diag_only, meta = c.meta, update_D = c.update_D;
+    std::uint32_t diag_only = c.diag_only, meta = c.meta, update_d_flag = c.update_D;
     a.u32("n_in", n_in);
     a.u32("n_out", n_out);
     a.u32("kernel", kernel);
     a.u32("diag_only", diag_only);
     a.u32("meta", meta);
-    a.u32("update_D", update_D);
+    a.u32("update_D", update_d_flag);
     if constexpr (A::kReading) {
       if (n_in < 1 || n_in > static_cast<std::uint32_t>(kLwprMaxIn)) {
         fail("n_in = " + std::to_string(n_in) + " out of range");
       }
       if (n_out < 1 || n_out > 1024) fail("n_out = " + std::to_string(n_out) + " out of range");
       if (kernel > 1) fail("unknown kernel " + std::to_string(kernel));
-      if (diag_only > 1 || meta > 1 || update_D > 1) fail("a flag is neither 0 nor 1");
+      if (diag_only > 1 || meta > 1 || update_d_flag > 1) fail("a flag is neither 0 nor 1");
       c = LwprConfig{};
       c.n_in = static_cast<int>(n_in);
       c.n_out = static_cast<int>(n_out);
       c.kernel = static_cast<LwprKernel>(kernel);
       c.diag_only = diag_only != 0;
       c.meta = meta != 0;
-      c.update_D = update_D != 0;
+      c.update_D = update_d_flag != 0;
       c.init_D_full.resize(static_cast<std::size_t>(n_in) * n_in);
       c.init_alpha_full.resize(static_cast<std::size_t>(n_in) * n_in);
       c.norm_in.resize(n_in);

@@ -47,9 +47,9 @@ PI2RH_HD void lwpr_features(const LwprInputSet& s, const float* x, const float* 
   }
 }
 
-// Flat capacities: 4 inputs for the paper's set, 8 for extended sets; 64 RFs per output.
-using LwprFlatQuad4 = LwprFlat<4, 3, 64>;
-using LwprFlatQuad8 = LwprFlat<8, 3, 64>;
+// Flat capacities: 4 inputs for the paper's set, 8 for extended sets; 128 RFs per output.
+using LwprFlatQuad4 = LwprFlat<4, 3, 128>;
+using LwprFlatQuad8 = LwprFlat<8, 3, 128>;
 
 template <class Flat>
 struct LwprModelT {
@@ -60,11 +60,26 @@ struct LwprModelT {
 
   PI2RH_HD const QuadParams& params() const { return p; }
 
-  // Mean (and, when var is not null, variance) of the three accelerations at (x, u).
-  PI2RH_HD void acceleration(const float* x, const float* u, float mean[3], float* var) const {
+  // Where no receptive field supports the input (sum of weights 0: outside the training data)
+  // the analytic acceleration stands in, with this variance ((m/s^2)^2), rather than LWPR's
+  // zero mean and 1e20 variance.
+  static constexpr float kUnsupportedVariance = 4.0f;
+
+  // Mean (and, when var is not null, variance) of the three accelerations at (x, u); prior holds
+  // the analytic model's accelerations.
+  PI2RH_HD void acceleration(const float* x, const float* u, const float prior[3], float mean[3],
+                             float* var) const {
     float in[Flat::kMaxIn] = {};
     lwpr_features(inputs, x, u, in);
-    lwpr_flat_predict(*flat, in, mean, var);
+    float xn[Flat::kMaxIn];
+    lwpr_flat_normalize(*flat, in, xn);
+    for (int o = 0; o < 3; ++o) {
+      float v = 0.f;
+      const float sum_w = lwpr_flat_predict_one(*flat, o, xn, &mean[o], var ? &v : nullptr);
+      const bool supported = sum_w > 0.f;
+      mean[o] = supported ? mean[o] : prior[o];
+      if (var) var[o] = supported ? v : kUnsupportedVariance;
+    }
   }
 
   PI2RH_HD void step(float x[kStateDim], const float u[kControlDim], float dt_s,
@@ -72,8 +87,9 @@ struct LwprModelT {
     float xdot[kStateDim];
     rigid_body_derivative<float>(x, u, u[kThrust], p.mass_kg, p.gravity_m_s2, p.rate_gain_per_s,
                                  nullptr, xdot);
+    const float prior[3] = {xdot[kVx], xdot[kVy], xdot[kVz]};
     float a[3], v[3];
-    acceleration(x, u, a, noise ? v : nullptr);
+    acceleration(x, u, prior, a, noise ? v : nullptr);
     if (noise) {
       for (int i = 0; i < 3; ++i) a[i] += sqrtf(v[i] > 0.f ? v[i] : 0.f) * noise[i];
     }

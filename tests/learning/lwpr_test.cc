@@ -1,6 +1,7 @@
 #include "learning/lwpr.h"
 
 #include <atomic>
+#include <bit>
 #include <cmath>
 #include <cstdlib>
 #include <cstring>
@@ -19,6 +20,7 @@
 #include "learning/lwpr_bench.h"
 #include "learning/lwpr_flat.h"
 #include "learning/lwpr_flat_export.h"
+#include "learning/lwpr_internal.h"
 
 // Counting global allocator: predictions must not change the count. GCC 12 flags free() inside a
 // replaced operator delete once both are inlined (-Wmismatched-new-delete); the pairing is
@@ -95,7 +97,9 @@ std::vector<std::vector<double>> random_points(int n, int dim, double lo, double
   return pts;
 }
 
-bool same_bits(double a, double b) { return std::memcmp(&a, &b, sizeof a) == 0; }
+bool same_bits(double a, double b) {
+  return std::bit_cast<std::uint64_t>(a) == std::bit_cast<std::uint64_t>(b);
+}
 
 // Quadrotor-like data (as the speed benchmark): roll, pitch, yaw, thrust -> accelerations.
 void train_quad(Lwpr& m, int n, std::uint64_t seed) {
@@ -664,6 +668,7 @@ TEST_CASE("concurrent predictions give the single-threaded answers") {
   constexpr int kThreads = 4;
   std::vector<int> mismatches(kThreads, 0);
   std::vector<std::thread> threads;
+  threads.reserve(kThreads);
   for (int t = 0; t < kThreads; ++t) {
     threads.emplace_back([&, t] {
       for (int rep = 0; rep < 5; ++rep) {
@@ -804,6 +809,17 @@ TEST_CASE("flat export refuses models beyond its capacity") {
   CHECK(err.find("inputs") != std::string::npos);
   Lwpr unconfigured;
   CHECK(export_lwpr_flat(unconfigured, *narrow, &err) == Status::kInvalidArgument);
+}
+
+TEST_CASE("the double exp of the activations matches std::exp to a few ulp") {
+  double max_rel = 0.0;
+  for (double a = -700.0; a <= 0.0; a += 0.0137) {
+    const double ref = std::exp(a);
+    max_rel = std::max(max_rel, std::abs(lwpr_detail::exp_nonpositive(a) - ref) / ref);
+  }
+  CHECK(max_rel < 5e-16);  // about 2 ulp
+  CHECK(lwpr_detail::exp_nonpositive(0.0) == 1.0);
+  CHECK(lwpr_detail::exp_nonpositive(-1e6) > 0.0);  // clamped, never NaN or negative
 }
 
 TEST_CASE("flat exp matches the library exp to float precision") {

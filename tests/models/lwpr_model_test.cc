@@ -1,0 +1,119 @@
+// The LWPR-learned dynamics model: trained on the analytic model's accelerations it must
+// reproduce the analytic model; model files round-trip and reject damage.
+#include "models/lwpr_model.h"
+
+#include <doctest/doctest.h>
+
+#include <cmath>
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+#include <random>
+
+#include "models/analytic_model.h"
+#include "models/lwpr_dynamics_file.h"
+
+namespace pi2rh {
+namespace {
+
+LwprDynamics train_on_analytic(int samples) {
+  LwprDynamics d;
+  LwprConfig c;
+  c.n_in = 4;
+  c.n_out = 3;
+  c.init_D_spherical = 8.0;  // ~30 RFs per output: fits the cos(phi)cos(theta) curvature
+  c.init_alpha = 50.0;
+  c.w_gen = 0.2;
+  c.norm_in = {1.0, 1.0, 1.0, 0.2};
+  REQUIRE(d.model.configure(c) == Status::kOk);
+  AnalyticModel m;
+  std::mt19937_64 rng(11);
+  std::uniform_real_distribution<double> ang(-0.4, 0.4), thr(0.2, 0.4);
+  for (int i = 0; i < samples; ++i) {
+    float x[kStateDim] = {};
+    float u[kControlDim] = {};
+    x[kRoll] = static_cast<float>(ang(rng));
+    x[kPitch] = static_cast<float>(ang(rng));
+    x[kYaw] = static_cast<float>(ang(rng));
+    u[kThrust] = static_cast<float>(thr(rng));
+    float xd[kStateDim];
+    m.derivative(x, u, xd);
+    const double in[4] = {x[kRoll], x[kPitch], x[kYaw], u[kThrust]};
+    const double out[3] = {xd[kVx], xd[kVy], xd[kVz]};
+    REQUIRE(d.model.update(in, out) == Status::kOk);
+  }
+  return d;
+}
+
+TEST_CASE("LWPR trained on analytic accelerations flies like the analytic model") {
+  const LwprDynamics d = train_on_analytic(20000);
+  const LwprRolloutModel r = make_lwpr_rollout_model(d, QuadParams{});
+  REQUIRE_FALSE(r.wide);
+  const AnalyticModel a;
+  float xa[kStateDim] = {}, xl[kStateDim] = {};
+  xa[kPz] = xl[kPz] = 1.0f;
+  // 1 s of a gentle manoeuvre inside the training range.
+  for (int t = 0; t < 50; ++t) {
+    const float u[kControlDim] = {0.8f * std::sin(0.3f * t), 0.6f * std::cos(0.2f * t), 0.1f, 0.30f};
+    a.step(xa, u, 0.02f, nullptr);
+    r.model4.step(xl, u, 0.02f, nullptr);
+  }
+  // Accelerations learned to ~0.1 m/s^2 RMS over the training box: 1-s drift below 0.1 m.
+  for (int i = 0; i < 3; ++i) {
+    MESSAGE("axis " << i << ": analytic " << xa[kPx + i] << ", lwpr " << xl[kPx + i] << ", att " << xa[kRoll + i]);
+    CHECK(std::abs(xa[kPx + i] - xl[kPx + i]) < 0.1f);
+  }
+  // The attitude path is analytic in both models: identical.
+  for (int i = kRoll; i <= kRateR; ++i) CHECK(xa[i] == doctest::Approx(xl[i]).epsilon(1e-5));
+  // Sampled sub-rollout noise perturbs by the predicted standard deviation (small here).
+  float xn[kStateDim] = {};
+  xn[kPz] = 1.0f;
+  const float u[kControlDim] = {0, 0, 0, 0.3f};
+  const float noise[3] = {1.f, 1.f, 1.f};
+  float xm[kStateDim] = {};
+  xm[kPz] = 1.0f;
+  r.model4.step(xn, u, 0.02f, noise);
+  r.model4.step(xm, u, 0.02f, nullptr);
+  CHECK(xn[kVz] != xm[kVz]);
+  CHECK(std::abs(xn[kVz] - xm[kVz]) < 0.02f);
+}
+
+TEST_CASE("dynamics files round-trip exactly and reject damage") {
+  const LwprDynamics d = train_on_analytic(3000);
+  const std::string p = (std::filesystem::temp_directory_path() / "pi2rh_dyn_test.model").string();
+  LwprDynamics d2 = d;
+  d2.inputs = parse_lwpr_inputs("roll,pitch,yaw,thrust");
+  save_lwpr_dynamics(p, d2);
+  const LwprDynamics back = load_lwpr_dynamics(p);
+  CHECK(back.model.same_state(d.model));
+  CHECK(format_lwpr_inputs(back.inputs) == "roll,pitch,yaw,thrust");
+
+  std::ifstream in(p, std::ios::binary);
+  std::string bytes((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+  auto rejects = [&](const std::string& content, const char* why) {
+    const std::string q = p + ".bad";
+    std::ofstream(q, std::ios::binary) << content;
+    try {
+      (void)load_lwpr_dynamics(q);
+    } catch (const LwprFileError& e) {
+      const std::string msg = std::string(why) + ": " + e.what();
+      MESSAGE(msg);
+      return true;
+    }
+    return false;
+  };
+  CHECK(rejects(bytes.substr(0, bytes.size() - 40), "truncated"));
+  std::string flipped = bytes;
+  flipped[flipped.size() - 100] ^= 0x5a;
+  CHECK(rejects(flipped, "corrupt"));
+  std::string newer = bytes;
+  newer.replace(newer.find(" 1\n"), 3, " 9\n");
+  CHECK(rejects(newer, "newer version"));
+  CHECK(rejects("hello", "not a model"));
+  CHECK_THROWS_AS(parse_lwpr_inputs("roll,speed"), std::invalid_argument);
+  CHECK_THROWS_AS(parse_lwpr_inputs("roll,roll"), std::invalid_argument);
+  CHECK_THROWS_AS((void)load_lwpr_dynamics("/nonexistent.model"), LwprFileError);
+}
+
+}  // namespace
+}  // namespace pi2rh
