@@ -164,11 +164,12 @@ std::vector<TrialResult> run_experiment(const ExperimentOptions& opt, const Opti
   return results;
 }
 
-void run_optimizer_bench(const BenchOptions& opt, const Task& task, std::ostream& out) {
+void run_optimizer_bench(const BenchOptions& opt, const Task& task, const OptimizerFactory& factory,
+                         const std::string& model_name, std::ostream& out) {
   std::ostringstream js;
-  js << std::fixed << std::setprecision(5) << "{\"benchmark\": \"cpu optimizer\", \"horizon\": " << opt.horizon
+  js << std::fixed << std::setprecision(5) << "{\"benchmark\": \"cpu optimizer\", \"model\": \"" << model_name << "\", \"horizon\": " << opt.horizon
      << ", \"threads\": " << opt.threads << ", \"rows\": [";
-  out << "CPU PI2-RH optimizer, analytic model, T = " << opt.horizon << ", " << opt.threads << " threads, "
+  out << "CPU PI2-RH optimizer, " << model_name << " model, T = " << opt.horizon << ", " << opt.threads << " threads, "
       << opt.iterations << " timed iterations per row (one plan() with 1 iteration each)\n";
   out << std::setw(8) << "K" << std::setw(14) << "median ms" << std::setw(12) << "p99 ms" << std::setw(22) << "rollout-steps/s\n";
   for (size_t row = 0; row < opt.rollouts.size(); ++row) {
@@ -178,7 +179,7 @@ void run_optimizer_bench(const BenchOptions& opt, const Task& task, std::ostream
     cfg.iterations = 1;
     cfg.threads = opt.threads;
     std::string err;
-    auto o = make_cpu_optimizer(cfg, AnalyticModel{}, task, &err);
+    auto o = factory(cfg, &err);
     if (!o) throw std::runtime_error(err);
     Stamped<State> s;
     for (int i = 0; i < 3; ++i) s.value[kPx + i] = task.waypoints_m[0][i];

@@ -44,7 +44,9 @@ struct BenchOptions {
   std::string json_path;
 };
 
-// CPU optimizer time per iteration (median, p99) on the paper task's first leg.
-void run_optimizer_bench(const BenchOptions& opt, const Task& task, std::ostream& out);
+// CPU optimizer time per iteration (median, p99) on the paper task's first leg, for the model
+// the factory builds.
+void run_optimizer_bench(const BenchOptions& opt, const Task& task, const OptimizerFactory& factory,
+                         const std::string& model_name, std::ostream& out);
 
 }  // namespace pi2rh

@@ -16,6 +16,24 @@
 
 namespace {
 
+// The optimizer factory for --model analytic | lwpr:FILE.
+pi2rh::OptimizerFactory model_factory(const std::string& model, const pi2rh::QuadParams& params,
+                                      const pi2rh::Task& task) {
+  using namespace pi2rh;
+  if (model == "analytic") {
+    const AnalyticModel m{params};
+    return [m, task](const OptimizerConfig& c, std::string* err) { return make_cpu_optimizer(c, m, task, err); };
+  }
+  if (model.rfind("lwpr:", 0) == 0) {
+    auto learned = std::make_shared<LwprRolloutModel>(make_lwpr_rollout_model(load_lwpr_dynamics(model.substr(5)), params));
+    return [learned, task](const OptimizerConfig& c, std::string* err) {
+      return learned->wide ? make_cpu_optimizer(c, learned->model8, task, err)
+                           : make_cpu_optimizer(c, learned->model4, task, err);
+    };
+  }
+  throw ConfigError("unknown --model '" + model + "' (expected analytic or lwpr:FILE)");
+}
+
 int run(int argc, char** argv) {
   using namespace pi2rh;
   CLI::App app{"pi2rh: receding-horizon path-integral control for Crazyflie quadrotors"};
@@ -48,6 +66,8 @@ int run(int argc, char** argv) {
   ben->add_option("--iterations", bench.iterations, "timed iterations per row")->check(CLI::Range(200, 100000))->capture_default_str();
   ben->add_option("--threads", bench.threads, "CPU threads")->check(CLI::Range(1, 256))->capture_default_str();
   ben->add_option("--rollouts", bench.rollouts, "rollout counts to time")->capture_default_str();
+  std::string bench_model = "analytic";
+  ben->add_option("--model", bench_model, "dynamics model: analytic or lwpr:FILE")->capture_default_str();
   std::string lwpr_json;
   std::uint64_t cross_seed = 1;
   auto* ben_lwpr = ben->add_subcommand("lwpr", "LWPR update and prediction time per call (cross and quadrotor models)");
@@ -68,10 +88,13 @@ int run(int argc, char** argv) {
   trn->add_option("--w-gen", tr.w_gen, "LWPR activation threshold for a new receptive field")->check(CLI::Range(0.0, 1.0))->capture_default_str();
   trn->add_option("--penalty", tr.penalty, "LWPR smoothness penalty")->check(CLI::NonNegativeNumber)->capture_default_str();
   trn->add_option("--seed", tr.seed, "shuffle seed")->capture_default_str();
+  bool train_no_plots = false;
+  trn->add_flag("--no-plots", train_no_plots, "do not draw the learning-curve PNG");
 
   CLI11_PARSE(app, argc, argv);
 
   if (trn->parsed()) {
+    tr.plots = !train_no_plots;
     train_lwpr_dynamics(tr, std::cout, std::cerr);
     return 0;
   }
@@ -85,23 +108,7 @@ int run(int argc, char** argv) {
     if (std::string e = ex.optimizer.validate(); !e.empty()) throw ConfigError(e);
     ex.plots = !no_plots;
     ex.model_name = model;
-    OptimizerFactory factory;
-    if (model == "analytic") {
-      const AnalyticModel m{ex.lockstep.model_params};
-      const Task task = ex.lockstep.task;
-      factory = [m, task](const OptimizerConfig& c, std::string* err) { return make_cpu_optimizer(c, m, task, err); };
-    } else if (model.rfind("lwpr:", 0) == 0) {
-      const std::string file = model.substr(5);
-      auto learned = std::make_shared<LwprRolloutModel>(
-          make_lwpr_rollout_model(load_lwpr_dynamics(file), ex.lockstep.model_params));
-      const Task task = ex.lockstep.task;
-      factory = [learned, task](const OptimizerConfig& c, std::string* err) {
-        return learned->wide ? make_cpu_optimizer(c, learned->model8, task, err)
-                             : make_cpu_optimizer(c, learned->model4, task, err);
-      };
-    } else {
-      throw ConfigError("unknown --model '" + model + "' (expected analytic or lwpr:FILE)");
-    }
+    const OptimizerFactory factory = model_factory(model, ex.lockstep.model_params, ex.lockstep.task);
     const auto results = run_experiment(ex, factory, std::cout, std::cerr);
     for (const auto& r : results) {
       if (!r.completed) return 3;  // the table is printed; a failed trial is a non-zero exit
@@ -112,7 +119,7 @@ int run(int argc, char** argv) {
   if (ben_cross->parsed()) return run_lwpr_cross_benchmark(std::cout, lwpr_json, cross_seed);
   if (ben->parsed()) {
     const Task task = load_task("configs/tasks/paper.yaml");
-    run_optimizer_bench(bench, task, std::cout);
+    run_optimizer_bench(bench, task, model_factory(bench_model, QuadParams{}, task), bench_model, std::cout);
     return 0;
   }
   return 0;

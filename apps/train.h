@@ -22,8 +22,9 @@ struct TrainOptions {
   double holdout_fraction = 0.2;      // share of flights (at least one) kept for evaluation
   std::uint64_t seed = 1;
   // LWPR settings (learning/lwpr.h); inputs are normalized by their range in the training data.
-  double init_d = 25.0;
-  double init_alpha = 100.0;
+  // Wide RFs and a slow metric: on the paper task ~30-60 RFs per output (the paper: 15-24).
+  double init_d = 2.0;
+  double init_alpha = 10.0;
   double w_gen = 0.2;
   double penalty = 1e-6;
   bool diag_only = true;

@@ -62,6 +62,7 @@ struct LwprFlat {
   int n_in;
   int n_out;
   int kernel;                // 0 Gaussian, 1 bisquare (LwprKernel)
+  int diag_only;             // 1: M is diagonal (the distance uses only m[i][i])
   float cutoff;              // RFs count when w > cutoff
   float inv_norm_in[MaxIn];  // unused inputs: 0
   float norm_out[MaxOut];
@@ -116,19 +117,27 @@ PI2RH_HD constexpr int tri_index(int i, int j) {
 }
 
 // Weight, local prediction and local variance of RF k of output o at normalized input xn.
-template <bool kBisquare, bool kVar, int I, int O, int R>
+template <bool kBisquare, bool kVar, bool kDiag, int I, int O, int R>
 PI2RH_HD void eval_rf(const LwprFlat<I, O, R>& f, int o, int k, const float* xn, float& w_out,
                       float& y_out, float& v_out) {
   float d[I];
   PI2RH_LWPR_UNROLL
   for (int i = 0; i < I; ++i) d[i] = xn[i] - f.c[o][i][k];
   float q = 0.0f;
-  PI2RH_LWPR_UNROLL
-  for (int i = 0; i < I; ++i) {
-    float z = 0.0f;
+  if constexpr (kDiag) {
     PI2RH_LWPR_UNROLL
-    for (int j = i; j < I; ++j) z += f.m[o][tri_index<I>(i, j)][k] * d[j];
-    q += z * z;
+    for (int i = 0; i < I; ++i) {
+      const float z = f.m[o][tri_index<I>(i, i)][k] * d[i];
+      q += z * z;
+    }
+  } else {
+    PI2RH_LWPR_UNROLL
+    for (int i = 0; i < I; ++i) {
+      float z = 0.0f;
+      PI2RH_LWPR_UNROLL
+      for (int j = i; j < I; ++j) z += f.m[o][tri_index<I>(i, j)][k] * d[j];
+      q += z * z;
+    }
   }
   float w;
   if constexpr (kBisquare) {
@@ -162,7 +171,7 @@ PI2RH_HD void eval_rf(const LwprFlat<I, O, R>& f, int o, int k, const float* xn,
   }
 }
 
-template <bool kBisquare, bool kVar, int I, int O, int R>
+template <bool kBisquare, bool kVar, bool kDiag, int I, int O, int R>
 PI2RH_HD float predict_blocked_k(const LwprFlat<I, O, R>& f, int o, const float* xn, float* mean,
                                  float* var) {
   // Blocks of 16 RFs (one AVX-512 vector of floats): unused RFs beyond n_rf are zero in the
@@ -173,7 +182,7 @@ PI2RH_HD float predict_blocked_k(const LwprFlat<I, O, R>& f, int o, const float*
   const int n_pad = (n + kB - 1) / kB * kB;
   for (int kb = 0; kb < n_pad; kb += kB) {
     for (int l = 0; l < kB; ++l) {
-      eval_rf<kBisquare, kVar>(f, o, kb + l, xn, w[kb + l], y[kb + l], v[kb + l]);
+      eval_rf<kBisquare, kVar, kDiag>(f, o, kb + l, xn, w[kb + l], y[kb + l], v[kb + l]);
     }
   }
   for (int k = n; k < n_pad; ++k) w[k] = 0.0f;
@@ -211,7 +220,7 @@ PI2RH_HD float predict_blocked_k(const LwprFlat<I, O, R>& f, int o, const float*
   return sw;
 }
 
-template <bool kBisquare, bool kVar, int I, int O, int R>
+template <bool kBisquare, bool kVar, bool kDiag, int I, int O, int R>
 PI2RH_HD float predict_fused_k(const LwprFlat<I, O, R>& f, int o, const float* xn, float* mean,
                                float* var) {
   // One pass; sums of y are shifted by the first active RF's prediction to avoid cancellation.
@@ -219,7 +228,7 @@ PI2RH_HD float predict_fused_k(const LwprFlat<I, O, R>& f, int o, const float* x
   const int n = f.n_rf[o];
   for (int k = 0; k < n; ++k) {
     float w, y, v;
-    eval_rf<kBisquare, kVar>(f, o, k, xn, w, y, v);
+    eval_rf<kBisquare, kVar, kDiag>(f, o, k, xn, w, y, v);
     if (w > 0.0f) {
       if (sw == 0.0f) shift = y;
       const float d = y - shift;
@@ -245,6 +254,20 @@ PI2RH_HD float predict_fused_k(const LwprFlat<I, O, R>& f, int o, const float* x
   return sw;
 }
 
+// Dispatch on the runtime diag_only flag (uniform across calls, so the branch is free).
+template <bool kBisquare, bool kVar, int I, int O, int R>
+PI2RH_HD float predict_blocked_d(const LwprFlat<I, O, R>& f, int o, const float* xn, float* mean,
+                                 float* var) {
+  return f.diag_only ? predict_blocked_k<kBisquare, kVar, true>(f, o, xn, mean, var)
+                     : predict_blocked_k<kBisquare, kVar, false>(f, o, xn, mean, var);
+}
+template <bool kBisquare, bool kVar, int I, int O, int R>
+PI2RH_HD float predict_fused_d(const LwprFlat<I, O, R>& f, int o, const float* xn, float* mean,
+                               float* var) {
+  return f.diag_only ? predict_fused_k<kBisquare, kVar, true>(f, o, xn, mean, var)
+                     : predict_fused_k<kBisquare, kVar, false>(f, o, xn, mean, var);
+}
+
 }  // namespace lwpr_flat_detail
 
 // Normalized input of a raw input x (n_in values); xn has room for MaxIn, unused entries are 0.
@@ -261,11 +284,11 @@ PI2RH_HD float lwpr_flat_predict_blocked(const LwprFlat<I, O, R>& f, int o, cons
                                          float* mean, float* var) {
   namespace d = lwpr_flat_detail;
   if (f.kernel == 1) {
-    return var ? d::predict_blocked_k<true, true>(f, o, xn, mean, var)
-               : d::predict_blocked_k<true, false>(f, o, xn, mean, var);
+    return var ? d::predict_blocked_d<true, true>(f, o, xn, mean, var)
+               : d::predict_blocked_d<true, false>(f, o, xn, mean, var);
   }
-  return var ? d::predict_blocked_k<false, true>(f, o, xn, mean, var)
-             : d::predict_blocked_k<false, false>(f, o, xn, mean, var);
+  return var ? d::predict_blocked_d<false, true>(f, o, xn, mean, var)
+             : d::predict_blocked_d<false, false>(f, o, xn, mean, var);
 }
 
 template <int I, int O, int R>
@@ -273,11 +296,11 @@ PI2RH_HD float lwpr_flat_predict_fused(const LwprFlat<I, O, R>& f, int o, const 
                                        float* mean, float* var) {
   namespace d = lwpr_flat_detail;
   if (f.kernel == 1) {
-    return var ? d::predict_fused_k<true, true>(f, o, xn, mean, var)
-               : d::predict_fused_k<true, false>(f, o, xn, mean, var);
+    return var ? d::predict_fused_d<true, true>(f, o, xn, mean, var)
+               : d::predict_fused_d<true, false>(f, o, xn, mean, var);
   }
-  return var ? d::predict_fused_k<false, true>(f, o, xn, mean, var)
-             : d::predict_fused_k<false, false>(f, o, xn, mean, var);
+  return var ? d::predict_fused_d<false, true>(f, o, xn, mean, var)
+             : d::predict_fused_d<false, false>(f, o, xn, mean, var);
 }
 
 template <int I, int O, int R>

@@ -76,6 +76,7 @@ template <int I, int O, int R>
   out.n_in = n;
   out.n_out = model.n_out();
   out.kernel = static_cast<int>(cfg.kernel);
+  out.diag_only = cfg.diag_only ? 1 : 0;
   out.cutoff = static_cast<float>(cutoff);
   for (int i = 0; i < n; ++i)
     out.inv_norm_in[i] = static_cast<float>(1.0 / cfg.norm_in[static_cast<std::size_t>(i)]);
