@@ -29,15 +29,6 @@ const char* outcome(const TrialResult& r) {
   return r.timed_out ? "timed out" : "stopped";
 }
 
-const char* contact_json(Contact c) {
-  switch (c) {
-    case Contact::kNone: return "none";
-    case Contact::kObstacle: return "obstacle";
-    case Contact::kFloor: return "floor";
-    case Contact::kLeftArena: return "left_arena";
-  }
-  return "?";
-}
 
 std::string default_run_dir(const std::string& model) {
   const std::time_t now = std::time(nullptr);
@@ -67,7 +58,7 @@ std::string format_results(const std::vector<TrialResult>& results, const std::s
         << std::setw(10) << std::setprecision(1) << r.cost_per_s << std::setw(12) << std::setprecision(3) << r.closest_passes_mean_m
         << std::setw(12) << r.plan_ms_median << std::setw(9) << r.plan_ms_p99 << "\n";
     js << (i ? ", " : "") << "{\"trial\": " << r.trial << ", \"completed\": " << (r.completed ? "true" : "false")
-       << ", \"contact\": \"" << contact_json(r.contact) << "\", \"timed_out\": " << (r.timed_out ? "true" : "false")
+       << ", \"contact\": \"" << contact_id(r.contact) << "\", \"timed_out\": " << (r.timed_out ? "true" : "false")
        << ", \"laps\": " << r.laps_done << ", \"time_s\": " << r.time_s << ", \"total_cost\": " << r.total_cost
        << ", \"cost_per_s\": " << r.cost_per_s << ", \"closest_passes_mean_m\": " << r.closest_passes_mean_m
        << ", \"passes\": " << r.passes << ", \"plans\": " << r.plans << ", \"hover_fallback_steps\": " << r.hover_fallback_steps

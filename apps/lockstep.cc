@@ -36,15 +36,6 @@ double mean_of_smallest(std::vector<double> values, int n) {
 
 namespace {
 
-const char* contact_name(Contact c) {
-  switch (c) {
-    case Contact::kNone: return "none";
-    case Contact::kObstacle: return "obstacle";
-    case Contact::kFloor: return "floor";
-    case Contact::kLeftArena: return "left_arena";
-  }
-  return "?";
-}
 
 void write_header(std::ostream& o) {
   static const char* kNames[kStateDim] = {"px", "py", "pz", "vx", "vy", "vz", "roll", "pitch", "yaw", "p", "q", "r"};
@@ -170,7 +161,7 @@ TrialResult run_trial(const LockstepConfig& cfg, Optimizer& optimizer, int trial
         for (int i = 0; i < kStateDim; ++i) o << ',' << truth.state()[i];
         for (int i = 0; i < kStateDim; ++i) o << "," << (est_valid ? est[i] : std::nan(""));
         for (int c = 0; c < kControlDim; ++c) o << ',' << cmd[c];
-        o << ',' << q << ',' << tracker.active() << ',' << tracker.laps_done() << ',' << contact_name(truth.contact()) << '\n';
+        o << ',' << q << ',' << tracker.active() << ',' << tracker.laps_done() << ',' << contact_id(truth.contact()) << '\n';
       }
       if (tracker.done()) {
         r.completed = truth.contact() == Contact::kNone;

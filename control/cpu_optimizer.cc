@@ -17,6 +17,16 @@ std::unique_ptr<Optimizer> make(const OptimizerConfig& cfg, const Model& model, 
   return opt;
 }
 
+template <class Model>
+std::unique_ptr<Optimizer> make_learned(const OptimizerConfig& cfg, const Model& model, const Task& task,
+                                        std::string* error) {
+  if (!model.flat) {
+    if (error) *error = "LWPR model has no flat export";
+    return nullptr;
+  }
+  return make(cfg, model, task, error);
+}
+
 }  // namespace
 
 std::unique_ptr<Optimizer> make_cpu_optimizer(const OptimizerConfig& cfg, const AnalyticModel& model,
@@ -26,20 +36,12 @@ std::unique_ptr<Optimizer> make_cpu_optimizer(const OptimizerConfig& cfg, const 
 
 std::unique_ptr<Optimizer> make_cpu_optimizer(const OptimizerConfig& cfg, const LwprModel4& model,
                                               const Task& task, std::string* error) {
-  if (!model.flat) {
-    if (error) *error = "LWPR model has no flat export";
-    return nullptr;
-  }
-  return make(cfg, model, task, error);
+  return make_learned(cfg, model, task, error);
 }
 
 std::unique_ptr<Optimizer> make_cpu_optimizer(const OptimizerConfig& cfg, const LwprModel8& model,
                                               const Task& task, std::string* error) {
-  if (!model.flat) {
-    if (error) *error = "LWPR model has no flat export";
-    return nullptr;
-  }
-  return make(cfg, model, task, error);
+  return make_learned(cfg, model, task, error);
 }
 
 }  // namespace pi2rh

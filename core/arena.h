@@ -64,6 +64,17 @@ PI2RH_HD bool arena_hit(const Arena& a, T x, T y, T z) {
   return hit;
 }
 
+// Identifier form for files (CSV, JSON): none, obstacle, floor, left_arena.
+inline const char* contact_id(Contact c) {
+  switch (c) {
+    case Contact::kNone: return "none";
+    case Contact::kObstacle: return "obstacle";
+    case Contact::kFloor: return "floor";
+    case Contact::kLeftArena: return "left_arena";
+  }
+  return "?";
+}
+
 inline const char* to_string(Contact c) {
   switch (c) {
     case Contact::kNone: return "none";

@@ -109,10 +109,7 @@ std::string MocapEstimatorConfig::validate() const {
 Status MocapEstimator::configure(const MocapEstimatorConfig& config, const QuadParams& params) {
   configured_ = false;
   if (!config.validate().empty()) return Status::kInvalidArgument;
-  if (!(params.mass_kg > 0.0f) || !(params.gravity_m_s2 > 0.0f) ||
-      !(params.rate_gain_per_s > 0.0f)) {
-    return Status::kInvalidArgument;
-  }
+  if (!params.valid()) return Status::kInvalidArgument;
   cfg_ = config;
   params_ = params;
   configured_ = true;

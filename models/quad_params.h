@@ -20,6 +20,11 @@ struct QuadParams {
   float max_rate_yaw_rad_s = 3.0f;     // yaw rate command
   float min_thrust_n = 0.0f;
 
+  // Positive mass, gravity, rate gain and limits.
+  bool valid() const {
+    return mass_kg > 0.0f && gravity_m_s2 > 0.0f && rate_gain_per_s > 0.0f && max_thrust_per_motor_n > 0.0f &&
+           max_rate_rp_rad_s > 0.0f && max_rate_yaw_rad_s > 0.0f && min_thrust_n >= 0.0f;
+  }
   PI2RH_HD float max_thrust_n() const { return 4.0f * max_thrust_per_motor_n; }
   PI2RH_HD float hover_thrust_n() const { return mass_kg * gravity_m_s2; }
 };

@@ -60,6 +60,21 @@ PI2RH_HD void world_to_body(const SinCos3<T>& s, const T w[3], T b[3]) {
   b[2] = r02 * w[0] + r12 * w[1] + r22 * w[2];
 }
 
+// Rotate a body-frame vector into the world frame: R b.
+template <typename T>
+PI2RH_HD void body_to_world(const SinCos3<T>& s, const T b[3], T w[3]) {
+  const T r00 = s.cpsi * s.cth, r10 = s.spsi * s.cth, r20 = -s.sth;
+  const T r01 = s.cpsi * s.sth * s.sphi - s.spsi * s.cphi;
+  const T r11 = s.spsi * s.sth * s.sphi + s.cpsi * s.cphi;
+  const T r21 = s.cth * s.sphi;
+  const T r02 = s.cpsi * s.sth * s.cphi + s.spsi * s.sphi;
+  const T r12 = s.spsi * s.sth * s.cphi - s.cpsi * s.sphi;
+  const T r22 = s.cth * s.cphi;
+  w[0] = r00 * b[0] + r01 * b[1] + r02 * b[2];
+  w[1] = r10 * b[0] + r11 * b[1] + r12 * b[2];
+  w[2] = r20 * b[0] + r21 * b[1] + r22 * b[2];
+}
+
 // Rigid-body state derivative with a first-order rate response toward rate_cmd and collective
 // thrust thrust_n along body z: m a = R e3 F - m g e3 + f_ext. f_ext (world frame, N) may be null.
 template <typename T>

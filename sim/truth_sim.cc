@@ -17,19 +17,6 @@ constexpr std::uint64_t kStreamRateDisturbance = 4;
 bool finite_nonneg(double v) { return std::isfinite(v) && v >= 0.0; }
 bool finite_pos(double v) { return std::isfinite(v) && v > 0.0; }
 
-// R b for R = Rz(psi) Ry(theta) Rx(phi).
-void body_to_world(const SinCos3<double>& s, const double b[3], double w[3]) {
-  const double r00 = s.cpsi * s.cth, r10 = s.spsi * s.cth, r20 = -s.sth;
-  const double r01 = s.cpsi * s.sth * s.sphi - s.spsi * s.cphi;
-  const double r11 = s.spsi * s.sth * s.sphi + s.cpsi * s.cphi;
-  const double r21 = s.cth * s.sphi;
-  const double r02 = s.cpsi * s.sth * s.cphi + s.spsi * s.sphi;
-  const double r12 = s.spsi * s.sth * s.cphi - s.cpsi * s.sphi;
-  const double r22 = s.cth * s.cphi;
-  w[0] = r00 * b[0] + r01 * b[1] + r02 * b[2];
-  w[1] = r10 * b[0] + r11 * b[1] + r12 * b[2];
-  w[2] = r20 * b[0] + r21 * b[1] + r22 * b[2];
-}
 
 double finite_or_zero(float v) { return std::isfinite(v) ? static_cast<double>(v) : 0.0; }
 
@@ -104,10 +91,7 @@ Status TruthSim::configure(const TruthSimConfig& config, const QuadParams& param
   configured_ = false;
   reset_done_ = false;
   if (!config.validate().empty()) return Status::kInvalidArgument;
-  if (!(params.mass_kg > 0.0f) || !(params.gravity_m_s2 > 0.0f) ||
-      !(params.rate_gain_per_s > 0.0f)) {
-    return Status::kInvalidArgument;
-  }
+  if (!params.valid()) return Status::kInvalidArgument;
   cfg_ = config;
   params_ = params;
   arena_ = arena;
