@@ -1,8 +1,5 @@
 # The CUDA backend arrives with a later issue. Until then this target proves, on every build where
 # nvcc is present, that the host/device model and cost headers compile as device code.
-# CMake 3.25 does not know nvcc 13 takes C++20: ask softly, then pass the flag ourselves.
-set(CMAKE_CUDA_STANDARD 20)
-set(CMAKE_CUDA_STANDARD_REQUIRED OFF)
 if(NOT DEFINED CMAKE_CUDA_ARCHITECTURES OR CMAKE_CUDA_ARCHITECTURES STREQUAL "")
   set(CMAKE_CUDA_ARCHITECTURES 90)
 endif()

@@ -1,0 +1,10 @@
+# GPU tests: built wherever nvcc is found, run only on a machine with a GPU (ctest label "gpu";
+# tools/device_tests.sh runs them there, CI excludes the label).
+if(PI2RH_HAVE_CUDA)
+  add_executable(gpu_parity_test device_parity_test.cu ${PROJECT_SOURCE_DIR}/tests/doctest_main.cc)
+  target_link_libraries(gpu_parity_test PRIVATE pi2rh_models_lwpr pi2rh_control_device doctest::doctest)
+  set_target_properties(gpu_parity_test PROPERTIES CUDA_ARCHITECTURES 90)
+  target_compile_options(gpu_parity_test PRIVATE $<$<COMPILE_LANGUAGE:CUDA>:-std=c++20 --Werror=all-warnings>)
+  add_test(NAME gpu_parity_test COMMAND gpu_parity_test)
+  set_tests_properties(gpu_parity_test PROPERTIES LABELS gpu WORKING_DIRECTORY ${PROJECT_SOURCE_DIR})
+endif()

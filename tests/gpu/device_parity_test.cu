@@ -1,0 +1,142 @@
+// CPU twin check for the shared host/device code: the analytic model step, the navigation cost
+// and the flat LWPR prediction evaluated by CUDA threads must equal the host evaluation. Runs on
+// the GPU machine only (label "gpu").
+#include <doctest/doctest.h>
+
+#include <cuda_runtime.h>
+
+#include <algorithm>
+#include <cmath>
+#include <memory>
+#include <random>
+#include <vector>
+
+#include "control/cost.h"
+#include "learning/lwpr_flat_export.h"
+#include "models/analytic_model.h"
+#include "models/lwpr_model.h"
+
+namespace pi2rh {
+namespace {
+
+constexpr int kN = 4096;
+constexpr int kOut = kStateDim + 1 + 6;  // next state, cost, LWPR mean[3] and var[3]
+
+struct Sample {
+  float x[kStateDim];
+  float u[kControlDim];
+};
+
+// Every output of one sample, computed the same way on both sides.
+PI2RH_HD void evaluate(const AnalyticModel& m, const CostParams& c, const Arena& a,
+                       const LwprFlatQuad4& f, const Sample& s, float* out) {
+  float x[kStateDim];
+  for (int i = 0; i < kStateDim; ++i) x[i] = s.x[i];
+  float u[kControlDim] = {s.u[0], s.u[1], s.u[2], s.u[3]};
+  clamp_control(m.p, u);
+  m.step(x, u, 0.02f, nullptr);
+  for (int i = 0; i < kStateDim; ++i) out[i] = x[i];
+  const float goal[3] = {1.6f, -1.2f, 1.0f};
+  int crashed = 0;
+  out[kStateDim] = state_cost(c, a, x, goal, &crashed);
+  const float in[4] = {s.x[kRoll], s.x[kPitch], s.x[kYaw], u[kThrust]};
+  lwpr_flat_predict(f, in, &out[kStateDim + 1], &out[kStateDim + 4]);
+}
+
+__global__ void evaluate_kernel(AnalyticModel m, CostParams c, Arena a, const LwprFlatQuad4* f,
+                                const Sample* s, float* out, int n) {
+  const int k = blockIdx.x * blockDim.x + threadIdx.x;
+  if (k < n) evaluate(m, c, a, *f, s[k], out + static_cast<size_t>(k) * kOut);
+}
+
+#define CUDA_OK(x) REQUIRE((x) == cudaSuccess)
+
+TEST_CASE("GPU and CPU agree on model step, cost and LWPR prediction") {
+  int devices = 0;
+  REQUIRE_MESSAGE(cudaGetDeviceCount(&devices) == cudaSuccess, "no CUDA device");
+  REQUIRE(devices > 0);
+
+  // A small learned model of the analytic accelerations.
+  Lwpr lwpr;
+  LwprConfig cfg;
+  cfg.n_in = 4;
+  cfg.n_out = 3;
+  cfg.init_D_spherical = 8.0;
+  cfg.init_alpha = 50.0;
+  cfg.w_gen = 0.2;
+  cfg.norm_in = {1.0, 1.0, 1.0, 0.2};
+  REQUIRE(lwpr.configure(cfg) == Status::kOk);
+  AnalyticModel model;
+  std::mt19937_64 rng(5);
+  std::uniform_real_distribution<float> ang(-0.4f, 0.4f), thr(0.2f, 0.4f), pos(-2.f, 2.f), vel(-1.5f, 1.5f);
+  for (int i = 0; i < 5000; ++i) {
+    float x[kStateDim] = {}, u[kControlDim] = {}, xd[kStateDim];
+    x[kRoll] = ang(rng);
+    x[kPitch] = ang(rng);
+    x[kYaw] = ang(rng);
+    u[kThrust] = thr(rng);
+    model.derivative(x, u, xd);
+    const double in[4] = {x[kRoll], x[kPitch], x[kYaw], u[kThrust]};
+    const double y[3] = {xd[kVx], xd[kVy], xd[kVz]};
+    REQUIRE(lwpr.update(in, y) == Status::kOk);
+  }
+  auto flat = std::make_unique<LwprFlatQuad4>();
+  REQUIRE(export_lwpr_flat(lwpr, *flat) == Status::kOk);
+
+  Arena arena;
+  arena.n_obstacles = 3;
+  const float ox[3] = {0.36f, 0.36f, 1.61f}, oy[3] = {-1.92f, -0.48f, 0.23f};
+  for (int i = 0; i < 3; ++i) {
+    arena.obs_x_m[i] = ox[i];
+    arena.obs_y_m[i] = oy[i];
+    arena.obs_radius_m[i] = 0.1f;
+  }
+  const CostParams cost;
+  std::vector<Sample> samples(kN);
+  for (Sample& s : samples) {
+    for (int i = 0; i < 3; ++i) s.x[kPx + i] = pos(rng);
+    s.x[kPz] = std::abs(s.x[kPz]);
+    for (int i = 0; i < 3; ++i) s.x[kVx + i] = vel(rng);
+    for (int i = 0; i < 3; ++i) s.x[kRoll + i] = ang(rng);
+    for (int i = 0; i < 3; ++i) s.x[kRateP + i] = 3.f * ang(rng);
+    for (int i = 0; i < 3; ++i) s.u[i] = 10.f * ang(rng);  // some beyond the limits: clamped
+    s.u[kThrust] = thr(rng);
+  }
+  std::vector<float> host(static_cast<size_t>(kN) * kOut), dev(host.size());
+  for (int k = 0; k < kN; ++k) evaluate(model, cost, arena, *flat, samples[k], &host[static_cast<size_t>(k) * kOut]);
+
+  LwprFlatQuad4* d_flat = nullptr;
+  Sample* d_s = nullptr;
+  float* d_out = nullptr;
+  CUDA_OK(cudaMalloc(&d_flat, sizeof(LwprFlatQuad4)));
+  CUDA_OK(cudaMalloc(&d_s, sizeof(Sample) * kN));
+  CUDA_OK(cudaMalloc(&d_out, sizeof(float) * dev.size()));
+  CUDA_OK(cudaMemcpy(d_flat, flat.get(), sizeof(LwprFlatQuad4), cudaMemcpyHostToDevice));
+  CUDA_OK(cudaMemcpy(d_s, samples.data(), sizeof(Sample) * kN, cudaMemcpyHostToDevice));
+  evaluate_kernel<<<(kN + 127) / 128, 128>>>(model, cost, arena, d_flat, d_s, d_out, kN);
+  CUDA_OK(cudaGetLastError());
+  CUDA_OK(cudaMemcpy(dev.data(), d_out, sizeof(float) * dev.size(), cudaMemcpyDeviceToHost));
+  cudaFree(d_flat);
+  cudaFree(d_s);
+  cudaFree(d_out);
+
+  // Same polynomials on both sides for the model and cost; LWPR uses the fused loop and CUDA's
+  // expf on the device, the blocked loop and a polynomial exp on the host, and fma contraction
+  // differs: allow a few float ulps, relative, with an absolute floor for values near zero.
+  double worst[3] = {0, 0, 0};
+  for (int k = 0; k < kN; ++k) {
+    for (int j = 0; j < kOut; ++j) {
+      const double h = host[static_cast<size_t>(k) * kOut + j], d = dev[static_cast<size_t>(k) * kOut + j];
+      const double e = std::abs(h - d) / std::max(1.0, std::abs(h));
+      const int group = j < kStateDim ? 0 : (j == kStateDim ? 1 : 2);
+      worst[group] = std::max(worst[group], e);
+    }
+  }
+  MESSAGE("worst relative difference: state " << worst[0] << ", cost " << worst[1] << ", LWPR " << worst[2]);
+  CHECK(worst[0] < 1e-5);
+  CHECK(worst[1] < 1e-5);
+  CHECK(worst[2] < 1e-4);
+}
+
+}  // namespace
+}  // namespace pi2rh
