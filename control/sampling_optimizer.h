@@ -19,6 +19,7 @@
 #pragma once
 
 #include <algorithm>
+#include <concepts>
 #include <cmath>
 #include <memory>
 #include <string>
@@ -98,6 +99,30 @@ class SamplingOptimizer final : public Optimizer {
 
  private:
   static constexpr int kTile = 32;  // rollouts simulated together (two AVX-512 vectors)
+  // Models may step a whole tile at once (host only; learned models, whose per-step work is a
+  // loop over receptive fields that would otherwise sit inside the rollout loop).
+  static constexpr bool kTileModel = requires(const Model& m, float (&x)[kStateDim][kTile],
+                                              const float (&u)[kControlDim][kTile]) {
+    m.template step_tile<kTile>(x, u, 0.02f);
+    { m.is_tile_capable() } -> std::convertible_to<bool>;
+  };
+
+  // The control of rollout k at step t: nominal plus held Gaussian noise (none for rollout 0),
+  // clamped to the limits; d receives the clamped perturbation.
+  static void sample_control(std::uint32_t stream, int k, int t, int t_n, int hold, const Control& nom,
+                             const float* sd, const QuadParams& params, float* u, float* d) noexcept {
+    float g[kControlDim];
+    const std::uint32_t idx = static_cast<std::uint32_t>(k) * static_cast<std::uint32_t>(t_n) +
+                              static_cast<std::uint32_t>(t / hold);
+    gaussian_pair(stream, 2U * idx, &g[0], &g[1]);
+    gaussian_pair(stream, 2U * idx + 1U, &g[2], &g[3]);
+    const float on = k == 0 ? 0.f : 1.f;  // rollout 0 follows the nominal plan
+    PI2RH_UNROLL
+    for (int c = 0; c < kControlDim; ++c) u[c] = nom[c] + on * sd[c] * g[c];
+    clamp_control(params, u);
+    PI2RH_UNROLL
+    for (int c = 0; c < kControlDim; ++c) d[c] = u[c] - nom[c];
+  }
 
   void shift_warm_start(TimeNs t0_ns, TimeNs dt_ns) noexcept {
     int shift = 0;
@@ -196,6 +221,8 @@ class SamplingOptimizer final : public Optimizer {
     for (int c = 0; c < kControlDim; ++c) inv_var[c] = sd[c] > 0.f ? 1.f / (sd[c] * sd[c]) : 0.f;
     const float x0[kStateDim] = {x0_[0], x0_[1], x0_[2], x0_[3], x0_[4],  x0_[5],
                                  x0_[6], x0_[7], x0_[8], x0_[9], x0_[10], x0_[11]};
+    bool use_tile = false;
+    if constexpr (kTileModel) use_tile = model.is_tile_capable();
     for (int k0 = begin; k0 < end; k0 += kTile) {
       alignas(64) float xt[kStateDim][kTile];
       alignas(64) float cst[kTile];
@@ -213,21 +240,42 @@ class SamplingOptimizer final : public Optimizer {
         float* __restrict e1 = &eps_[(static_cast<size_t>(t) * kControlDim + 1) * st + k0];
         float* __restrict e2 = &eps_[(static_cast<size_t>(t) * kControlDim + 2) * st + k0];
         float* __restrict e3 = &eps_[(static_cast<size_t>(t) * kControlDim + 3) * st + k0];
+        if constexpr (kTileModel) {
+          if (use_tile) {
+            // Learned models: sample the tile's controls, step the tile at once, then cost it.
+            alignas(64) float ut[kControlDim][kTile];
+            for (int j = 0; j < kTile; ++j) {
+              float u[kControlDim], d[kControlDim];
+              sample_control(stream, k0 + j, t, t_n, hold, nom, sd, model.params(), u, d);
+              e0[j] = d[0];
+              e1[j] = d[1];
+              e2[j] = d[2];
+              e3[j] = d[3];
+              float ctrl = 0.f;
+              PI2RH_UNROLL
+              for (int c = 0; c < kControlDim; ++c) {
+                ut[c][j] = u[c];
+                ctrl += nom[c] * d[c] * inv_var[c];
+              }
+              cst[j] += lam_ctrl * ctrl;
+            }
+            model.template step_tile<kTile>(xt, ut, dt);
+            for (int j = 0; j < kTile; ++j) {
+              float xs[kStateDim], u[kControlDim];
+              PI2RH_UNROLL
+              for (int i = 0; i < kStateDim; ++i) xs[i] = xt[i][j];
+              PI2RH_UNROLL
+              for (int c = 0; c < kControlDim; ++c) u[c] = ut[c][j];
+              int cr = crt[j];
+              cst[j] += cost.running(xs, u, &cr);
+              crt[j] = cr;
+            }
+            continue;
+          }
+        }
         for (int j = 0; j < kTile; ++j) {
-          const int k = k0 + j;
-          float g[kControlDim];
-          const std::uint32_t idx = static_cast<std::uint32_t>(k) * static_cast<std::uint32_t>(t_n) +
-                                    static_cast<std::uint32_t>(t / hold);
-          gaussian_pair(stream, 2U * idx, &g[0], &g[1]);
-          gaussian_pair(stream, 2U * idx + 1U, &g[2], &g[3]);
-          const float on = k == 0 ? 0.f : 1.f;  // rollout 0 follows the nominal plan
-          float u[kControlDim];
-          PI2RH_UNROLL
-          for (int c = 0; c < kControlDim; ++c) u[c] = nom[c] + on * sd[c] * g[c];
-          clamp_control(model.params(), u);
-          float d[kControlDim];
-          PI2RH_UNROLL
-          for (int c = 0; c < kControlDim; ++c) d[c] = u[c] - nom[c];
+          float u[kControlDim], d[kControlDim];
+          sample_control(stream, k0 + j, t, t_n, hold, nom, sd, model.params(), u, d);
           e0[j] = d[0];
           e1[j] = d[1];
           e2[j] = d[2];

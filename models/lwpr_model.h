@@ -13,6 +13,7 @@
 #include <cmath>
 #include <type_traits>
 
+#include "core/fast_math.h"
 #include "core/hd.h"
 #include "learning/lwpr_flat.h"
 #include "models/dynamics.h"
@@ -98,6 +99,104 @@ struct LwprModelT {
     xdot[kVz] = a[2];
     PI2RH_UNROLL
     for (int i = 0; i < kStateDim; ++i) x[i] += dt_s * xdot[i];
+  }
+
+  // Host only: step a tile of W rollouts at once, mean prediction (the same function as step()
+  // with null noise, to float rounding). Loops run over receptive fields outside and rollouts
+  // inside, so the rollout loop vectorizes; the optimizer uses this when the model has it.
+  // Bisquare kernels are not supported here (is_tile_capable() tells).
+  bool is_tile_capable() const { return flat->kernel == 0; }
+
+  template <int W>
+  void step_tile(float (&x)[kStateDim][W], const float (&u)[kControlDim][W], float dt_s) const noexcept {
+    constexpr int I = Flat::kMaxIn;
+    const Flat& f = *flat;
+    alignas(64) float xdot[kStateDim][W];
+    alignas(64) float xn[I][W];
+    for (int j = 0; j < W; ++j) {
+      float xs[kStateDim], us[kControlDim], xd[kStateDim];
+      PI2RH_UNROLL
+      for (int i = 0; i < kStateDim; ++i) xs[i] = x[i][j];
+      PI2RH_UNROLL
+      for (int c = 0; c < kControlDim; ++c) us[c] = u[c][j];
+      rigid_body_derivative<float>(xs, us, us[kThrust], p.mass_kg, p.gravity_m_s2, p.rate_gain_per_s,
+                                   nullptr, xd);
+      PI2RH_UNROLL
+      for (int i = 0; i < kStateDim; ++i) xdot[i][j] = xd[i];
+    }
+    // Features row by row (the feature choice is uniform across the tile).
+    for (int i = 0; i < I; ++i) {
+      const float scale = i < inputs.n ? f.inv_norm_in[i] : 0.f;
+      const float* row = x[kRoll];
+      if (i < inputs.n) {
+        switch (inputs.feature[i]) {
+          case LwprFeature::kRoll: row = x[kRoll]; break;
+          case LwprFeature::kPitch: row = x[kPitch]; break;
+          case LwprFeature::kYaw: row = x[kYaw]; break;
+          case LwprFeature::kThrust: row = u[kThrust]; break;
+          case LwprFeature::kVx: row = x[kVx]; break;
+          case LwprFeature::kVy: row = x[kVy]; break;
+          case LwprFeature::kVz: row = x[kVz]; break;
+        }
+      }
+      for (int j = 0; j < W; ++j) xn[i][j] = row[j] * scale;
+    }
+    for (int o = 0; o < 3; ++o) {
+      alignas(64) float sw[W] = {}, swy[W] = {};
+      const int n = f.n_rf[o];
+      const bool diag = f.diag_only != 0;
+      for (int k = 0; k < n; ++k) {
+        float cc[I], mean_x[I], slope[I], mdiag[I];
+        for (int i = 0; i < I; ++i) {
+          cc[i] = f.c[o][i][k];
+          mean_x[i] = f.mean_x[o][i][k];
+          slope[i] = f.slope[o][i][k];
+          mdiag[i] = f.m[o][lwpr_flat_detail::tri_index<I>(i, i)][k];
+        }
+        const float beta0 = f.beta0[o][k];
+        const float cutoff = f.cutoff;
+        if (diag) {
+          for (int j = 0; j < W; ++j) {
+            float q = 0.f, y = beta0;
+            PI2RH_UNROLL
+            for (int i = 0; i < I; ++i) {
+              const float z = mdiag[i] * (xn[i][j] - cc[i]);
+              q += z * z;
+              y += slope[i] * (xn[i][j] - mean_x[i]);
+            }
+            float w = fast_exp(-0.5f * q);
+            w = w > cutoff ? w : 0.f;
+            sw[j] += w;
+            swy[j] += w * y;
+          }
+        } else {
+          float m[Flat::kTri];
+          for (int t = 0; t < Flat::kTri; ++t) m[t] = f.m[o][t][k];
+          for (int j = 0; j < W; ++j) {
+            float q = 0.f, y = beta0;
+            PI2RH_UNROLL
+            for (int i = 0; i < I; ++i) {
+              float z = 0.f;
+              PI2RH_UNROLL
+              for (int l = i; l < I; ++l) z += m[lwpr_flat_detail::tri_index<I>(i, l)] * (xn[l][j] - cc[l]);
+              q += z * z;
+              y += slope[i] * (xn[i][j] - mean_x[i]);
+            }
+            float w = fast_exp(-0.5f * q);
+            w = w > cutoff ? w : 0.f;
+            sw[j] += w;
+            swy[j] += w * y;
+          }
+        }
+      }
+      const float norm_out = f.norm_out[o];
+      for (int j = 0; j < W; ++j) {
+        xdot[kVx + o][j] = sw[j] > 0.f ? swy[j] / sw[j] * norm_out : xdot[kVx + o][j];
+      }
+    }
+    for (int i = 0; i < kStateDim; ++i) {
+      for (int j = 0; j < W; ++j) x[i][j] += dt_s * xdot[i][j];
+    }
   }
 };
 

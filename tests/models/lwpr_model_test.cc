@@ -9,6 +9,8 @@
 #include <filesystem>
 #include <fstream>
 #include <random>
+#include <span>
+#include <algorithm>
 
 #include "models/analytic_model.h"
 #include "models/lwpr_dynamics_file.h"
@@ -76,6 +78,60 @@ TEST_CASE("LWPR trained on analytic accelerations flies like the analytic model"
   r.model4.step(xm, u, 0.02f, nullptr);
   CHECK(xn[kVz] != xm[kVz]);
   CHECK(std::abs(xn[kVz] - xm[kVz]) < 0.02f);
+}
+
+TEST_CASE("the tile step equals the per-rollout step") {
+  for (const char* in : {"roll,pitch,yaw,thrust", "roll,pitch,yaw,thrust,vx,vy,vz"}) {
+    LwprDynamics d;
+    d.inputs = parse_lwpr_inputs(in);
+    LwprConfig c;
+    c.n_in = d.inputs.n;
+    c.n_out = 3;
+    const bool wide = d.inputs.n > 4;
+    c.init_D_spherical = wide ? 0.3 : 2.0;  // wide RFs keep either model within the 128-RF export
+    c.init_alpha = 10.0;
+    c.w_gen = 0.2;
+    c.diag_only = wide;  // the 4-input model exercises the full-metric path of the tile step
+    REQUIRE(d.model.configure(c) == Status::kOk);
+    const AnalyticModel a;
+    std::mt19937_64 rng(3);
+    std::uniform_real_distribution<float> ang(-0.4f, 0.4f), thr(0.2f, 0.4f), vel(-1.f, 1.f);
+    for (int i = 0; i < 3000; ++i) {
+      float x[kStateDim] = {}, u[kControlDim] = {}, xd[kStateDim], feat[kMaxLwprInputs];
+      for (int k = kRoll; k <= kYaw; ++k) x[k] = ang(rng);
+      for (int k = kVx; k <= kVz; ++k) x[k] = vel(rng);
+      u[kThrust] = thr(rng);
+      a.derivative(x, u, xd);
+      lwpr_features(d.inputs, x, u, feat);
+      double fin[kMaxLwprInputs];
+      for (int k = 0; k < d.inputs.n; ++k) fin[k] = feat[k];
+      const double y[3] = {xd[kVx] - 0.1 * x[kVx], xd[kVy], xd[kVz]};
+      REQUIRE(d.model.update(std::span<const double>(fin, static_cast<size_t>(d.inputs.n)), y) == Status::kOk);
+    }
+    MESSAGE(std::string(in) << ": RFs " << d.model.num_rfs(0) << "/" << d.model.num_rfs(1) << "/" << d.model.num_rfs(2));
+    const LwprRolloutModel r = make_lwpr_rollout_model(d, QuadParams{});
+    constexpr int W = 32;
+    float xt[kStateDim][W], ut[kControlDim][W], xs[W][kStateDim];
+    for (int j = 0; j < W; ++j) {
+      for (int k = 0; k < kStateDim; ++k) xs[j][k] = xt[k][j] = k < kRoll ? vel(rng) : ang(rng);
+      for (int cc = 0; cc < kControlDim; ++cc) ut[cc][j] = cc == kThrust ? thr(rng) : 3.f * ang(rng);
+      if (j == 5) xs[j][kRoll] = xt[kRoll][j] = 2.5f;  // lane 5 far outside the training data
+    }
+    for (int step = 0; step < 10; ++step) {
+      for (int j = 0; j < W; ++j) {
+        const float u[kControlDim] = {ut[0][j], ut[1][j], ut[2][j], ut[3][j]};
+        if (r.wide) r.model8.step(xs[j], u, 0.02f, nullptr); else r.model4.step(xs[j], u, 0.02f, nullptr);
+      }
+      if (r.wide) r.model8.step_tile<W>(xt, ut, 0.02f); else r.model4.step_tile<W>(xt, ut, 0.02f);
+    }
+    double worst = 0;
+    for (int j = 0; j < W; ++j)
+      for (int k = 0; k < kStateDim; ++k)
+        worst = std::max(worst, std::abs(static_cast<double>(xs[j][k]) - xt[k][j]) / std::max(1.0, std::abs(static_cast<double>(xs[j][k]))));
+    MESSAGE(std::string(in) << ": worst relative difference after 10 steps " << worst);
+    // Two exp polynomials and two summation orders: a few float ulps per step.
+    CHECK(worst < 1e-5);
+  }
 }
 
 TEST_CASE("dynamics files round-trip exactly and reject damage") {
