@@ -1,6 +1,7 @@
 # GPU tests: built wherever nvcc is found, run only on a machine with a GPU (ctest label "gpu";
 # tools/device_tests.sh runs them there, CI excludes the label).
-if(PI2RH_HAVE_CUDA)
+# Not in sanitizer builds: nvcc links the executable without the sanitizer runtimes.
+if(PI2RH_HAVE_CUDA AND NOT PI2RH_SANITIZE)
   add_executable(gpu_parity_test device_parity_test.cu ${PROJECT_SOURCE_DIR}/tests/doctest_main.cc)
   target_link_libraries(gpu_parity_test PRIVATE pi2rh_models_lwpr pi2rh_control_device doctest::doctest)
   set_target_properties(gpu_parity_test PROPERTIES CUDA_ARCHITECTURES 90)
