@@ -45,34 +45,34 @@ PI2RH_HD void euler_rates(const SinCos3<T>& s, T p, T q, T r, T out[3]) {
   out[2] = (s.sphi * q + s.cphi * r) * inv_cth;
 }
 
+// R = Rz(psi) Ry(theta) Rx(phi), row-major.
+template <typename T>
+PI2RH_HD void rotation_matrix(const SinCos3<T>& s, T r[3][3]) {
+  r[0][0] = s.cpsi * s.cth;
+  r[1][0] = s.spsi * s.cth;
+  r[2][0] = -s.sth;
+  r[0][1] = s.cpsi * s.sth * s.sphi - s.spsi * s.cphi;
+  r[1][1] = s.spsi * s.sth * s.sphi + s.cpsi * s.cphi;
+  r[2][1] = s.cth * s.sphi;
+  r[0][2] = s.cpsi * s.sth * s.cphi + s.spsi * s.sphi;
+  r[1][2] = s.spsi * s.sth * s.cphi - s.cpsi * s.sphi;
+  r[2][2] = s.cth * s.cphi;
+}
+
 // Rotate a world-frame vector into the body frame: R^T w.
 template <typename T>
 PI2RH_HD void world_to_body(const SinCos3<T>& s, const T w[3], T b[3]) {
-  const T r00 = s.cpsi * s.cth, r10 = s.spsi * s.cth, r20 = -s.sth;
-  const T r01 = s.cpsi * s.sth * s.sphi - s.spsi * s.cphi;
-  const T r11 = s.spsi * s.sth * s.sphi + s.cpsi * s.cphi;
-  const T r21 = s.cth * s.sphi;
-  const T r02 = s.cpsi * s.sth * s.cphi + s.spsi * s.sphi;
-  const T r12 = s.spsi * s.sth * s.cphi - s.cpsi * s.sphi;
-  const T r22 = s.cth * s.cphi;
-  b[0] = r00 * w[0] + r10 * w[1] + r20 * w[2];
-  b[1] = r01 * w[0] + r11 * w[1] + r21 * w[2];
-  b[2] = r02 * w[0] + r12 * w[1] + r22 * w[2];
+  T r[3][3];
+  rotation_matrix(s, r);
+  for (int i = 0; i < 3; ++i) b[i] = r[0][i] * w[0] + r[1][i] * w[1] + r[2][i] * w[2];
 }
 
 // Rotate a body-frame vector into the world frame: R b.
 template <typename T>
 PI2RH_HD void body_to_world(const SinCos3<T>& s, const T b[3], T w[3]) {
-  const T r00 = s.cpsi * s.cth, r10 = s.spsi * s.cth, r20 = -s.sth;
-  const T r01 = s.cpsi * s.sth * s.sphi - s.spsi * s.cphi;
-  const T r11 = s.spsi * s.sth * s.sphi + s.cpsi * s.cphi;
-  const T r21 = s.cth * s.sphi;
-  const T r02 = s.cpsi * s.sth * s.cphi + s.spsi * s.sphi;
-  const T r12 = s.spsi * s.sth * s.cphi - s.cpsi * s.sphi;
-  const T r22 = s.cth * s.cphi;
-  w[0] = r00 * b[0] + r01 * b[1] + r02 * b[2];
-  w[1] = r10 * b[0] + r11 * b[1] + r12 * b[2];
-  w[2] = r20 * b[0] + r21 * b[1] + r22 * b[2];
+  T r[3][3];
+  rotation_matrix(s, r);
+  for (int i = 0; i < 3; ++i) w[i] = r[i][0] * b[0] + r[i][1] * b[1] + r[i][2] * b[2];
 }
 
 // Rigid-body state derivative with a first-order rate response toward rate_cmd and collective
