@@ -144,21 +144,25 @@ class SamplingOptimizer final : public Optimizer {
     }
   }
 
+  // Worker w of n owns whole tiles [begin, end) of the rollouts.
+  void worker_range(int worker, int n_workers, int* begin, int* end) const noexcept {
+    const int tiles = static_cast<int>(stride_ / kTile);
+    *begin = tiles * worker / n_workers * kTile;
+    *end = tiles * (worker + 1) / n_workers * kTile;
+  }
+
   static void rollout_job(void* ctx, int worker, int n_workers) {
     auto* self = static_cast<SamplingOptimizer*>(ctx);
-    const int tiles = static_cast<int>(self->stride_ / kTile);
-    const int begin = tiles * worker / n_workers * kTile;
-    const int end = tiles * (worker + 1) / n_workers * kTile;
+    int begin, end;
+    self->worker_range(worker, n_workers, &begin, &end);
     self->rollouts(begin, end);
-    self->accumulate_update(worker, begin, end, /*phase=*/0);
   }
 
   static void update_job(void* ctx, int worker, int n_workers) {
     auto* self = static_cast<SamplingOptimizer*>(ctx);
-    const int tiles = static_cast<int>(self->stride_ / kTile);
-    const int begin = tiles * worker / n_workers * kTile;
-    const int end = tiles * (worker + 1) / n_workers * kTile;
-    self->accumulate_update(worker, begin, end, /*phase=*/1);
+    int begin, end;
+    self->worker_range(worker, n_workers, &begin, &end);
+    self->accumulate_update(worker, begin, end);
   }
 
   void iterate() noexcept {
@@ -187,9 +191,8 @@ class SamplingOptimizer final : public Optimizer {
     }
   }
 
-  // Phase 1 only: this worker's share of sum_k w_k eps_t,k over its rollouts [begin, end).
-  void accumulate_update(int worker, int begin, int end, int phase) noexcept {
-    if (phase == 0) return;
+  // This worker's share of sum_k w_k eps_t,k over its rollouts [begin, end).
+  void accumulate_update(int worker, int begin, int end) noexcept {
     const int t_n = cfg_.horizon;
     float* part = &partial_[static_cast<size_t>(worker) * t_n * kControlDim];
     const float* w = weights_.data();
