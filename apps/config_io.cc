@@ -140,7 +140,8 @@ Task load_task(const std::string& path) {
 
 void load_optimizer_config(const std::string& path, OptimizerConfig* cfg) {
   const YAML::Node root = load_file(path);
-  check_keys(path, root, {"rollouts", "horizon", "dt_s", "iterations", "lambda", "noise_std", "threads", "seed"}, "");
+  check_keys(path, root, {"rollouts", "horizon", "dt_s", "iterations", "lambda", "noise_std", "noise_hold_steps", "threads", "seed"}, "");
+  if (root["noise_hold_steps"]) cfg->noise_hold_steps = get<int>(path, root["noise_hold_steps"], "noise_hold_steps");
   if (root["rollouts"]) cfg->rollouts = get<int>(path, root["rollouts"], "rollouts");
   if (root["horizon"]) cfg->horizon = get<int>(path, root["horizon"], "horizon");
   if (root["dt_s"]) cfg->dt_s = finite_float(path, root["dt_s"], "dt_s");
@@ -161,7 +162,19 @@ void load_sim_config(const std::string& path, TruthSimConfig* truth, MocapSimCon
   check_keys(path, root, {"ideal", "truth", "mocap", "estimator"}, "");
   if (root["ideal"] && get<bool>(path, root["ideal"], "ideal")) *truth = TruthSimConfig::ideal();
   if (const YAML::Node t = root["truth"]) {
-    check_keys(path, t, {"thrust_gain_sigma", "battery_sag_per_s", "motor_lag", "drag", "rate_bandwidth_per_s", "gyro_noise_rad_s", "wind", "wind_gust_sigma_n"}, "truth");
+    check_keys(path, t, {"thrust_gain_sigma", "battery_sag_per_s", "motor_lag", "drag", "rate_bandwidth_per_s", "gyro_noise_rad_s", "wind", "wind_gust_sigma_n",
+                         "rate_disturbance_rad_s", "rate_disturbance_time_constant_s", "max_rate_rp_rad_s", "max_rate_yaw_rad_s", "true_mass_kg"}, "truth");
+    if (t["rate_disturbance_rad_s"]) {
+      truth->rate_loop.disturbance_rad_s = get<double>(path, t["rate_disturbance_rad_s"], "rate_disturbance_rad_s");
+      truth->rate_loop.disturbance_enabled = truth->rate_loop.disturbance_rad_s > 0.0;
+    }
+    if (t["rate_disturbance_time_constant_s"]) truth->rate_loop.disturbance_time_constant_s = get<double>(path, t["rate_disturbance_time_constant_s"], "rate_disturbance_time_constant_s");
+    if (t["max_rate_rp_rad_s"]) truth->rate_loop.max_rate_rp_rad_s = get<double>(path, t["max_rate_rp_rad_s"], "max_rate_rp_rad_s");
+    if (t["max_rate_yaw_rad_s"]) truth->rate_loop.max_rate_yaw_rad_s = get<double>(path, t["max_rate_yaw_rad_s"], "max_rate_yaw_rad_s");
+    if (t["true_mass_kg"]) {
+      truth->mass.enabled = true;
+      truth->mass.mass_kg = get<double>(path, t["true_mass_kg"], "true_mass_kg");
+    }
     if (t["thrust_gain_sigma"]) truth->thrust_gain.sigma = get<double>(path, t["thrust_gain_sigma"], "thrust_gain_sigma");
     if (t["battery_sag_per_s"]) truth->battery_sag.rate_per_s = get<double>(path, t["battery_sag_per_s"], "battery_sag_per_s");
     if (t["motor_lag"]) truth->motor_lag.enabled = get<bool>(path, t["motor_lag"], "motor_lag");
