@@ -2,6 +2,7 @@
 #include <CLI/CLI.hpp>
 
 #include <exception>
+#include <filesystem>
 #include <memory>
 #include <iostream>
 #include <string>
@@ -62,18 +63,19 @@ int run(int argc, char** argv) {
 
   BenchOptions bench;
   auto* ben = app.add_subcommand("bench", "Print the CPU optimizer timing table");
-  ben->add_option("--json", bench.json_path, "also write the table as JSON here");
+  bench.json_path = "runs/bench_optimizer.json";
+  ben->add_option("--json", bench.json_path, "also write the table as JSON here")->capture_default_str();
   ben->add_option("--iterations", bench.iterations, "timed iterations per row")->check(CLI::Range(200, 100000))->capture_default_str();
   ben->add_option("--threads", bench.threads, "CPU threads")->check(CLI::Range(1, 256))->capture_default_str();
   ben->add_option("--rollouts", bench.rollouts, "rollout counts to time")->capture_default_str();
   std::string bench_model = "analytic";
   ben->add_option("--model", bench_model, "dynamics model: analytic or lwpr:FILE")->capture_default_str();
-  std::string lwpr_json;
+  std::string lwpr_json = "runs/bench_lwpr.json", cross_json = "runs/bench_lwpr_cross.json";
   std::uint64_t cross_seed = 1;
   auto* ben_lwpr = ben->add_subcommand("lwpr", "LWPR update and prediction time per call (cross and quadrotor models)");
-  ben_lwpr->add_option("--json", lwpr_json, "also write the table as JSON here");
+  ben_lwpr->add_option("--json", lwpr_json, "also write the table as JSON here")->capture_default_str();
   auto* ben_cross = ben->add_subcommand("lwpr-cross", "LWPR accuracy on the 2-D cross benchmark (nMSE, receptive fields)");
-  ben_cross->add_option("--json", lwpr_json, "also write the table as JSON here");
+  ben_cross->add_option("--json", cross_json, "also write the table as JSON here")->capture_default_str();
   ben_cross->add_option("--seed", cross_seed, "sample seed")->capture_default_str();
 
   TrainOptions tr;
@@ -115,10 +117,22 @@ int run(int argc, char** argv) {
     }
     return 0;
   }
-  if (ben_lwpr->parsed()) return run_lwpr_speed_bench(std::cout, lwpr_json);
-  if (ben_cross->parsed()) return run_lwpr_cross_benchmark(std::cout, lwpr_json, cross_seed);
+  // The JSON goes beside the table; make its folder first.
+  auto ensure_parent = [](const std::string& path) {
+    const std::filesystem::path parent = std::filesystem::path(path).parent_path();
+    if (!parent.empty()) std::filesystem::create_directories(parent);
+  };
+  if (ben_lwpr->parsed()) {
+    ensure_parent(lwpr_json);
+    return run_lwpr_speed_bench(std::cout, lwpr_json);
+  }
+  if (ben_cross->parsed()) {
+    ensure_parent(cross_json);
+    return run_lwpr_cross_benchmark(std::cout, cross_json, cross_seed);
+  }
   if (ben->parsed()) {
     const Task task = load_task("configs/tasks/paper.yaml");
+    ensure_parent(bench.json_path);
     run_optimizer_bench(bench, task, model_factory(bench_model, QuadParams{}, task), bench_model, std::cout);
     return 0;
   }
