@@ -15,7 +15,8 @@
 namespace pi2rh {
 
 // Builds a fresh optimizer for a trial (the model is fixed by the caller).
-using OptimizerFactory = std::function<std::unique_ptr<Optimizer>(const OptimizerConfig&, std::string* error)>;
+using OptimizerFactory =
+    std::function<std::unique_ptr<Optimizer>(const OptimizerConfig&, std::string* error)>;
 
 struct ExperimentOptions {
   LockstepConfig lockstep;
@@ -24,22 +25,24 @@ struct ExperimentOptions {
   std::string task_name = "paper";
   int trials = 5;
   std::uint64_t seed = 1;
-  std::string out_dir;        // empty: runs/<time>_<model>
+  std::string out_dir;  // empty: runs/<time>_<model>
   bool plots = true;
 };
 
 // Runs the trials, writes the run folder (task.json, trial_NN.csv, summary.json, plots) and
 // prints the table. Returns the results.
-std::vector<TrialResult> run_experiment(const ExperimentOptions& opt, const OptimizerFactory& factory,
-                                        std::ostream& out, std::ostream& progress);
+std::vector<TrialResult> run_experiment(const ExperimentOptions& opt,
+                                        const OptimizerFactory& factory, std::ostream& out,
+                                        std::ostream& progress);
 
 // Prints Table 3 style rows and a summary; returns the same as JSON.
-std::string format_results(const std::vector<TrialResult>& results, const std::string& model, std::ostream& out);
+std::string format_results(const std::vector<TrialResult>& results, const std::string& model,
+                           std::ostream& out);
 
 struct BenchOptions {
   std::vector<int> rollouts = {250, 1000, 4000};
   int horizon = 50;
-  int iterations = 300;       // timed optimizer iterations per row (>= 200)
+  int iterations = 300;  // timed optimizer iterations per row (>= 200)
   int threads = 2;
   std::string json_path;
 };

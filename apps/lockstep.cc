@@ -14,9 +14,12 @@ namespace pi2rh {
 std::string LockstepConfig::validate() const {
   std::ostringstream e;
   if (task.n_waypoints < 2) e << "the task needs at least 2 waypoints; ";
-  if (!(control_period_ms >= 1.0 && control_period_ms <= 1000.0)) e << "control_period_ms must be in [1, 1000]; ";
-  if (!(compute_latency_ms >= 0.0 && compute_latency_ms <= 2000.0)) e << "compute_latency_ms must be in [0, 2000]; ";
-  if (!(sim_step_ms > 0.0 && sim_step_ms <= control_period_ms)) e << "sim_step_ms must be in (0, control_period_ms]; ";
+  if (!(control_period_ms >= 1.0 && control_period_ms <= 1000.0))
+    e << "control_period_ms must be in [1, 1000]; ";
+  if (!(compute_latency_ms >= 0.0 && compute_latency_ms <= 2000.0))
+    e << "compute_latency_ms must be in [0, 2000]; ";
+  if (!(sim_step_ms > 0.0 && sim_step_ms <= control_period_ms))
+    e << "sim_step_ms must be in (0, control_period_ms]; ";
   if (std::string s = truth.validate(); !s.empty()) e << "truth: " << s << "; ";
   if (std::string s = mocap.validate(); !s.empty()) e << "mocap: " << s << "; ";
   if (std::string s = estimator.validate(); !s.empty()) e << "estimator: " << s << "; ";
@@ -36,9 +39,9 @@ double mean_of_smallest(std::vector<double> values, int n) {
 
 namespace {
 
-
 void write_header(std::ostream& o) {
-  static const char* kNames[kStateDim] = {"px", "py", "pz", "vx", "vy", "vz", "roll", "pitch", "yaw", "p", "q", "r"};
+  static const char* kNames[kStateDim] = {"px",   "py",    "pz",  "vx", "vy", "vz",
+                                          "roll", "pitch", "yaw", "p",  "q",  "r"};
   o << "t_s";
   for (const char* n : kNames) o << ",true_" << n;
   for (const char* n : kNames) o << ",est_" << n;
@@ -49,7 +52,8 @@ void write_header(std::ostream& o) {
 // distance counts.
 class PassTracker {
  public:
-  PassTracker(const Arena& a, double radius) : arena_(a), radius_(radius), inside_(a.n_obstacles, false), best_(a.n_obstacles, 0.0) {}
+  PassTracker(const Arena& a, double radius)
+      : arena_(a), radius_(radius), inside_(a.n_obstacles, false), best_(a.n_obstacles, 0.0) {}
   void update(const State& x) {
     for (int i = 0; i < arena_.n_obstacles; ++i) {
       const double d = std::hypot(x[kPx] - arena_.obs_x_m[i], x[kPy] - arena_.obs_y_m[i]);
@@ -80,16 +84,20 @@ class PassTracker {
 
 }  // namespace
 
-TrialResult run_trial(const LockstepConfig& cfg, Optimizer& optimizer, int trial, std::uint64_t seed,
-                      std::ostream* csv, const ProgressFn& progress, FlightLog* flight) {
+TrialResult run_trial(const LockstepConfig& cfg, Optimizer& optimizer, int trial,
+                      std::uint64_t seed, std::ostream* csv, const ProgressFn& progress,
+                      FlightLog* flight) {
   if (std::string e = cfg.validate(); !e.empty()) throw std::runtime_error(e);
   const Task& task = cfg.task;
   TruthSim truth;
-  if (truth.configure(cfg.truth, cfg.model_params, task.arena) != Status::kOk) throw std::runtime_error("truth simulator rejected its config");
+  if (truth.configure(cfg.truth, cfg.model_params, task.arena) != Status::kOk)
+    throw std::runtime_error("truth simulator rejected its config");
   MocapSim mocap;
-  if (mocap.configure(cfg.mocap) != Status::kOk) throw std::runtime_error("mocap simulator rejected its config");
+  if (mocap.configure(cfg.mocap) != Status::kOk)
+    throw std::runtime_error("mocap simulator rejected its config");
   MocapEstimator estimator;
-  if (estimator.configure(cfg.estimator, cfg.model_params) != Status::kOk) throw std::runtime_error("estimator rejected its config");
+  if (estimator.configure(cfg.estimator, cfg.model_params) != Status::kOk)
+    throw std::runtime_error("estimator rejected its config");
 
   State x0;
   for (int i = 0; i < 3; ++i) x0[kPx + i] = task.waypoints_m[0][i];
@@ -140,7 +148,9 @@ TrialResult run_trial(const LockstepConfig& cfg, Optimizer& optimizer, int trial
           Stamped<State> s{est, t, t};
           const auto w0 = std::chrono::steady_clock::now();
           const Status st = optimizer.plan(s, tracker.goal(), &pending);
-          plan_ms.push_back(std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - w0).count());
+          plan_ms.push_back(
+              std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - w0)
+                  .count());
           if (st == Status::kOk) {
             pending.produced_ns = t + latency;
             pending_at = t + latency;
@@ -161,7 +171,8 @@ TrialResult run_trial(const LockstepConfig& cfg, Optimizer& optimizer, int trial
         for (int i = 0; i < kStateDim; ++i) o << ',' << truth.state()[i];
         for (int i = 0; i < kStateDim; ++i) o << "," << (est_valid ? est[i] : std::nan(""));
         for (int c = 0; c < kControlDim; ++c) o << ',' << cmd[c];
-        o << ',' << q << ',' << tracker.active() << ',' << tracker.laps_done() << ',' << contact_id(truth.contact()) << '\n';
+        o << ',' << q << ',' << tracker.active() << ',' << tracker.laps_done() << ','
+          << contact_id(truth.contact()) << '\n';
       }
       if (tracker.done()) {
         r.completed = truth.contact() == Contact::kNone;
@@ -181,7 +192,8 @@ TrialResult run_trial(const LockstepConfig& cfg, Optimizer& optimizer, int trial
     // Commander: the active plan's control for now; hover when there is no valid estimate or the
     // plan has run out (the real-time supervisor adds its deadline checks on top of this).
     Control next = hover;
-    const bool plan_live = have_active && t - active.value.t0_ns < active.value.steps * active.value.dt_ns;
+    const bool plan_live =
+        have_active && t - active.value.t0_ns < active.value.steps * active.value.dt_ns;
     if (plan_live && est_valid) {
       next = active.value.at(t);
     } else {

@@ -20,31 +20,31 @@ namespace pi2rh {
 
 struct LockstepConfig {
   Task task;
-  QuadParams model_params;         // what the controller believes about the vehicle
-  TruthSimConfig truth;            // what the vehicle really is
+  QuadParams model_params;  // what the controller believes about the vehicle
+  TruthSimConfig truth;     // what the vehicle really is
   MocapSimConfig mocap;
   MocapEstimatorConfig estimator;
-  double control_period_ms = 20.0;   // one plan per period (the paper: 50 Hz)
-  double compute_latency_ms = 5.0;   // a plan takes effect this long after the state it used
-  double sim_step_ms = 2.0;          // runner step (the truth simulator substeps within it)
-  double pass_radius_m = 1.0;        // a "pass" by an obstacle: a stretch closer than this
+  double control_period_ms = 20.0;  // one plan per period (the paper: 50 Hz)
+  double compute_latency_ms = 5.0;  // a plan takes effect this long after the state it used
+  double sim_step_ms = 2.0;         // runner step (the truth simulator substeps within it)
+  double pass_radius_m = 1.0;       // a "pass" by an obstacle: a stretch closer than this
   std::string validate() const;
 };
 
 struct TrialResult {
   int trial = 0;
-  bool completed = false;      // all laps flown without contact
+  bool completed = false;  // all laps flown without contact
   bool timed_out = false;
   Contact contact = Contact::kNone;
-  double time_s = 0.0;         // to completion, or to the end of the trial
-  double total_cost = 0.0;     // the task's running cost of the true state, summed at 50 Hz
+  double time_s = 0.0;      // to completion, or to the end of the trial
+  double total_cost = 0.0;  // the task's running cost of the true state, summed at 50 Hz
   double cost_per_s = 0.0;
   double closest_passes_mean_m = 0.0;  // mean of the 8 closest passes (centre to pole axis)
   int passes = 0;
   int laps_done = 0;
   long plans = 0;
-  long hover_fallback_steps = 0;   // commander steps that used hover (no valid estimate or plan)
-  double plan_ms_median = 0.0;     // wall time of plan() on this machine
+  long hover_fallback_steps = 0;  // commander steps that used hover (no valid estimate or plan)
+  double plan_ms_median = 0.0;    // wall time of plan() on this machine
   double plan_ms_p99 = 0.0;
 };
 
@@ -55,8 +55,9 @@ using ProgressFn = std::function<void(int trial, double t_s, int laps_done)>;
 // format tools/plot_trial.py reads; flight (may be null) the true states and the commands in
 // effect at each control step, for model-error analysis. Throws std::runtime_error for a bad
 // config.
-TrialResult run_trial(const LockstepConfig& cfg, Optimizer& optimizer, int trial, std::uint64_t seed,
-                      std::ostream* csv, const ProgressFn& progress, FlightLog* flight = nullptr);
+TrialResult run_trial(const LockstepConfig& cfg, Optimizer& optimizer, int trial,
+                      std::uint64_t seed, std::ostream* csv, const ProgressFn& progress,
+                      FlightLog* flight = nullptr);
 
 // Mean of the n smallest values (all of them if fewer); 0 for none.
 double mean_of_smallest(std::vector<double> values, int n);

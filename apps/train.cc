@@ -2,7 +2,6 @@
 
 #include <algorithm>
 #include <array>
-#include <span>
 #include <cmath>
 #include <cstdlib>
 #include <filesystem>
@@ -12,6 +11,7 @@
 #include <numeric>
 #include <ostream>
 #include <random>
+#include <span>
 #include <sstream>
 #include <stdexcept>
 
@@ -36,7 +36,8 @@ LoggedFlight read_one(const std::string& path) {
   const std::vector<std::string> header = split(line);
   std::map<std::string, size_t> col;
   for (size_t i = 0; i < header.size(); ++i) col[header[i]] = i;
-  static const char* kNames[kStateDim] = {"px", "py", "pz", "vx", "vy", "vz", "roll", "pitch", "yaw", "p", "q", "r"};
+  static const char* kNames[kStateDim] = {"px",   "py",    "pz",  "vx", "vy", "vz",
+                                          "roll", "pitch", "yaw", "p",  "q",  "r"};
   static const char* kCmd[kControlDim] = {"cmd_p", "cmd_q", "cmd_r", "cmd_thrust_n"};
   auto need = [&](const std::string& n) {
     auto it = col.find(n);
@@ -56,11 +57,15 @@ LoggedFlight read_one(const std::string& path) {
   while (std::getline(f, line)) {
     ++lineno;
     const std::vector<std::string> v = split(line);
-    if (v.size() != header.size()) throw std::runtime_error(path + ":" + std::to_string(lineno) + ": expected " + std::to_string(header.size()) + " fields");
+    if (v.size() != header.size())
+      throw std::runtime_error(path + ":" + std::to_string(lineno) + ": expected " +
+                               std::to_string(header.size()) + " fields");
     auto num = [&](size_t i) {
       char* end = nullptr;
       const double d = std::strtod(v[i].c_str(), &end);
-      if (end == v[i].c_str()) throw std::runtime_error(path + ":" + std::to_string(lineno) + ": not a number in column '" + header[i] + "'");
+      if (end == v[i].c_str())
+        throw std::runtime_error(path + ":" + std::to_string(lineno) +
+                                 ": not a number in column '" + header[i] + "'");
       return d;
     };
     State tr, es;
@@ -80,8 +85,8 @@ LoggedFlight read_one(const std::string& path) {
 
 // Training pairs from one flight: inputs from the estimate and the command, targets the central
 // difference of the estimated velocity. Samples whose neighbours are invalid are skipped.
-void samples_of(const LoggedFlight& f, const LwprInputSet& in, std::vector<std::array<double, 7>>* xs,
-                std::vector<std::array<double, 3>>* ys) {
+void samples_of(const LoggedFlight& f, const LwprInputSet& in,
+                std::vector<std::array<double, 7>>* xs, std::vector<std::array<double, 3>>* ys) {
   for (size_t i = 1; i + 1 < f.t_s.size(); ++i) {
     if (std::abs(f.t_s[i + 1] - f.t_s[i - 1] - 2 * kLogDt) > 1e-6) continue;
     bool ok = true;
@@ -96,7 +101,8 @@ void samples_of(const LoggedFlight& f, const LwprInputSet& in, std::vector<std::
     std::array<double, 7> xa{};
     for (int k = 0; k < in.n; ++k) xa[static_cast<size_t>(k)] = feat[k];
     std::array<double, 3> ya;
-    for (int k = 0; k < 3; ++k) ya[static_cast<size_t>(k)] = (f.est[i + 1][kVx + k] - f.est[i - 1][kVx + k]) / (2 * kLogDt);
+    for (int k = 0; k < 3; ++k)
+      ya[static_cast<size_t>(k)] = (f.est[i + 1][kVx + k] - f.est[i - 1][kVx + k]) / (2 * kLogDt);
     xs->push_back(xa);
     ys->push_back(ya);
   }
@@ -120,7 +126,8 @@ std::vector<LoggedFlight> read_flight_logs(const std::vector<std::string>& dirs)
     std::vector<std::string> files;
     for (const auto& e : fs::directory_iterator(d)) {
       const std::string n = e.path().filename().string();
-      if (n.rfind("trial_", 0) == 0 && e.path().extension() == ".csv") files.push_back(e.path().string());
+      if (n.rfind("trial_", 0) == 0 && e.path().extension() == ".csv")
+        files.push_back(e.path().string());
     }
     if (files.empty()) throw std::runtime_error(d + ": no trial_NN.csv logs");
     std::sort(files.begin(), files.end());
@@ -129,16 +136,20 @@ std::vector<LoggedFlight> read_flight_logs(const std::vector<std::string>& dirs)
   return flights;
 }
 
-TrainReport train_lwpr_dynamics(const TrainOptions& opt, std::ostream& out, std::ostream& progress) {
+TrainReport train_lwpr_dynamics(const TrainOptions& opt, std::ostream& out,
+                                std::ostream& progress) {
   if (opt.out_path.empty()) throw std::runtime_error("no --out model file given");
   if (opt.epochs < 1) throw std::runtime_error("epochs must be >= 1");
   const LwprInputSet inputs = parse_lwpr_inputs(opt.inputs);
   std::vector<LoggedFlight> flights = read_flight_logs(opt.log_dirs);
-  if (flights.size() < 2) throw std::runtime_error("need at least 2 flights (at least one is held out for evaluation)");
+  if (flights.size() < 2)
+    throw std::runtime_error("need at least 2 flights (at least one is held out for evaluation)");
   TrainReport rep;
-  rep.holdout_flights = std::max(1, static_cast<int>(std::lround(opt.holdout_fraction * static_cast<double>(flights.size()))));
+  rep.holdout_flights = std::max(
+      1, static_cast<int>(std::lround(opt.holdout_fraction * static_cast<double>(flights.size()))));
   rep.train_flights = static_cast<int>(flights.size()) - rep.holdout_flights;
-  if (rep.train_flights < 1) throw std::runtime_error("no flights left for training after the hold-out");
+  if (rep.train_flights < 1)
+    throw std::runtime_error("no flights left for training after the hold-out");
 
   std::vector<std::array<double, 7>> xtr, xho;
   std::vector<std::array<double, 3>> ytr, yho;
@@ -151,7 +162,8 @@ TrainReport train_lwpr_dynamics(const TrainOptions& opt, std::ostream& out, std:
   }
   rep.train_samples = static_cast<long>(xtr.size());
   rep.holdout_samples = static_cast<long>(xho.size());
-  if (xtr.size() < 100 || xho.empty()) throw std::runtime_error("too few valid samples in the logs");
+  if (xtr.size() < 100 || xho.empty())
+    throw std::runtime_error("too few valid samples in the logs");
 
   LwprConfig cfg;
   cfg.n_in = inputs.n;
@@ -161,9 +173,9 @@ TrainReport train_lwpr_dynamics(const TrainOptions& opt, std::ostream& out, std:
   cfg.w_gen = opt.w_gen;
   cfg.penalty = opt.penalty;
   cfg.diag_only = opt.diag_only;
-  // Normalize each input by its range in the training data (the reference doc's advice, lwpr.md §1),
-  // but never below a physical floor: an input that barely varies (yaw on the paper task) would
-  // otherwise have its noise stretched over the unit range and split the space into many RFs.
+  // Normalize each input by its range in the training data (the reference doc's advice, lwpr.md
+  // §1), but never below a physical floor: an input that barely varies (yaw on the paper task)
+  // would otherwise have its noise stretched over the unit range and split the space into many RFs.
   cfg.norm_in.assign(static_cast<size_t>(inputs.n), 1.0);
   for (int k = 0; k < inputs.n; ++k) {
     double lo = 1e300, hi = -1e300;
@@ -172,41 +184,52 @@ TrainReport train_lwpr_dynamics(const TrainOptions& opt, std::ostream& out, std:
       hi = std::max(hi, x[static_cast<size_t>(k)]);
     }
     const LwprFeature f = inputs.feature[k];
-    const double floor = f == LwprFeature::kThrust ? 0.2 : (f >= LwprFeature::kVx ? 2.0 : 1.0);  // N, m/s, rad
+    const double floor =
+        f == LwprFeature::kThrust ? 0.2 : (f >= LwprFeature::kVx ? 2.0 : 1.0);  // N, m/s, rad
     cfg.norm_in[static_cast<size_t>(k)] = std::max(hi - lo, floor);
   }
   LwprDynamics dyn;
   dyn.inputs = inputs;
   std::string err;
-  if (dyn.model.configure(cfg, &err) != Status::kOk) throw std::runtime_error("LWPR config: " + err);
+  if (dyn.model.configure(cfg, &err) != Status::kOk)
+    throw std::runtime_error("LWPR config: " + err);
 
   double var[3] = {};
   for (int o = 0; o < 3; ++o) {
     double m = 0;
     for (const auto& y : yho) m += y[static_cast<size_t>(o)];
     m /= static_cast<double>(yho.size());
-    for (const auto& y : yho) var[o] += (y[static_cast<size_t>(o)] - m) * (y[static_cast<size_t>(o)] - m);
+    for (const auto& y : yho)
+      var[o] += (y[static_cast<size_t>(o)] - m) * (y[static_cast<size_t>(o)] - m);
     var[o] /= static_cast<double>(yho.size());
   }
   auto holdout_nmse = [&](double nmse[3]) {
     double se[3] = {};
     for (size_t i = 0; i < xho.size(); ++i) {
       double y[3];
-      if (dyn.model.predict_mean(std::span<const double>(xho[i].data(), static_cast<size_t>(inputs.n)), y) != Status::kOk) continue;
-      for (int o = 0; o < 3; ++o) se[o] += (y[o] - yho[i][static_cast<size_t>(o)]) * (y[o] - yho[i][static_cast<size_t>(o)]);
+      if (dyn.model.predict_mean(
+              std::span<const double>(xho[i].data(), static_cast<size_t>(inputs.n)), y) !=
+          Status::kOk)
+        continue;
+      for (int o = 0; o < 3; ++o)
+        se[o] += (y[o] - yho[i][static_cast<size_t>(o)]) * (y[o] - yho[i][static_cast<size_t>(o)]);
     }
-    for (int o = 0; o < 3; ++o) nmse[o] = se[o] / static_cast<double>(xho.size()) / std::max(var[o], 1e-12);
+    for (int o = 0; o < 3; ++o)
+      nmse[o] = se[o] / static_cast<double>(xho.size()) / std::max(var[o], 1e-12);
   };
 
-  out << "pi2rh train: " << rep.train_flights << " training flights (" << rep.train_samples << " samples), "
-      << rep.holdout_flights << " held out (" << rep.holdout_samples << " samples); inputs " << opt.inputs
+  out << "pi2rh train: " << rep.train_flights << " training flights (" << rep.train_samples
+      << " samples), " << rep.holdout_flights << " held out (" << rep.holdout_samples
+      << " samples); inputs " << opt.inputs
       << "; outputs x'', y'', z'' (central differences of the estimated velocity)\n";
   std::ostringstream curve;
-  curve << "{\"outputs\": [\"xdd\", \"ydd\", \"zdd\"], \"inputs\": \"" << opt.inputs << "\", \"curve\": [";
+  curve << "{\"outputs\": [\"xdd\", \"ydd\", \"zdd\"], \"inputs\": \"" << opt.inputs
+        << "\", \"curve\": [";
   std::vector<size_t> order(xtr.size());
   std::iota(order.begin(), order.end(), 0);
   std::mt19937_64 rng(opt.seed);
-  out << std::setw(8) << "epoch" << std::setw(10) << "samples" << std::setw(30) << "held-out nMSE x/y/z" << std::setw(18) << "RFs x/y/z\n";
+  out << std::setw(8) << "epoch" << std::setw(10) << "samples" << std::setw(30)
+      << "held-out nMSE x/y/z" << std::setw(18) << "RFs x/y/z\n";
   long seen = 0;
   bool first = true;
   const size_t report_every = std::max<size_t>(1, xtr.size() / 4);
@@ -214,31 +237,36 @@ TrainReport train_lwpr_dynamics(const TrainOptions& opt, std::ostream& out, std:
     std::shuffle(order.begin(), order.end(), rng);
     for (size_t i = 0; i < order.size(); ++i) {
       const size_t k = order[i];
-      if (dyn.model.update(std::span<const double>(xtr[k].data(), static_cast<size_t>(inputs.n)), ytr[k]) != Status::kOk) continue;
+      if (dyn.model.update(std::span<const double>(xtr[k].data(), static_cast<size_t>(inputs.n)),
+                           ytr[k]) != Status::kOk)
+        continue;
       ++seen;
       if ((i + 1) % report_every == 0 || i + 1 == order.size()) {
         double nm[3];
         holdout_nmse(nm);
-        curve << (first ? "" : ", ") << std::setprecision(6) << "{\"samples\": " << seen << ", \"nmse\": [" << nm[0] << ", " << nm[1]
-              << ", " << nm[2] << "], \"rfs\": [" << dyn.model.num_rfs(0) << ", " << dyn.model.num_rfs(1) << ", "
+        curve << (first ? "" : ", ") << std::setprecision(6) << "{\"samples\": " << seen
+              << ", \"nmse\": [" << nm[0] << ", " << nm[1] << ", " << nm[2] << "], \"rfs\": ["
+              << dyn.model.num_rfs(0) << ", " << dyn.model.num_rfs(1) << ", "
               << dyn.model.num_rfs(2) << "]}";
         first = false;
-        progress << "\r  epoch " << ep + 1 << "/" << opt.epochs << ": " << seen << " updates, RFs " << dyn.model.num_rfs(0) << "/"
-                 << dyn.model.num_rfs(1) << "/" << dyn.model.num_rfs(2) << "   " << std::flush;
+        progress << "\r  epoch " << ep + 1 << "/" << opt.epochs << ": " << seen << " updates, RFs "
+                 << dyn.model.num_rfs(0) << "/" << dyn.model.num_rfs(1) << "/"
+                 << dyn.model.num_rfs(2) << "   " << std::flush;
       }
     }
     double nm[3];
     holdout_nmse(nm);
     progress << "\r" << std::string(60, ' ') << "\r" << std::flush;
-    out << std::setw(8) << ep + 1 << std::setw(10) << seen << std::fixed << std::setprecision(3) << std::setw(12) << nm[0]
-        << std::setw(9) << nm[1] << std::setw(9) << nm[2] << std::setw(10) << dyn.model.num_rfs(0) << std::setw(4)
-        << dyn.model.num_rfs(1) << std::setw(4) << dyn.model.num_rfs(2) << std::defaultfloat << "\n";
+    out << std::setw(8) << ep + 1 << std::setw(10) << seen << std::fixed << std::setprecision(3)
+        << std::setw(12) << nm[0] << std::setw(9) << nm[1] << std::setw(9) << nm[2] << std::setw(10)
+        << dyn.model.num_rfs(0) << std::setw(4) << dyn.model.num_rfs(1) << std::setw(4)
+        << dyn.model.num_rfs(2) << std::defaultfloat << "\n";
     for (int o = 0; o < 3; ++o) rep.holdout_nmse[o] = nm[o];
   }
   curve << "]}\n";
   for (int o = 0; o < 3; ++o) rep.rfs[o] = dyn.model.num_rfs(o);
-  out << "receptive fields per output: x'' " << rep.rfs[0] << ", y'' " << rep.rfs[1] << ", z'' " << rep.rfs[2]
-      << " (the paper: 15, 15, 24)\n";
+  out << "receptive fields per output: x'' " << rep.rfs[0] << ", y'' " << rep.rfs[1] << ", z'' "
+      << rep.rfs[2] << " (the paper: 15, 15, 24)\n";
 
   save_lwpr_dynamics(opt.out_path, dyn);
   out << "wrote " << opt.out_path << "\n";
@@ -247,7 +275,8 @@ TrainReport train_lwpr_dynamics(const TrainOptions& opt, std::ostream& out, std:
 
   // Table 1 on the held-out flights: analytic vs LWPR (mean), from the true states.
   std::vector<FlightLog> held;
-  for (int i = rep.train_flights; i < static_cast<int>(flights.size()); ++i) held.push_back(flights[static_cast<size_t>(i)].as_truth_log());
+  for (int i = rep.train_flights; i < static_cast<int>(flights.size()); ++i)
+    held.push_back(flights[static_cast<size_t>(i)].as_truth_log());
   const QuadParams params;
   LwprRolloutModel learned = make_lwpr_rollout_model(dyn, params);
   ModelStepper lwpr_step = [&learned](float* x, const float* u, float dt) {
@@ -258,8 +287,10 @@ TrainReport train_lwpr_dynamics(const TrainOptions& opt, std::ostream& out, std:
     }
   };
   rep.table1.names = {"analytic", "LWPR"};
-  rep.table1.columns = {propagation_error(held, analytic_stepper(params)), propagation_error(held, lwpr_step)};
-  out << "\n1-second Euler propagation error on the " << rep.holdout_flights << " held-out flight(s):\n";
+  rep.table1.columns = {propagation_error(held, analytic_stepper(params)),
+                        propagation_error(held, lwpr_step)};
+  out << "\n1-second Euler propagation error on the " << rep.holdout_flights
+      << " held-out flight(s):\n";
   print_table1(out, rep.table1);
   {
     std::ofstream t(opt.out_path + ".table1.txt");
@@ -267,8 +298,8 @@ TrainReport train_lwpr_dynamics(const TrainOptions& opt, std::ostream& out, std:
   }
   out << "wrote " << curve_path << " and " << opt.out_path << ".table1.txt\n";
   if (opt.plots) {
-    const std::string cmd = "/usr/bin/python3 tools/plot_learning_curve.py '" + curve_path + "' --out '" + opt.out_path +
-                            ".curve.png' > /dev/null 2>&1";
+    const std::string cmd = "/usr/bin/python3 tools/plot_learning_curve.py '" + curve_path +
+                            "' --out '" + opt.out_path + ".curve.png' > /dev/null 2>&1";
     if (std::system(cmd.c_str()) == 0) out << "plot: " << opt.out_path << ".curve.png\n";
   }
   return rep;

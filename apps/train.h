@@ -15,11 +15,11 @@
 namespace pi2rh {
 
 struct TrainOptions {
-  std::vector<std::string> log_dirs;  // run folders holding trial_NN.csv
-  std::string out_path;               // model file to write
+  std::vector<std::string> log_dirs;             // run folders holding trial_NN.csv
+  std::string out_path;                          // model file to write
   std::string inputs = "roll,pitch,yaw,thrust";  // the paper's input set
   int epochs = 5;
-  double holdout_fraction = 0.2;      // share of flights (at least one) kept for evaluation
+  double holdout_fraction = 0.2;  // share of flights (at least one) kept for evaluation
   std::uint64_t seed = 1;
   // LWPR settings (learning/lwpr.h); inputs are normalized by their range in the training data.
   // Wide RFs and a slow metric: on the paper task ~30-60 RFs per output (the paper: 15-24).

@@ -18,13 +18,13 @@
 namespace pi2rh {
 
 struct CostParams {
-  float w_xy = 1.0f;             // per m^2, horizontal distance to the waypoint
-  float w_z = 10.0f;             // per m^2, height error
-  float w_attitude = 0.2f;       // per rad^2, phi^2 + theta^2 + psi^2
-  float w_velocity = 0.1f;       // per (m/s)^2
-  float w_obstacle = 100.0f;     // peak of each obstacle's Gaussian bump
+  float w_xy = 1.0f;                 // per m^2, horizontal distance to the waypoint
+  float w_z = 10.0f;                 // per m^2, height error
+  float w_attitude = 0.2f;           // per rad^2, phi^2 + theta^2 + psi^2
+  float w_velocity = 0.1f;           // per (m/s)^2
+  float w_obstacle = 100.0f;         // peak of each obstacle's Gaussian bump
   float obstacle_sharpness = 10.0f;  // per m^2, exp(-k (dx^2 + dy^2))
-  float w_crash = 10.0f;         // per step once crashed
+  float w_crash = 10.0f;             // per step once crashed
   // PI^2 control cost lambda * u^T Sigma^-1 eps, scaled by this factor; the paper drops it (0).
   float control_cost_scale = 0.0f;
 };

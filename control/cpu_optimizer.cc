@@ -18,8 +18,8 @@ std::unique_ptr<Optimizer> make(const OptimizerConfig& cfg, const Model& model, 
 }
 
 template <class Model>
-std::unique_ptr<Optimizer> make_learned(const OptimizerConfig& cfg, const Model& model, const Task& task,
-                                        std::string* error) {
+std::unique_ptr<Optimizer> make_learned(const OptimizerConfig& cfg, const Model& model,
+                                        const Task& task, std::string* error) {
   if (!model.flat) {
     if (error) *error = "LWPR model has no flat export";
     return nullptr;
@@ -29,8 +29,9 @@ std::unique_ptr<Optimizer> make_learned(const OptimizerConfig& cfg, const Model&
 
 }  // namespace
 
-std::unique_ptr<Optimizer> make_cpu_optimizer(const OptimizerConfig& cfg, const AnalyticModel& model,
-                                              const Task& task, std::string* error) {
+std::unique_ptr<Optimizer> make_cpu_optimizer(const OptimizerConfig& cfg,
+                                              const AnalyticModel& model, const Task& task,
+                                              std::string* error) {
   return make(cfg, model, task, error);
 }
 

@@ -12,8 +12,9 @@
 
 namespace pi2rh {
 
-std::unique_ptr<Optimizer> make_cpu_optimizer(const OptimizerConfig& cfg, const AnalyticModel& model,
-                                              const Task& task, std::string* error);
+std::unique_ptr<Optimizer> make_cpu_optimizer(const OptimizerConfig& cfg,
+                                              const AnalyticModel& model, const Task& task,
+                                              std::string* error);
 std::unique_ptr<Optimizer> make_cpu_optimizer(const OptimizerConfig& cfg, const LwprModel4& model,
                                               const Task& task, std::string* error);
 std::unique_ptr<Optimizer> make_cpu_optimizer(const OptimizerConfig& cfg, const LwprModel8& model,

@@ -1,7 +1,8 @@
 // Counter-based Gaussian noise for rollouts: every sample is a pure function of (stream, index),
 // so results do not depend on how rollouts are split across threads or GPU blocks, and a seed
-// reproduces a plan exactly. Hash: Wellons' "lowbias32" integer mix (nullprogram.com/blog/2018/07/31);
-// Gaussians by Box-Muller with the polynomials of core/fast_math.h. Vectorizes; host/device.
+// reproduces a plan exactly. Hash: Wellons' "lowbias32" integer mix
+// (nullprogram.com/blog/2018/07/31); Gaussians by Box-Muller with the polynomials of
+// core/fast_math.h. Vectorizes; host/device.
 #pragma once
 
 #include <cstdint>
@@ -31,7 +32,7 @@ PI2RH_HD std::uint32_t noise_stream(std::uint64_t seed, std::uint32_t counter) {
 PI2RH_HD void gaussian_pair(std::uint32_t stream, std::uint32_t index, float* g0, float* g1) {
   const std::uint32_t h1 = hash32(stream ^ hash32(2U * index));
   const std::uint32_t h2 = hash32(stream ^ hash32(2U * index + 1U));
-  const float kInv24 = 5.9604644775390625e-8f;  // 2^-24
+  const float kInv24 = 5.9604644775390625e-8f;                   // 2^-24
   const float u1 = static_cast<float>((h1 >> 8) + 1U) * kInv24;  // (0, 1]
   const float u2 = static_cast<float>(h2 >> 8) * kInv24;         // [0, 1)
   const float r = sqrtf(-2.0f * fast_log(u1));

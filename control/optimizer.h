@@ -14,27 +14,27 @@
 namespace pi2rh {
 
 struct OptimizerConfig {
-  int rollouts = 1000;       // K (the paper: 1000 with the analytic model)
-  int horizon = 50;          // T steps (the paper: 50 steps = 1 s)
-  float dt_s = 0.02f;        // rollout step (the paper: 50 Hz explicit Euler)
-  int iterations = 2;        // per plan() call (the paper's Table 2: 2 for the analytic model)
-  float lambda = 1.0f;       // temperature, in units of the summed rollout cost S
+  int rollouts = 1000;  // K (the paper: 1000 with the analytic model)
+  int horizon = 50;     // T steps (the paper: 50 steps = 1 s)
+  float dt_s = 0.02f;   // rollout step (the paper: 50 Hz explicit Euler)
+  int iterations = 2;   // per plan() call (the paper's Table 2: 2 for the analytic model)
+  float lambda = 1.0f;  // temperature, in units of the summed rollout cost S
   // Exploration noise std per control channel: roll, pitch, yaw rate (rad/s), thrust (N).
   float noise_std[kControlDim] = {1.0f, 1.0f, 0.5f, 0.05f};
   // Each sampled perturbation is held for this many steps (piecewise-constant noise): white noise
   // on body rates at 50 Hz averages out before it moves the vehicle, so held noise explores more.
   int noise_hold_steps = 5;
-  int threads = 2;           // CPU worker threads, caller included
+  int threads = 2;  // CPU worker threads, caller included
   std::uint64_t seed = 1;
   std::string validate() const;
 };
 
 struct OptimizerStats {
   std::uint64_t plans = 0;
-  float min_cost = 0.f;        // best rollout's S in the last iteration
+  float min_cost = 0.f;  // best rollout's S in the last iteration
   float mean_cost = 0.f;
   float effective_samples = 0.f;  // 1 / sum w^2 in the last iteration
-  int shift_steps = 0;         // warm-start shift applied at the last plan()
+  int shift_steps = 0;            // warm-start shift applied at the last plan()
 };
 
 class Optimizer {

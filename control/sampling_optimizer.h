@@ -14,13 +14,14 @@
 // in configure(); plan() never allocates.
 //
 // The cost contract: a trivially copyable type C with
-//   void set_goal(const Goal&);  PI2RH_HD float running(const float* x, const float* u, int* crashed) const;
-//   PI2RH_HD float control_cost_scale() const;   // PI^2 control cost lambda*u^T Sigma^-1 eps, scaled
+//   void set_goal(const Goal&);  PI2RH_HD float running(const float* x, const float* u, int*
+//   crashed) const; PI2RH_HD float control_cost_scale() const;   // PI^2 control cost lambda*u^T
+//   Sigma^-1 eps, scaled
 #pragma once
 
 #include <algorithm>
-#include <concepts>
 #include <cmath>
+#include <concepts>
 #include <memory>
 #include <string>
 #include <vector>
@@ -101,16 +102,17 @@ class SamplingOptimizer final : public Optimizer {
   static constexpr int kTile = 32;  // rollouts simulated together (two AVX-512 vectors)
   // Models may step a whole tile at once (host only; learned models, whose per-step work is a
   // loop over receptive fields that would otherwise sit inside the rollout loop).
-  static constexpr bool kTileModel = requires(const Model& m, float (&x)[kStateDim][kTile],
-                                              const float (&u)[kControlDim][kTile]) {
+  static constexpr bool kTileModel =
+      requires(const Model& m, float (&x)[kStateDim][kTile], const float (&u)[kControlDim][kTile]) {
     m.template step_tile<kTile>(x, u, 0.02f);
     { m.is_tile_capable() } -> std::convertible_to<bool>;
   };
 
   // The control of rollout k at step t: nominal plus held Gaussian noise (none for rollout 0),
   // clamped to the limits; d receives the clamped perturbation.
-  static void sample_control(std::uint32_t stream, int k, int t, int t_n, int hold, const Control& nom,
-                             const float* sd, const QuadParams& params, float* u, float* d) noexcept {
+  static void sample_control(std::uint32_t stream, int k, int t, int t_n, int hold,
+                             const Control& nom, const float* sd, const QuadParams& params,
+                             float* u, float* d) noexcept {
     float g[kControlDim];
     const std::uint32_t idx = static_cast<std::uint32_t>(k) * static_cast<std::uint32_t>(t_n) +
                               static_cast<std::uint32_t>(t / hold);
@@ -174,7 +176,8 @@ class SamplingOptimizer final : public Optimizer {
       if (!(cost_sum_[k] < 1e30f)) cost_sum_[k] = 1e30f;  // NaN/Inf rollouts get zero weight
       mean += cost_sum_[k];
     }
-    stats_.effective_samples = compute_weights(cost_sum_.data(), cfg_.rollouts, cfg_.lambda, weights_.data());
+    stats_.effective_samples =
+        compute_weights(cost_sum_.data(), cfg_.rollouts, cfg_.lambda, weights_.data());
     stats_.min_cost = *std::min_element(cost_sum_.begin(), cost_sum_.begin() + cfg_.rollouts);
     stats_.mean_cost = mean / static_cast<float>(cfg_.rollouts);
     for (size_t k = static_cast<size_t>(cfg_.rollouts); k < stride_; ++k) weights_[k] = 0.f;
@@ -184,7 +187,8 @@ class SamplingOptimizer final : public Optimizer {
     for (int t = 0; t < t_n; ++t) {
       for (int c = 0; c < kControlDim; ++c) {
         float d = 0.f;
-        for (int w = 0; w < pool_.size(); ++w) d += partial_[(static_cast<size_t>(w) * t_n + t) * kControlDim + c];
+        for (int w = 0; w < pool_.size(); ++w)
+          d += partial_[(static_cast<size_t>(w) * t_n + t) * kControlDim + c];
         nominal_[t][c] += d;
       }
       clamp_control(p, nominal_[t].v);
@@ -218,7 +222,8 @@ class SamplingOptimizer final : public Optimizer {
     const std::uint32_t stream = stream_;
     const int t_n = cfg_.horizon;
     const int hold = cfg_.noise_hold_steps;
-    const float sd[kControlDim] = {cfg_.noise_std[0], cfg_.noise_std[1], cfg_.noise_std[2], cfg_.noise_std[3]};
+    const float sd[kControlDim] = {cfg_.noise_std[0], cfg_.noise_std[1], cfg_.noise_std[2],
+                                   cfg_.noise_std[3]};
     const float lam_ctrl = cfg_.lambda * cost.control_cost_scale();
     float inv_var[kControlDim];
     for (int c = 0; c < kControlDim; ++c) inv_var[c] = sd[c] > 0.f ? 1.f / (sd[c] * sd[c]) : 0.f;
@@ -314,8 +319,8 @@ class SamplingOptimizer final : public Optimizer {
   size_t stride_ = 0;
   float x0_[kStateDim] = {};
   Control nominal_[kMaxHorizon] = {};
-  std::vector<float> x_;        // [kStateDim][stride_]
-  std::vector<float> eps_;      // [horizon][kControlDim][stride_]
+  std::vector<float> x_;         // [kStateDim][stride_]
+  std::vector<float> eps_;       // [horizon][kControlDim][stride_]
   std::vector<float> cost_sum_;  // [stride_]
   std::vector<float> weights_;   // [stride_]
   std::vector<float> partial_;   // [workers][horizon][kControlDim]

@@ -25,9 +25,9 @@ struct Task {
   int n_waypoints = 0;
   float waypoints_m[kMaxWaypoints][3] = {};
   int laps = 4;
-  float switch_radius_m = 0.25f;   // the paper's switching distance
-  float start_yaw_rad = 0.0f;      // the vehicle starts hovering at waypoint 0
-  float max_time_s = 120.0f;       // a trial that has not finished by then is "timed out"
+  float switch_radius_m = 0.25f;  // the paper's switching distance
+  float start_yaw_rad = 0.0f;     // the vehicle starts hovering at waypoint 0
+  float max_time_s = 120.0f;      // a trial that has not finished by then is "timed out"
 };
 static_assert(std::is_trivially_copyable_v<Task>);
 

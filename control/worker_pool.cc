@@ -44,7 +44,8 @@ void WorkerPool::loop(int worker, std::uint32_t seen) {
   for (;;) {
     // Spin a little before sleeping: plan() calls come every few ms in flight.
     std::uint32_t g = generation_.load(std::memory_order_acquire);
-    for (int spin = 0; spin < 20000 && g == seen; ++spin) g = generation_.load(std::memory_order_acquire);
+    for (int spin = 0; spin < 20000 && g == seen; ++spin)
+      g = generation_.load(std::memory_order_acquire);
     while (g == seen) {
       generation_.wait(seen, std::memory_order_acquire);
       g = generation_.load(std::memory_order_acquire);

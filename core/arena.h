@@ -17,9 +17,10 @@ enum class Contact : int { kNone = 0, kObstacle, kFloor, kLeftArena };
 struct Arena {
   float x_min_m = -2.5f, x_max_m = 2.5f;
   float y_min_m = -2.5f, y_max_m = 2.5f;
-  float z_max_m = 2.5f;          // ceiling (treated as leaving the arena)
+  float z_max_m = 2.5f;  // ceiling (treated as leaving the arena)
   float floor_z_m = 0.0f;
-  float vehicle_radius_m = 0.05f;  // Crazyflie 2.1 is 92 mm motor to motor (crazyflie-protocol.md §11)
+  float vehicle_radius_m =
+      0.05f;  // Crazyflie 2.1 is 92 mm motor to motor (crazyflie-protocol.md §11)
   int n_obstacles = 0;
   float obs_x_m[kMaxObstacles] = {};
   float obs_y_m[kMaxObstacles] = {};

@@ -48,8 +48,12 @@ PI2RH_HD void fast_sincos(float x, float* s_out, float* c_out) {
   const float j = round_nearest(x * kTwoOverPi);
   const float r = ((x - j * kP1) - j * kP2) - j * kP3;
   const float r2 = r * r;
-  const float s = r + r * r2 * (-1.6666654611e-1f + r2 * (8.3321608736e-3f + r2 * -1.9515295891e-4f));
-  const float c = 1.0f - 0.5f * r2 + r2 * r2 * (4.166664568298827e-2f + r2 * (-1.388731625493765e-3f + r2 * 2.443315711809948e-5f));
+  const float s =
+      r + r * r2 * (-1.6666654611e-1f + r2 * (8.3321608736e-3f + r2 * -1.9515295891e-4f));
+  const float c =
+      1.0f - 0.5f * r2 +
+      r2 * r2 *
+          (4.166664568298827e-2f + r2 * (-1.388731625493765e-3f + r2 * 2.443315711809948e-5f));
   const int q = static_cast<int>(j) & 3;
   *s_out = q == 0 ? s : (q == 1 ? c : (q == 2 ? -s : -c));
   *c_out = q == 0 ? c : (q == 1 ? -s : (q == 2 ? -c : s));
@@ -74,7 +78,13 @@ PI2RH_HD float fast_exp(float x) {
   const float kLn2Hi = 0.693359375f, kLn2Lo = -2.12194440e-4f;
   const float n = round_nearest(x * kLog2e);
   const float r = (x - n * kLn2Hi) - n * kLn2Lo;
-  const float p = 1.0f + r + r * r * (0.5f + r * (1.6666665459e-1f + r * (4.1665795894e-2f + r * (8.3334519073e-3f + r * (1.3981999507e-3f + r * 1.9875691500e-4f)))));
+  const float p =
+      1.0f + r +
+      r * r *
+          (0.5f +
+           r * (1.6666665459e-1f +
+                r * (4.1665795894e-2f +
+                     r * (8.3334519073e-3f + r * (1.3981999507e-3f + r * 1.9875691500e-4f)))));
   const std::int32_t e = static_cast<std::int32_t>(n) + 127;
   return p * bits_to_float(static_cast<std::uint32_t>(e) << 23);
 }
@@ -90,7 +100,16 @@ PI2RH_HD float fast_log(float x) {
   e = big ? e + 1 : e;
   const float f = m - 1.0f;
   const float f2 = f * f;
-  const float p = f * f2 * (3.3333331174e-1f + f * (-2.4999993993e-1f + f * (2.0000714765e-1f + f * (-1.6668057665e-1f + f * (1.4249322787e-1f + f * (-1.2420140846e-1f + f * (1.1676998740e-1f + f * (-1.1514610310e-1f + f * 7.0376836292e-2f))))))));
+  const float p =
+      f * f2 *
+      (3.3333331174e-1f +
+       f * (-2.4999993993e-1f +
+            f * (2.0000714765e-1f +
+                 f * (-1.6668057665e-1f +
+                      f * (1.4249322787e-1f +
+                           f * (-1.2420140846e-1f +
+                                f * (1.1676998740e-1f +
+                                     f * (-1.1514610310e-1f + f * 7.0376836292e-2f))))))));
   const float ef = static_cast<float>(e);
   return ef * -2.12194440e-4f + (p - 0.5f * f2) + f + ef * 0.693359375f;
 }

@@ -14,7 +14,7 @@ struct MocapFrame {
   TimeNs measured_ns = 0;
   TimeNs arrival_ns = 0;
   std::uint32_t frame_number = 0;
-  bool occluded = false;        // the body was not seen in this frame (position/attitude invalid)
+  bool occluded = false;  // the body was not seen in this frame (position/attitude invalid)
   double position_m[3] = {};
   double attitude_rad[3] = {};  // roll, pitch, yaw (Z-Y-X)
 };

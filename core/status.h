@@ -5,14 +5,13 @@
 
 namespace pi2rh {
 
-enum class [[nodiscard]] Status {
-  kOk = 0,
-  kInvalidArgument,  // a config or input value out of range
-  kNotConfigured,    // step() before a successful configure()
-  kNonFinite,        // NaN/Inf appeared in an input or a result
-  kTimeout,
-  kIoError,
-  kUnavailable,      // a backend or device is not present
+enum class [[nodiscard]] Status{
+    kOk = 0,
+    kInvalidArgument,  // a config or input value out of range
+    kNotConfigured,    // step() before a successful configure()
+    kNonFinite,        // NaN/Inf appeared in an input or a result
+    kTimeout,         kIoError,
+    kUnavailable,  // a backend or device is not present
 };
 
 constexpr std::string_view to_string(Status s) {

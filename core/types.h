@@ -19,10 +19,18 @@ inline constexpr int kMaxHorizon = 128;
 
 // Indices into a state vector.
 enum StateIndex : int {
-  kPx = 0, kPy, kPz,
-  kVx, kVy, kVz,
-  kRoll, kPitch, kYaw,
-  kRateP, kRateQ, kRateR,
+  kPx = 0,
+  kPy,
+  kPz,
+  kVx,
+  kVy,
+  kVz,
+  kRoll,
+  kPitch,
+  kYaw,
+  kRateP,
+  kRateQ,
+  kRateR,
 };
 
 // Indices into a control vector.
@@ -34,8 +42,8 @@ struct StateT {
   T& operator[](int i) { return v[i]; }
   const T& operator[](int i) const { return v[i]; }
 };
-using State = StateT<double>;   // estimation and truth
-using StateF = StateT<float>;   // rollouts
+using State = StateT<double>;  // estimation and truth
+using StateF = StateT<float>;  // rollouts
 
 struct Control {
   float v[kControlDim] = {};

@@ -1,6 +1,6 @@
-// The paper's analytic quadrotor model (Williams, Rombokas & Daniel 2014, §4): first-order body-rate
-// response r_dot = 25 (r_des - r), Euler-angle kinematics, m a = R e3 F - m g e3, propagated with
-// explicit Euler. Host/device; satisfies DynamicsModel (models/dynamics.h).
+// The paper's analytic quadrotor model (Williams, Rombokas & Daniel 2014, §4): first-order
+// body-rate response r_dot = 25 (r_des - r), Euler-angle kinematics, m a = R e3 F - m g e3,
+// propagated with explicit Euler. Host/device; satisfies DynamicsModel (models/dynamics.h).
 #pragma once
 
 #include "core/hd.h"

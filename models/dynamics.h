@@ -21,9 +21,10 @@
 namespace pi2rh {
 
 template <typename D>
-concept DynamicsModel = std::is_trivially_copyable_v<D> && requires(const D d, float* x, const float* u) {
+concept DynamicsModel = std::is_trivially_copyable_v<D> &&
+    requires(const D d, float* x, const float* u) {
   { D::kNoiseDim } -> std::convertible_to<int>;
-  { d.step(x, u, 0.02f, u) };
+  {d.step(x, u, 0.02f, u)};
   { d.params() } -> std::convertible_to<const QuadParams&>;
 };
 

@@ -25,9 +25,12 @@ LwprInputSet parse_lwpr_inputs(const std::string& csv) {
     for (int i = 0; i < kMaxLwprInputs; ++i) {
       if (item == kFeatureNames[i]) f = i;
     }
-    if (f < 0) throw std::invalid_argument("unknown LWPR input '" + item + "' (expected roll, pitch, yaw, thrust, vx, vy, vz)");
+    if (f < 0)
+      throw std::invalid_argument("unknown LWPR input '" + item +
+                                  "' (expected roll, pitch, yaw, thrust, vx, vy, vz)");
     for (int i = 0; i < s.n; ++i) {
-      if (static_cast<int>(s.feature[i]) == f) throw std::invalid_argument("LWPR input '" + item + "' given twice");
+      if (static_cast<int>(s.feature[i]) == f)
+        throw std::invalid_argument("LWPR input '" + item + "' given twice");
     }
     if (s.n == kMaxLwprInputs) throw std::invalid_argument("too many LWPR inputs");
     s.feature[s.n++] = static_cast<LwprFeature>(f);
@@ -76,19 +79,23 @@ LwprDynamics load_lwpr_dynamics(const std::string& path) {
   } catch (const std::invalid_argument& e) {
     throw bad(e.what());
   }
-  if (!(f >> key >> value) || key != "outputs" || value != "xdd,ydd,zdd") throw bad("missing or unexpected 'outputs' line");
+  if (!(f >> key >> value) || key != "outputs" || value != "xdd,ydd,zdd")
+    throw bad("missing or unexpected 'outputs' line");
   std::size_t n = 0;
-  if (!(f >> key >> n) || key != "lwpr_bytes" || n == 0 || n > (1u << 30)) throw bad("missing 'lwpr_bytes' line");
+  if (!(f >> key >> n) || key != "lwpr_bytes" || n == 0 || n > (1u << 30))
+    throw bad("missing 'lwpr_bytes' line");
   f.get();  // the newline
   std::vector<std::uint8_t> bytes(n);
   f.read(reinterpret_cast<char*>(bytes.data()), static_cast<std::streamsize>(n));
-  if (static_cast<std::size_t>(f.gcount()) != n) throw bad("truncated: expected " + std::to_string(n) + " model bytes");
+  if (static_cast<std::size_t>(f.gcount()) != n)
+    throw bad("truncated: expected " + std::to_string(n) + " model bytes");
   try {
     d.model = Lwpr::from_bytes(bytes);
   } catch (const std::exception& e) {
     throw bad(std::string("LWPR model: ") + e.what());
   }
-  if (d.model.n_in() != d.inputs.n || d.model.n_out() != 3) throw bad("model dimensions do not match the header");
+  if (d.model.n_in() != d.inputs.n || d.model.n_out() != 3)
+    throw bad("model dimensions do not match the header");
   return d;
 }
 
@@ -97,12 +104,14 @@ LwprRolloutModel make_lwpr_rollout_model(const LwprDynamics& d, const QuadParams
   std::string err;
   if (d.inputs.n <= 4) {
     r.flat4 = std::make_unique<LwprFlatQuad4>();
-    if (export_lwpr_flat(d.model, *r.flat4, &err) != Status::kOk) throw std::runtime_error("LWPR export: " + err);
+    if (export_lwpr_flat(d.model, *r.flat4, &err) != Status::kOk)
+      throw std::runtime_error("LWPR export: " + err);
     r.model4 = LwprModel4{params, d.inputs, r.flat4.get()};
   } else {
     r.wide = true;
     r.flat8 = std::make_unique<LwprFlatQuad8>();
-    if (export_lwpr_flat(d.model, *r.flat8, &err) != Status::kOk) throw std::runtime_error("LWPR export: " + err);
+    if (export_lwpr_flat(d.model, *r.flat8, &err) != Status::kOk)
+      throw std::runtime_error("LWPR export: " + err);
     r.model8 = LwprModel8{params, d.inputs, r.flat8.get()};
   }
   return r;

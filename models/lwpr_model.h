@@ -27,9 +27,9 @@ inline constexpr int kMaxLwprInputs = 7;
 
 struct LwprInputSet {
   int n = 4;  // the paper's (phi, theta, psi, F)
-  LwprFeature feature[kMaxLwprInputs] = {LwprFeature::kRoll, LwprFeature::kPitch, LwprFeature::kYaw,
-                                         LwprFeature::kThrust, LwprFeature::kVx, LwprFeature::kVy,
-                                         LwprFeature::kVz};
+  LwprFeature feature[kMaxLwprInputs] = {
+      LwprFeature::kRoll, LwprFeature::kPitch, LwprFeature::kYaw, LwprFeature::kThrust,
+      LwprFeature::kVx,   LwprFeature::kVy,    LwprFeature::kVz};
 };
 static_assert(std::is_trivially_copyable_v<LwprInputSet>);
 
@@ -108,7 +108,8 @@ struct LwprModelT {
   bool is_tile_capable() const { return flat->kernel == 0; }
 
   template <int W>
-  void step_tile(float (&x)[kStateDim][W], const float (&u)[kControlDim][W], float dt_s) const noexcept {
+  void step_tile(float (&x)[kStateDim][W], const float (&u)[kControlDim][W],
+                 float dt_s) const noexcept {
     constexpr int I = Flat::kMaxIn;
     const Flat& f = *flat;
     alignas(64) float xdot[kStateDim][W];
@@ -119,8 +120,8 @@ struct LwprModelT {
       for (int i = 0; i < kStateDim; ++i) xs[i] = x[i][j];
       PI2RH_UNROLL
       for (int c = 0; c < kControlDim; ++c) us[c] = u[c][j];
-      rigid_body_derivative<float>(xs, us, us[kThrust], p.mass_kg, p.gravity_m_s2, p.rate_gain_per_s,
-                                   nullptr, xd);
+      rigid_body_derivative<float>(xs, us, us[kThrust], p.mass_kg, p.gravity_m_s2,
+                                   p.rate_gain_per_s, nullptr, xd);
       PI2RH_UNROLL
       for (int i = 0; i < kStateDim; ++i) xdot[i][j] = xd[i];
     }
@@ -178,7 +179,8 @@ struct LwprModelT {
             for (int i = 0; i < I; ++i) {
               float z = 0.f;
               PI2RH_UNROLL
-              for (int l = i; l < I; ++l) z += m[lwpr_flat_detail::tri_index<I>(i, l)] * (xn[l][j] - cc[l]);
+              for (int l = i; l < I; ++l)
+                z += m[lwpr_flat_detail::tri_index<I>(i, l)] * (xn[l][j] - cc[l]);
               q += z * z;
               y += slope[i] * (xn[i][j] - mean_x[i]);
             }

@@ -34,8 +34,8 @@ PI2RH_HD void body_z_world(const SinCos3<T>& s, T out[3]) {
   out[2] = s.cth * s.cphi;
 }
 
-// Euler-angle rates from body rates (p, q, r). Singular at theta = ±pi/2; callers keep |theta| below
-// that (the cost and the limits make it unreachable in practice).
+// Euler-angle rates from body rates (p, q, r). Singular at theta = ±pi/2; callers keep |theta|
+// below that (the cost and the limits make it unreachable in practice).
 template <typename T>
 PI2RH_HD void euler_rates(const SinCos3<T>& s, T p, T q, T r, T out[3]) {
   const T inv_cth = T(1) / s.cth;

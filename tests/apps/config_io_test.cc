@@ -1,10 +1,10 @@
 #include "apps/config_io.h"
 
-#include <doctest/doctest.h>
-
 #include <filesystem>
 #include <fstream>
 #include <string>
+
+#include <doctest/doctest.h>
 
 namespace pi2rh {
 namespace {
@@ -56,10 +56,16 @@ TEST_CASE("bad task files give a message naming the problem") {
   CHECK(load_error("laps: 2\n").find("arena") != std::string::npos);
   std::string s = kGood;
   CHECK(load_error(s + "lapz: 3\n").find("unknown key 'lapz'") != std::string::npos);
-  CHECK(load_error(std::string(kGood).replace(std::string(kGood).find("laps: 2"), 7, "laps: 0")).find("laps") != std::string::npos);
-  CHECK(load_error(std::string(kGood).replace(std::string(kGood).find("[1, 0, 1]"), 9, "[0.5, 0.8, 1]")).find("obstacle") != std::string::npos);
-  CHECK(load_error(std::string(kGood).replace(std::string(kGood).find("[-2, 2], y_m"), 7, "[2, -2]")).find("min < max") != std::string::npos);
-  CHECK(load_error(std::string(kGood).replace(std::string(kGood).find("w_z: 5"), 6, "w_z: abc")).find("wrong type") != std::string::npos);
+  CHECK(load_error(std::string(kGood).replace(std::string(kGood).find("laps: 2"), 7, "laps: 0"))
+            .find("laps") != std::string::npos);
+  CHECK(load_error(
+            std::string(kGood).replace(std::string(kGood).find("[1, 0, 1]"), 9, "[0.5, 0.8, 1]"))
+            .find("obstacle") != std::string::npos);
+  CHECK(
+      load_error(std::string(kGood).replace(std::string(kGood).find("[-2, 2], y_m"), 7, "[2, -2]"))
+          .find("min < max") != std::string::npos);
+  CHECK(load_error(std::string(kGood).replace(std::string(kGood).find("w_z: 5"), 6, "w_z: abc"))
+            .find("wrong type") != std::string::npos);
   try {
     (void)load_task("/nonexistent/task.yaml");
     FAIL("no error for a missing file");
@@ -74,14 +80,16 @@ TEST_CASE("controller and simulator files are validated") {
   CHECK(oc.rollouts == 500);
   CHECK(oc.noise_std[3] == doctest::Approx(0.1f));
   CHECK_THROWS_AS(load_optimizer_config(write_tmp("c2.yaml", "rollouts: -3\n"), &oc), ConfigError);
-  CHECK_THROWS_AS(load_optimizer_config(write_tmp("c3.yaml", "noise_std: [1, 2]\n"), &oc), ConfigError);
+  CHECK_THROWS_AS(load_optimizer_config(write_tmp("c3.yaml", "noise_std: [1, 2]\n"), &oc),
+                  ConfigError);
   TruthSimConfig t;
   MocapSimConfig m;
   MocapEstimatorConfig e;
   load_sim_config(write_tmp("s.yaml", "ideal: true\nmocap: {latency_ms: 12}\n"), &t, &m, &e);
   CHECK_FALSE(t.drag.enabled);
   CHECK(m.latency_ms == doctest::Approx(12.0));
-  CHECK_THROWS_AS(load_sim_config(write_tmp("s2.yaml", "mocap: {rate_hz: -1}\n"), &t, &m, &e), ConfigError);
+  CHECK_THROWS_AS(load_sim_config(write_tmp("s2.yaml", "mocap: {rate_hz: -1}\n"), &t, &m, &e),
+                  ConfigError);
 }
 
 }  // namespace

@@ -2,9 +2,9 @@
 // a flight; faults (mocap dropout, a stalled optimizer) end in hover fallback, not in a crash.
 #include "apps/lockstep.h"
 
-#include <doctest/doctest.h>
-
 #include <sstream>
+
+#include <doctest/doctest.h>
 
 #include "apps/config_io.h"
 #include "control/cpu_optimizer.h"
@@ -54,7 +54,7 @@ TEST_CASE("one lap of the paper task in lockstep, reproducible for a seed") {
 
 TEST_CASE("a mocap dropout makes the commander hover until the estimate is back") {
   LockstepConfig c = one_lap();
-  c.mocap.dropout_probability = 0.02;   // bursts of 30 frames: 300 ms blind, stale after 50 ms
+  c.mocap.dropout_probability = 0.02;  // bursts of 30 frames: 300 ms blind, stale after 50 ms
   c.mocap.dropout_burst_frames = 30;
   const TrialResult r = fly(c, 5);
   CHECK(r.hover_fallback_steps > 100);

@@ -1,12 +1,11 @@
-#include <doctest/doctest.h>
-
-#include <Eigen/Dense>
-
 #include <atomic>
 #include <cmath>
 #include <cstdlib>
 #include <cstring>
 #include <new>
+
+#include <Eigen/Dense>
+#include <doctest/doctest.h>
 
 #include "control/cpu_optimizer.h"
 #include "control/sampling_optimizer.h"
@@ -48,7 +47,8 @@ struct QuadraticCost {
 };
 
 // Exact optimum of the finite-horizon problem by least squares (states are linear in a).
-Eigen::VectorXd lq_optimum(int T, double dt, double p0, double v0, double qv, double r, double* j_opt) {
+Eigen::VectorXd lq_optimum(int T, double dt, double p0, double v0, double qv, double r,
+                           double* j_opt) {
   // p_{t+1} = p0 + (t+1) dt v0 + dt^2 sum_{s<t} (t-s) a_s  (explicit Euler as in step()).
   Eigen::MatrixXd A(3 * T, T);
   Eigen::VectorXd b(3 * T);
@@ -66,7 +66,8 @@ Eigen::VectorXd lq_optimum(int T, double dt, double p0, double v0, double qv, do
   return a;
 }
 
-double rollout_cost(const SamplingOptimizer<DoubleIntegrator, QuadraticCost>& o, int T, float dt, float p0, float v0) {
+double rollout_cost(const SamplingOptimizer<DoubleIntegrator, QuadraticCost>& o, int T, float dt,
+                    float p0, float v0) {
   DoubleIntegrator m;
   QuadraticCost c;
   float x[kStateDim] = {};
@@ -145,7 +146,8 @@ TEST_CASE("PI2 converges near the known optimum of a double integrator") {
   const Eigen::VectorXd a_opt = lq_optimum(c.horizon, c.dt_s, 0.3, 0.0, 0.1, 0.01, &j_opt);
   REQUIRE(a_opt.cwiseAbs().maxCoeff() < 6.0);
   const double j_start = rollout_cost(o, c.horizon, c.dt_s, 0.3f, 0.f);
-  for (int i = 0; i < 300; ++i) REQUIRE(o.plan(s, Goal{}, &p) == Status::kOk);  // same stamp: no shift
+  for (int i = 0; i < 300; ++i)
+    REQUIRE(o.plan(s, Goal{}, &p) == Status::kOk);  // same stamp: no shift
   const double j = rollout_cost(o, c.horizon, c.dt_s, 0.3f, 0.f);
   MESSAGE("J start " << j_start << ", J after 300 iterations " << j << ", J* " << j_opt);
   // Sampling leaves a little noise in the plan; 3 % above the optimum is far below the start.
@@ -174,7 +176,8 @@ TEST_CASE("warm start shifts by the elapsed steps and fills the tail with hover"
   CHECK(o.stats().shift_steps == 3);
   CHECK(p.value.t0_ns == s.measured_ns);
   CHECK(p.value.steps == c.horizon);
-  for (int t = 0; t < c.horizon - 3; ++t) CHECK(p.value.u[t][kCmdP] == doctest::Approx(0.1 * (t + 3)));
+  for (int t = 0; t < c.horizon - 3; ++t)
+    CHECK(p.value.u[t][kCmdP] == doctest::Approx(0.1 * (t + 3)));
   for (int t = c.horizon - 3; t < c.horizon; ++t) {
     CHECK(p.value.u[t][kCmdP] == 0.f);
     CHECK(p.value.u[t][kThrust] == doctest::Approx(QuadParams{}.hover_thrust_n()));
@@ -217,7 +220,8 @@ TEST_CASE("same seed gives the same plan, whatever the thread count; another see
   // Rollouts depend on (seed, rollout, step) only; the per-thread partial sums of the update are
   // added in a different order, so allow float rounding.
   for (int t = 0; t < a.value.steps; ++t)
-    for (int k = 0; k < kControlDim; ++k) CHECK(a.value.u[t][k] == doctest::Approx(one.value.u[t][k]).epsilon(1e-4));
+    for (int k = 0; k < kControlDim; ++k)
+      CHECK(a.value.u[t][k] == doctest::Approx(one.value.u[t][k]).epsilon(1e-4));
   CHECK(std::memcmp(&a.value, &c.value, sizeof a.value) != 0);
   // Flown through the model, the plan moves toward the goal at x = 1.5 m.
   AnalyticModel m;

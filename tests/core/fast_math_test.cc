@@ -1,8 +1,8 @@
 #include "core/fast_math.h"
 
-#include <doctest/doctest.h>
-
 #include <cmath>
+
+#include <doctest/doctest.h>
 
 namespace pi2rh {
 namespace {

@@ -1,8 +1,6 @@
 // CPU twin check for the shared host/device code: the analytic model step, the navigation cost
 // and the flat LWPR prediction evaluated by CUDA threads must equal the host evaluation. Runs on
 // the GPU machine only (label "gpu").
-#include <doctest/doctest.h>
-
 #include <cuda_runtime.h>
 
 #include <algorithm>
@@ -10,6 +8,8 @@
 #include <memory>
 #include <random>
 #include <vector>
+
+#include <doctest/doctest.h>
 
 #include "control/cost.h"
 #include "learning/lwpr_flat_export.h"
@@ -68,7 +68,8 @@ TEST_CASE("GPU and CPU agree on model step, cost and LWPR prediction") {
   REQUIRE(lwpr.configure(cfg) == Status::kOk);
   AnalyticModel model;
   std::mt19937_64 rng(5);
-  std::uniform_real_distribution<float> ang(-0.4f, 0.4f), thr(0.2f, 0.4f), pos(-2.f, 2.f), vel(-1.5f, 1.5f);
+  std::uniform_real_distribution<float> ang(-0.4f, 0.4f), thr(0.2f, 0.4f), pos(-2.f, 2.f),
+      vel(-1.5f, 1.5f);
   for (int i = 0; i < 5000; ++i) {
     float x[kStateDim] = {}, u[kControlDim] = {}, xd[kStateDim];
     x[kRoll] = ang(rng);
@@ -103,7 +104,8 @@ TEST_CASE("GPU and CPU agree on model step, cost and LWPR prediction") {
     s.u[kThrust] = thr(rng);
   }
   std::vector<float> host(static_cast<size_t>(kN) * kOut), dev(host.size());
-  for (int k = 0; k < kN; ++k) evaluate(model, cost, arena, *flat, samples[k], &host[static_cast<size_t>(k) * kOut]);
+  for (int k = 0; k < kN; ++k)
+    evaluate(model, cost, arena, *flat, samples[k], &host[static_cast<size_t>(k) * kOut]);
 
   LwprFlatQuad4* d_flat = nullptr;
   Sample* d_s = nullptr;
@@ -126,13 +128,15 @@ TEST_CASE("GPU and CPU agree on model step, cost and LWPR prediction") {
   double worst[3] = {0, 0, 0};
   for (int k = 0; k < kN; ++k) {
     for (int j = 0; j < kOut; ++j) {
-      const double h = host[static_cast<size_t>(k) * kOut + j], d = dev[static_cast<size_t>(k) * kOut + j];
+      const double h = host[static_cast<size_t>(k) * kOut + j],
+                   d = dev[static_cast<size_t>(k) * kOut + j];
       const double e = std::abs(h - d) / std::max(1.0, std::abs(h));
       const int group = j < kStateDim ? 0 : (j == kStateDim ? 1 : 2);
       worst[group] = std::max(worst[group], e);
     }
   }
-  MESSAGE("worst relative difference: state " << worst[0] << ", cost " << worst[1] << ", LWPR " << worst[2]);
+  MESSAGE("worst relative difference: state " << worst[0] << ", cost " << worst[1] << ", LWPR "
+                                              << worst[2]);
   CHECK(worst[0] < 1e-5);
   CHECK(worst[1] < 1e-5);
   CHECK(worst[2] < 1e-4);

@@ -1,8 +1,8 @@
 #include "models/analytic_model.h"
 
-#include <doctest/doctest.h>
-
 #include <cmath>
+
+#include <doctest/doctest.h>
 
 namespace pi2rh {
 namespace {
@@ -49,8 +49,10 @@ TEST_CASE("known attitude and thrust give the known acceleration") {
   m.derivative(x, u, xdot);
   const float a = f / m.p.mass_kg;
   // R e3 for Z-Y-X: (c_psi s_th c_phi + s_psi s_phi, s_psi s_th c_phi - c_psi s_phi, c_th c_phi).
-  const float ax = a * (std::cos(psi) * std::sin(theta) * std::cos(phi) + std::sin(psi) * std::sin(phi));
-  const float ay = a * (std::sin(psi) * std::sin(theta) * std::cos(phi) - std::cos(psi) * std::sin(phi));
+  const float ax =
+      a * (std::cos(psi) * std::sin(theta) * std::cos(phi) + std::sin(psi) * std::sin(phi));
+  const float ay =
+      a * (std::sin(psi) * std::sin(theta) * std::cos(phi) - std::cos(psi) * std::sin(phi));
   const float az = a * std::cos(theta) * std::cos(phi) - m.p.gravity_m_s2;
   CHECK(xdot[kVx] == doctest::Approx(ax).epsilon(1e-5));
   CHECK(xdot[kVy] == doctest::Approx(ay).epsilon(1e-5));

@@ -2,15 +2,15 @@
 // reproduce the analytic model; model files round-trip and reject damage.
 #include "models/lwpr_model.h"
 
-#include <doctest/doctest.h>
-
+#include <algorithm>
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
 #include <random>
 #include <span>
-#include <algorithm>
+
+#include <doctest/doctest.h>
 
 #include "models/analytic_model.h"
 #include "models/lwpr_dynamics_file.h"
@@ -56,13 +56,15 @@ TEST_CASE("LWPR trained on analytic accelerations flies like the analytic model"
   xa[kPz] = xl[kPz] = 1.0f;
   // 1 s of a gentle manoeuvre inside the training range.
   for (int t = 0; t < 50; ++t) {
-    const float u[kControlDim] = {0.8f * std::sin(0.3f * t), 0.6f * std::cos(0.2f * t), 0.1f, 0.30f};
+    const float u[kControlDim] = {0.8f * std::sin(0.3f * t), 0.6f * std::cos(0.2f * t), 0.1f,
+                                  0.30f};
     a.step(xa, u, 0.02f, nullptr);
     r.model4.step(xl, u, 0.02f, nullptr);
   }
   // Accelerations learned to ~0.1 m/s^2 RMS over the training box: 1-s drift below 0.1 m.
   for (int i = 0; i < 3; ++i) {
-    MESSAGE("axis " << i << ": analytic " << xa[kPx + i] << ", lwpr " << xl[kPx + i] << ", att " << xa[kRoll + i]);
+    MESSAGE("axis " << i << ": analytic " << xa[kPx + i] << ", lwpr " << xl[kPx + i] << ", att "
+                    << xa[kRoll + i]);
     CHECK(std::abs(xa[kPx + i] - xl[kPx + i]) < 0.1f);
   }
   // The attitude path is analytic in both models: identical.
@@ -106,28 +108,38 @@ TEST_CASE("the tile step equals the per-rollout step") {
       double fin[kMaxLwprInputs];
       for (int k = 0; k < d.inputs.n; ++k) fin[k] = feat[k];
       const double y[3] = {xd[kVx] - 0.1 * x[kVx], xd[kVy], xd[kVz]};
-      REQUIRE(d.model.update(std::span<const double>(fin, static_cast<size_t>(d.inputs.n)), y) == Status::kOk);
+      REQUIRE(d.model.update(std::span<const double>(fin, static_cast<size_t>(d.inputs.n)), y) ==
+              Status::kOk);
     }
-    MESSAGE(std::string(in) << ": RFs " << d.model.num_rfs(0) << "/" << d.model.num_rfs(1) << "/" << d.model.num_rfs(2));
+    MESSAGE(std::string(in) << ": RFs " << d.model.num_rfs(0) << "/" << d.model.num_rfs(1) << "/"
+                            << d.model.num_rfs(2));
     const LwprRolloutModel r = make_lwpr_rollout_model(d, QuadParams{});
     constexpr int W = 32;
     float xt[kStateDim][W], ut[kControlDim][W], xs[W][kStateDim];
     for (int j = 0; j < W; ++j) {
       for (int k = 0; k < kStateDim; ++k) xs[j][k] = xt[k][j] = k < kRoll ? vel(rng) : ang(rng);
-      for (int cc = 0; cc < kControlDim; ++cc) ut[cc][j] = cc == kThrust ? thr(rng) : 3.f * ang(rng);
+      for (int cc = 0; cc < kControlDim; ++cc)
+        ut[cc][j] = cc == kThrust ? thr(rng) : 3.f * ang(rng);
       if (j == 5) xs[j][kRoll] = xt[kRoll][j] = 2.5f;  // lane 5 far outside the training data
     }
     for (int step = 0; step < 10; ++step) {
       for (int j = 0; j < W; ++j) {
         const float u[kControlDim] = {ut[0][j], ut[1][j], ut[2][j], ut[3][j]};
-        if (r.wide) r.model8.step(xs[j], u, 0.02f, nullptr); else r.model4.step(xs[j], u, 0.02f, nullptr);
+        if (r.wide)
+          r.model8.step(xs[j], u, 0.02f, nullptr);
+        else
+          r.model4.step(xs[j], u, 0.02f, nullptr);
       }
-      if (r.wide) r.model8.step_tile<W>(xt, ut, 0.02f); else r.model4.step_tile<W>(xt, ut, 0.02f);
+      if (r.wide)
+        r.model8.step_tile<W>(xt, ut, 0.02f);
+      else
+        r.model4.step_tile<W>(xt, ut, 0.02f);
     }
     double worst = 0;
     for (int j = 0; j < W; ++j)
       for (int k = 0; k < kStateDim; ++k)
-        worst = std::max(worst, std::abs(static_cast<double>(xs[j][k]) - xt[k][j]) / std::max(1.0, std::abs(static_cast<double>(xs[j][k]))));
+        worst = std::max(worst, std::abs(static_cast<double>(xs[j][k]) - xt[k][j]) /
+                                    std::max(1.0, std::abs(static_cast<double>(xs[j][k]))));
     MESSAGE(std::string(in) << ": worst relative difference after 10 steps " << worst);
     // Two exp polynomials and two summation orders: a few float ulps per step.
     CHECK(worst < 1e-5);
