@@ -108,11 +108,12 @@ class SamplingOptimizer final : public Optimizer {
     { m.is_tile_capable() } -> std::convertible_to<bool>;
   };
 
-  // The control of rollout k at step t: nominal plus held Gaussian noise (none for rollout 0),
-  // clamped to the limits; d receives the clamped perturbation.
-  static void sample_control(std::uint32_t stream, int k, int t, int t_n, int hold,
-                             const Control& nom, const float* sd, const QuadParams& params,
-                             float* u, float* d) noexcept {
+  // The control u of rollout k at step t: nominal plus held Gaussian noise (none for rollout 0),
+  // clamped to the limits. Writes the clamped perturbation to eps[c][j] and returns the control
+  // cost's sum_c nom_c eps_c / sigma_c^2 (the caller scales it).
+  static float sample_control(std::uint32_t stream, int k, int t, int t_n, int hold,
+                              const Control& nom, const float* sd, const float* inv_var,
+                              const QuadParams& params, float* const* eps, int j, float* u) noexcept {
     float g[kControlDim];
     const std::uint32_t idx = static_cast<std::uint32_t>(k) * static_cast<std::uint32_t>(t_n) +
                               static_cast<std::uint32_t>(t / hold);
@@ -122,8 +123,14 @@ class SamplingOptimizer final : public Optimizer {
     PI2RH_UNROLL
     for (int c = 0; c < kControlDim; ++c) u[c] = nom[c] + on * sd[c] * g[c];
     clamp_control(params, u);
+    float ctrl = 0.f;
     PI2RH_UNROLL
-    for (int c = 0; c < kControlDim; ++c) d[c] = u[c] - nom[c];
+    for (int c = 0; c < kControlDim; ++c) {
+      const float d = u[c] - nom[c];
+      eps[c][j] = d;
+      ctrl += nom[c] * d * inv_var[c];
+    }
+    return ctrl;
   }
 
   void shift_warm_start(TimeNs t0_ns, TimeNs dt_ns) noexcept {
@@ -244,28 +251,21 @@ class SamplingOptimizer final : public Optimizer {
       }
       for (int t = 0; t < t_n; ++t) {
         const Control nom = nominal_[t];
-        float* __restrict e0 = &eps_[(static_cast<size_t>(t) * kControlDim + 0) * st + k0];
-        float* __restrict e1 = &eps_[(static_cast<size_t>(t) * kControlDim + 1) * st + k0];
-        float* __restrict e2 = &eps_[(static_cast<size_t>(t) * kControlDim + 2) * st + k0];
-        float* __restrict e3 = &eps_[(static_cast<size_t>(t) * kControlDim + 3) * st + k0];
+        float* const e[kControlDim] = {
+            &eps_[(static_cast<size_t>(t) * kControlDim + 0) * st + k0],
+            &eps_[(static_cast<size_t>(t) * kControlDim + 1) * st + k0],
+            &eps_[(static_cast<size_t>(t) * kControlDim + 2) * st + k0],
+            &eps_[(static_cast<size_t>(t) * kControlDim + 3) * st + k0]};
         if constexpr (kTileModel) {
           if (use_tile) {
             // Learned models: sample the tile's controls, step the tile at once, then cost it.
             alignas(64) float ut[kControlDim][kTile];
             for (int j = 0; j < kTile; ++j) {
-              float u[kControlDim], d[kControlDim];
-              sample_control(stream, k0 + j, t, t_n, hold, nom, sd, model.params(), u, d);
-              e0[j] = d[0];
-              e1[j] = d[1];
-              e2[j] = d[2];
-              e3[j] = d[3];
-              float ctrl = 0.f;
+              float u[kControlDim];
+              cst[j] += lam_ctrl * sample_control(stream, k0 + j, t, t_n, hold, nom, sd, inv_var,
+                                                  model.params(), e, j, u);
               PI2RH_UNROLL
-              for (int c = 0; c < kControlDim; ++c) {
-                ut[c][j] = u[c];
-                ctrl += nom[c] * d[c] * inv_var[c];
-              }
-              cst[j] += lam_ctrl * ctrl;
+              for (int c = 0; c < kControlDim; ++c) ut[c][j] = u[c];
             }
             model.template step_tile<kTile>(xt, ut, dt);
             for (int j = 0; j < kTile; ++j) {
@@ -282,12 +282,9 @@ class SamplingOptimizer final : public Optimizer {
           }
         }
         for (int j = 0; j < kTile; ++j) {
-          float u[kControlDim], d[kControlDim];
-          sample_control(stream, k0 + j, t, t_n, hold, nom, sd, model.params(), u, d);
-          e0[j] = d[0];
-          e1[j] = d[1];
-          e2[j] = d[2];
-          e3[j] = d[3];
+          float u[kControlDim];
+          const float ctrl = sample_control(stream, k0 + j, t, t_n, hold, nom, sd, inv_var,
+                                            model.params(), e, j, u);
           float xs[kStateDim];
           PI2RH_UNROLL
           for (int i = 0; i < kStateDim; ++i) xs[i] = xt[i][j];
@@ -295,11 +292,8 @@ class SamplingOptimizer final : public Optimizer {
           PI2RH_UNROLL
           for (int i = 0; i < kStateDim; ++i) xt[i][j] = xs[i];
           int cr = crt[j];
-          float q = cost.running(xs, u, &cr);
+          const float q = cost.running(xs, u, &cr);
           crt[j] = cr;
-          float ctrl = 0.f;
-          PI2RH_UNROLL
-          for (int c = 0; c < kControlDim; ++c) ctrl += nom[c] * d[c] * inv_var[c];
           cst[j] += q + lam_ctrl * ctrl;
         }
       }
