@@ -12,10 +12,11 @@ path written. Errors: one line on stderr, exit status 1.
 """
 
 import argparse
-import json
-import math
 import os
 import sys
+
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+from plot_io import PlotError, is_num, read_json_object  # noqa: E402
 
 import matplotlib
 
@@ -30,26 +31,8 @@ PAPER_RFS = {"xdd": 15, "ydd": 15, "zdd": 24}
 LABELS = {"xdd": "ẍ", "ydd": "ÿ", "zdd": "z̈"}
 
 
-class PlotError(Exception):
-    """A user-facing error: printed as one line, exit status 1."""
-
-
-def _is_num(v):
-    return isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
-
-
 def load_run(path):
-    if not os.path.isfile(path):
-        raise PlotError(f"{path}: not found")
-    try:
-        with open(path, encoding="utf-8") as f:
-            raw = json.load(f)
-    except json.JSONDecodeError as e:
-        raise PlotError(f"{path}: malformed JSON: {e.msg} at line {e.lineno} column {e.colno}")
-    except (OSError, UnicodeDecodeError) as e:
-        raise PlotError(f"{path}: cannot read: {e}")
-    if not isinstance(raw, dict):
-        raise PlotError(f"{path}: top level must be an object")
+    raw = read_json_object(path)
     outputs = raw.get("outputs")
     if "outputs" not in raw:
         raise PlotError(f"{path}: missing key 'outputs'")
@@ -70,11 +53,11 @@ def load_run(path):
         for key in ("samples", "nmse", "rfs"):
             if key not in pt:
                 raise PlotError(f"{where}: missing key '{key}'")
-        if not _is_num(pt["samples"]) or pt["samples"] < 0:
+        if not is_num(pt["samples"]) or pt["samples"] < 0:
             raise PlotError(f"{where}: 'samples' must be a non-negative number")
         for key in ("nmse", "rfs"):
             v = pt[key]
-            if not isinstance(v, list) or len(v) != n or not all(_is_num(x) for x in v):
+            if not isinstance(v, list) or len(v) != n or not all(is_num(x) for x in v):
                 raise PlotError(f"{where}: '{key}' must be a list of {n} numbers (one per output)")
         rows.append((float(pt["samples"]), [float(x) for x in pt["nmse"]],
                      [float(x) for x in pt["rfs"]]))

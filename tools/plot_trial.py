@@ -21,6 +21,9 @@ import os
 import re
 import sys
 
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+from plot_io import PlotError, is_num, read_json_object  # noqa: E402
+
 import matplotlib
 
 matplotlib.use("Agg")
@@ -46,10 +49,6 @@ STRING_COLUMNS = ("contact",)
 CONTACT_NONE = "none"
 
 
-class PlotError(Exception):
-    """A user-facing error: printed as one line, exit status 1."""
-
-
 # ----------------------------------------------------------------------------------------------
 # Input
 
@@ -62,7 +61,7 @@ def _get(obj, path, kind, where):
             raise PlotError(f"{where}: missing key '{'.'.join(path[: i + 1])}'")
         cur = cur[key]
     if kind is float:
-        ok = isinstance(cur, (int, float)) and not isinstance(cur, bool) and math.isfinite(cur)
+        ok = is_num(cur)
     else:
         ok = isinstance(cur, kind)
     if not ok:
@@ -72,17 +71,7 @@ def _get(obj, path, kind, where):
 
 def load_task(path):
     """Parse and validate task.json into a plain dict of floats and lists."""
-    if not os.path.isfile(path):
-        raise PlotError(f"{path}: not found")
-    try:
-        with open(path, encoding="utf-8") as f:
-            raw = json.load(f)
-    except json.JSONDecodeError as e:
-        raise PlotError(f"{path}: malformed JSON: {e.msg} at line {e.lineno} column {e.colno}")
-    except (OSError, UnicodeDecodeError) as e:
-        raise PlotError(f"{path}: cannot read: {e}")
-    if not isinstance(raw, dict):
-        raise PlotError(f"{path}: top level must be an object")
+    raw = read_json_object(path)
 
     task = {"name": raw.get("name") if isinstance(raw.get("name"), str) else ""}
     arena = {}
