@@ -16,7 +16,6 @@ the obstacle term of the state cost (Williams, Rombokas & Daniel 2014, section 5
 import argparse
 import csv
 import json
-import math
 import os
 import re
 import sys
