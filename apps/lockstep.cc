@@ -48,6 +48,27 @@ void write_header(std::ostream& o) {
   o << ",cmd_p,cmd_q,cmd_r,cmd_thrust_n,cost,waypoint,lap,contact\n";
 }
 
+// What a log row holds besides its command (which is known only once its interval is flown).
+struct LogRow {
+  TimeNs t = 0;
+  State truth;
+  State est;
+  bool est_valid = false;
+  double cost = 0.0;
+  int waypoint = 0;
+  int lap = 0;
+  Contact contact = Contact::kNone;
+};
+
+void write_row(std::ostream& o, const LogRow& row, const Control& cmd) {
+  o << ns_to_s(row.t);
+  for (int i = 0; i < kStateDim; ++i) o << ',' << row.truth[i];
+  for (int i = 0; i < kStateDim; ++i) o << ',' << (row.est_valid ? row.est[i] : std::nan(""));
+  for (int c = 0; c < kControlDim; ++c) o << ',' << cmd[c];
+  o << ',' << row.cost << ',' << row.waypoint << ',' << row.lap << ',' << contact_id(row.contact)
+    << '\n';
+}
+
 // Tracks passes by each obstacle: a pass is a stretch closer than the pass radius; its minimum
 // distance counts.
 class PassTracker {
@@ -132,13 +153,37 @@ TrialResult run_trial(const LockstepConfig& cfg, Optimizer& optimizer, int trial
   if (csv) write_header(*csv);
   MocapFrame frame;
   double next_progress_s = 5.0;
+  // One log row per control step. Its command columns are the mean of the commands applied over
+  // [t, next row) (FlightLog's definition of u[i]): the commander switches to the new plan inside
+  // that interval, compute_latency_ms after the row, so no single command describes it. A row is
+  // written once its interval has been flown.
+  LogRow row;
+  bool row_open = false;
+  double cmd_sum[kControlDim] = {};
+  TimeNs cmd_time = 0;
+  auto close_row = [&]() {
+    if (!row_open) return;
+    Control mean = cmd;  // an interval of zero length (the last row): the command due next
+    if (cmd_time > 0) {
+      for (int c = 0; c < kControlDim; ++c)
+        mean[c] = static_cast<float>(cmd_sum[c] / static_cast<double>(cmd_time));
+    }
+    if (csv) write_row(*csv, row, mean);
+    if (flight) {
+      flight->t_s.push_back(ns_to_s(row.t));
+      flight->x.push_back(row.truth);
+      flight->u.push_back(mean);
+    }
+    row_open = false;
+  };
 
   TimeNs t = 0;
   for (;;) {
     mocap.observe(t, truth.state());
     while (mocap.pop_arrived(t, &frame)) estimator.on_frame(frame);
 
-    if (t >= next_control) {
+    const bool control_step = t >= next_control;
+    if (control_step) {
       next_control += period;
       est_valid = estimator.estimate(t, &est) && estimator.valid(t);
       if (est_valid) {
@@ -159,29 +204,6 @@ TrialResult run_trial(const LockstepConfig& cfg, Optimizer& optimizer, int trial
           }
         }
       }
-      // The task's cost of the true state toward the active goal, at the control rate.
-      float xf[kStateDim];
-      for (int i = 0; i < kStateDim; ++i) xf[i] = static_cast<float>(truth.state()[i]);
-      const Goal g = tracker.goal();
-      const double q = state_cost(task.cost, task.arena, xf, g.position_m, &crashed_flag);
-      r.total_cost += q;
-      if (csv) {
-        std::ostream& o = *csv;
-        o << ns_to_s(t);
-        for (int i = 0; i < kStateDim; ++i) o << ',' << truth.state()[i];
-        for (int i = 0; i < kStateDim; ++i) o << "," << (est_valid ? est[i] : std::nan(""));
-        for (int c = 0; c < kControlDim; ++c) o << ',' << cmd[c];
-        o << ',' << q << ',' << tracker.active() << ',' << tracker.laps_done() << ','
-          << contact_id(truth.contact()) << '\n';
-      }
-      if (tracker.done()) {
-        r.completed = truth.contact() == Contact::kNone;
-        break;
-      }
-      if (progress && ns_to_s(t) >= next_progress_s) {
-        progress(trial, ns_to_s(t), tracker.laps_done());
-        next_progress_s += 5.0;
-      }
     }
 
     if (have_pending && t >= pending_at) {
@@ -201,12 +223,33 @@ TrialResult run_trial(const LockstepConfig& cfg, Optimizer& optimizer, int trial
     }
     if (std::memcmp(&next, &cmd, sizeof cmd) != 0 || t == 0) estimator.on_command(t, next);
     cmd = next;
-    if (flight && (t % period) == 0) {
-      flight->t_s.push_back(ns_to_s(t));
-      flight->x.push_back(truth.state());
-      flight->u.push_back(cmd);
+
+    if (control_step) {
+      close_row();
+      // The task's cost of the true state toward the active goal, at the control rate.
+      float xf[kStateDim];
+      for (int i = 0; i < kStateDim; ++i) xf[i] = static_cast<float>(truth.state()[i]);
+      const Goal g = tracker.goal();
+      const double q = state_cost(task.cost, task.arena, xf, g.position_m, &crashed_flag);
+      r.total_cost += q;
+      row = LogRow{t, truth.state(), est, est_valid, q, tracker.active(), tracker.laps_done(),
+                   truth.contact()};
+      row_open = true;
+      for (double& v : cmd_sum) v = 0.0;
+      cmd_time = 0;
+      if (tracker.done()) {
+        r.completed = truth.contact() == Contact::kNone;
+        break;
+      }
+      if (progress && ns_to_s(t) >= next_progress_s) {
+        progress(trial, ns_to_s(t), tracker.laps_done());
+        next_progress_s += 5.0;
+      }
     }
+
     truth.step(cmd, ns_to_s(sim_dt));
+    for (int c = 0; c < kControlDim; ++c) cmd_sum[c] += static_cast<double>(cmd[c]) * sim_dt;
+    cmd_time += sim_dt;
     t += sim_dt;
     passes.update(truth.state());
 
@@ -216,6 +259,7 @@ TrialResult run_trial(const LockstepConfig& cfg, Optimizer& optimizer, int trial
       break;
     }
   }
+  close_row();
   r.contact = truth.contact();
   r.time_s = ns_to_s(t);
   r.cost_per_s = r.time_s > 0 ? r.total_cost / r.time_s : 0.0;

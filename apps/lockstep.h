@@ -52,9 +52,11 @@ struct TrialResult {
 using ProgressFn = std::function<void(int trial, double t_s, int laps_done)>;
 
 // Runs one trial. csv (may be null) receives the per-control-step log (header included) in the
-// format tools/plot_trial.py reads; flight (may be null) the true states and the commands in
-// effect at each control step, for model-error analysis. Throws std::runtime_error for a bad
-// config.
+// format tools/plot_trial.py and `pi2rh train` read; flight (may be null) the same rows' true
+// states and commands, for model-error analysis. A row at control step t holds the state at t and,
+// as its command, the mean of the commands applied over [t, t + control period) (the plan that
+// takes over compute_latency_ms after t included), so the row's command is the one the state
+// evolves under until the next row. Throws std::runtime_error for a bad config.
 TrialResult run_trial(const LockstepConfig& cfg, Optimizer& optimizer, int trial,
                       std::uint64_t seed, std::ostream* csv, const ProgressFn& progress,
                       FlightLog* flight = nullptr);
