@@ -1,21 +1,18 @@
-add_library(pi2rh_app STATIC config_io.cc lockstep.cc experiment.cc train.cc)
-target_link_libraries(pi2rh_app PUBLIC pi2rh_control pi2rh_sim pi2rh_estimation pi2rh_models_lwpr yaml-cpp)
+add_library(pi2rh_app STATIC cli.cc config_io.cc lockstep.cc experiment.cc bench.cc train.cc
+  spawn.cc)
+target_link_libraries(pi2rh_app PUBLIC pi2rh_control pi2rh_sim pi2rh_estimation pi2rh_models_lwpr
+  yaml-cpp CLI11::CLI11)
 pi2rh_warnings(pi2rh_app)
 
 add_executable(pi2rh main.cc)
-target_link_libraries(pi2rh PRIVATE pi2rh_app CLI11::CLI11)
+target_link_libraries(pi2rh PRIVATE pi2rh_app)
 pi2rh_warnings(pi2rh)
 
-# Command-line checks: bad input gives a one-line message and a non-zero exit.
+# The controller file says 1000 rollouts; the explicit --rollouts flag wins (apps/cli.h). Exit codes
+# are checked exactly by tests/apps/cli_exit_codes.sh.
 if(PI2RH_TESTS)
-  add_test(NAME cli_missing_task COMMAND pi2rh experiment --task configs/tasks/missing.yaml --trials 1)
-  add_test(NAME cli_bad_option COMMAND pi2rh experiment --rollouts -5)
-  add_test(NAME cli_unknown_model COMMAND pi2rh experiment --model quantum --trials 1)
-  add_test(NAME cli_bad_model_file COMMAND pi2rh experiment --model lwpr:configs/tasks/paper.yaml --trials 1)
-  set_tests_properties(cli_missing_task cli_bad_option cli_unknown_model cli_bad_model_file PROPERTIES
-    WORKING_DIRECTORY ${PROJECT_SOURCE_DIR} WILL_FAIL TRUE)
   add_test(NAME cli_config_files COMMAND pi2rh experiment --trials 1 --no-plots --out ${CMAKE_BINARY_DIR}/cli_run
     --controller configs/controllers/paper_analytic.yaml --sim configs/sim/windy.yaml --rollouts 256)
   set_tests_properties(cli_config_files PROPERTIES WORKING_DIRECTORY ${PROJECT_SOURCE_DIR}
-    PASS_REGULAR_EXPRESSION "completed 1/1")
+    PASS_REGULAR_EXPRESSION "K = 256,.*completed 1/1")
 endif()

@@ -36,15 +36,32 @@ T get(const std::string& path, const YAML::Node& n, const std::string& key) {
   }
 }
 
-float finite_float(const std::string& path, const YAML::Node& n, const std::string& key) {
+// A number in [lo, hi]: finite as a double and as the float it becomes (1e39 passes the first test
+// and is inf as a float), and inside the physically meaningful range the caller states.
+double number_in(const std::string& path, const YAML::Node& n, const std::string& key, double lo,
+                 double hi) {
   const double v = get<double>(path, n, key);
-  if (!std::isfinite(v)) fail(path, "key '" + key + "' must be a finite number");
-  return static_cast<float>(v);
+  if (!std::isfinite(v) || !(v >= lo && v <= hi)) {
+    std::ostringstream m;
+    m << "key '" << key << "' must be in [" << lo << ", " << hi << "] (got " << v << ")";
+    fail(path, m.str());
+  }
+  return v;
 }
+
+float float_in(const std::string& path, const YAML::Node& n, const std::string& key, double lo,
+               double hi) {
+  return static_cast<float>(number_in(path, n, key, lo, hi));
+}
+
+// Any number a float holds; the cores' validate() applies the physical ranges.
+constexpr double kFloatMax = 3.0e38;
 
 void check_keys(const std::string& path, const YAML::Node& n, const std::set<std::string>& allowed,
                 const std::string& where) {
+  if (!n.IsMap()) fail(path, (where.empty() ? std::string("the file") : where) + " must be a mapping");
   for (const auto& kv : n) {
+    if (!kv.first.IsScalar()) fail(path, "a key " + (where.empty() ? "" : "in " + where + " ") + "is not a name");
     const std::string k = kv.first.as<std::string>();
     if (!allowed.count(k))
       fail(path, "unknown key '" + k + "'" + (where.empty() ? "" : " in " + where));
@@ -54,30 +71,31 @@ void check_keys(const std::string& path, const YAML::Node& n, const std::set<std
 void read_pair(const std::string& path, const YAML::Node& n, const std::string& key, float* lo,
                float* hi) {
   if (!n.IsSequence() || n.size() != 2) fail(path, "key '" + key + "' must be [min, max]");
-  *lo = finite_float(path, n[0], key);
-  *hi = finite_float(path, n[1], key);
+  *lo = float_in(path, n[0], key, -kFloatMax, kFloatMax);
+  *hi = float_in(path, n[1], key, -kFloatMax, kFloatMax);
   if (!(*lo < *hi)) fail(path, "key '" + key + "' must have min < max");
 }
 
 }  // namespace
 
-Task load_task(const std::string& path) {
-  const YAML::Node root = load_file(path);
+namespace {
+
+float any_float(const std::string& path, const YAML::Node& n, const std::string& key) {
+  return float_in(path, n, key, -kFloatMax, kFloatMax);
+}
+
+Task read_task(const std::string& path, const YAML::Node& root) {
   check_keys(path, root,
              {"name", "laps", "switch_radius_m", "max_time_s", "start_yaw_rad", "arena",
               "waypoints_m", "obstacles", "cost"},
              "");
   Task t;
   if (root["laps"]) t.laps = get<int>(path, root["laps"], "laps");
-  if (t.laps < 1 || t.laps > 100) fail(path, "laps must be in [1, 100]");
   if (root["switch_radius_m"])
-    t.switch_radius_m = finite_float(path, root["switch_radius_m"], "switch_radius_m");
-  if (!(t.switch_radius_m > 0.f)) fail(path, "switch_radius_m must be > 0");
-  if (root["max_time_s"]) t.max_time_s = finite_float(path, root["max_time_s"], "max_time_s");
-  if (!(t.max_time_s > 0.f && t.max_time_s <= 3600.f))
-    fail(path, "max_time_s must be in (0, 3600]");
+    t.switch_radius_m = any_float(path, root["switch_radius_m"], "switch_radius_m");
+  if (root["max_time_s"]) t.max_time_s = any_float(path, root["max_time_s"], "max_time_s");
   if (root["start_yaw_rad"])
-    t.start_yaw_rad = finite_float(path, root["start_yaw_rad"], "start_yaw_rad");
+    t.start_yaw_rad = any_float(path, root["start_yaw_rad"], "start_yaw_rad");
 
   const YAML::Node arena = root["arena"];
   if (!arena || !arena.IsMap()) fail(path, "missing 'arena' section");
@@ -85,14 +103,10 @@ Task load_task(const std::string& path) {
   if (!arena["x_m"] || !arena["y_m"]) fail(path, "arena needs x_m and y_m as [min, max]");
   read_pair(path, arena["x_m"], "arena.x_m", &t.arena.x_min_m, &t.arena.x_max_m);
   read_pair(path, arena["y_m"], "arena.y_m", &t.arena.y_min_m, &t.arena.y_max_m);
-  if (arena["z_max_m"]) t.arena.z_max_m = finite_float(path, arena["z_max_m"], "arena.z_max_m");
-  if (arena["floor_z_m"])
-    t.arena.floor_z_m = finite_float(path, arena["floor_z_m"], "arena.floor_z_m");
+  if (arena["z_max_m"]) t.arena.z_max_m = any_float(path, arena["z_max_m"], "arena.z_max_m");
+  if (arena["floor_z_m"]) t.arena.floor_z_m = any_float(path, arena["floor_z_m"], "arena.floor_z_m");
   if (arena["vehicle_radius_m"])
-    t.arena.vehicle_radius_m =
-        finite_float(path, arena["vehicle_radius_m"], "arena.vehicle_radius_m");
-  if (!(t.arena.z_max_m > t.arena.floor_z_m)) fail(path, "arena.z_max_m must be above floor_z_m");
-  if (!(t.arena.vehicle_radius_m >= 0.f)) fail(path, "arena.vehicle_radius_m must be >= 0");
+    t.arena.vehicle_radius_m = any_float(path, arena["vehicle_radius_m"], "arena.vehicle_radius_m");
 
   const YAML::Node wps = root["waypoints_m"];
   if (!wps || !wps.IsSequence() || wps.size() < 2)
@@ -105,47 +119,33 @@ Task load_task(const std::string& path) {
     if (!w.IsSequence() || w.size() != 3)
       fail(path, "waypoint " + std::to_string(i) + " must be [x, y, z]");
     for (int j = 0; j < 3; ++j)
-      t.waypoints_m[i][j] = finite_float(path, w[static_cast<size_t>(j)], "waypoints_m");
-    const Contact c =
-        arena_contact(t.arena, t.waypoints_m[i][0], t.waypoints_m[i][1], t.waypoints_m[i][2]);
-    if (c != Contact::kNone)
-      fail(path, "waypoint " + std::to_string(i) + " is not free space (" + to_string(c) + ")");
+      t.waypoints_m[i][j] = any_float(path, w[static_cast<size_t>(j)], "waypoints_m");
   }
 
-  const YAML::Node obs = root["obstacles"];
-  if (obs) {
+  if (const YAML::Node obs = root["obstacles"]) {
     if (!obs.IsSequence()) fail(path, "obstacles must be a list of {x_m, y_m, radius_m}");
     if (obs.size() > static_cast<size_t>(kMaxObstacles))
       fail(path, "at most " + std::to_string(kMaxObstacles) + " obstacles");
     t.arena.n_obstacles = static_cast<int>(obs.size());
     for (int i = 0; i < t.arena.n_obstacles; ++i) {
       const YAML::Node o = obs[static_cast<size_t>(i)];
+      const std::string name = "obstacle " + std::to_string(i);
       if (!o.IsMap() || !o["x_m"] || !o["y_m"] || !o["radius_m"])
-        fail(path, "obstacle " + std::to_string(i) + " needs x_m, y_m, radius_m");
-      check_keys(path, o, {"x_m", "y_m", "radius_m"}, "obstacle " + std::to_string(i));
-      t.arena.obs_x_m[i] = finite_float(path, o["x_m"], "x_m");
-      t.arena.obs_y_m[i] = finite_float(path, o["y_m"], "y_m");
-      t.arena.obs_radius_m[i] = finite_float(path, o["radius_m"], "radius_m");
-      if (!(t.arena.obs_radius_m[i] > 0.f))
-        fail(path, "obstacle " + std::to_string(i) + " radius_m must be > 0");
-    }
-    for (int i = 0; i < t.n_waypoints; ++i) {
-      if (arena_contact(t.arena, t.waypoints_m[i][0], t.waypoints_m[i][1], t.waypoints_m[i][2]) !=
-          Contact::kNone) {
-        fail(path, "waypoint " + std::to_string(i) + " lies inside an obstacle");
-      }
+        fail(path, name + " needs x_m, y_m, radius_m");
+      check_keys(path, o, {"x_m", "y_m", "radius_m"}, name);
+      t.arena.obs_x_m[i] = any_float(path, o["x_m"], "x_m");
+      t.arena.obs_y_m[i] = any_float(path, o["y_m"], "y_m");
+      t.arena.obs_radius_m[i] = any_float(path, o["radius_m"], "radius_m");
     }
   }
 
-  const YAML::Node cost = root["cost"];
-  if (cost) {
+  if (const YAML::Node cost = root["cost"]) {
     check_keys(path, cost,
                {"w_xy", "w_z", "w_attitude", "w_velocity", "w_obstacle", "obstacle_sharpness",
                 "w_crash", "control_cost_scale"},
                "cost");
     auto set = [&](const char* k, float* v) {
-      if (cost[k]) *v = finite_float(path, cost[k], std::string("cost.") + k);
-      if (*v < 0.f) fail(path, std::string("cost.") + k + " must be >= 0");
+      if (cost[k]) *v = any_float(path, cost[k], std::string("cost.") + k);
     };
     set("w_xy", &t.cost.w_xy);
     set("w_z", &t.cost.w_z);
@@ -156,11 +156,12 @@ Task load_task(const std::string& path) {
     set("w_crash", &t.cost.w_crash);
     set("control_cost_scale", &t.cost.control_cost_scale);
   }
+  if (std::string e = t.validate(); !e.empty()) fail(path, e);
   return t;
 }
 
-void load_optimizer_config(const std::string& path, OptimizerConfig* cfg) {
-  const YAML::Node root = load_file(path);
+void read_optimizer_config(const std::string& path, const YAML::Node& root,
+                           OptimizerConfig* cfg) {
   check_keys(path, root,
              {"rollouts", "horizon", "dt_s", "iterations", "lambda", "noise_std",
               "noise_hold_steps", "threads", "seed"},
@@ -169,82 +170,98 @@ void load_optimizer_config(const std::string& path, OptimizerConfig* cfg) {
     cfg->noise_hold_steps = get<int>(path, root["noise_hold_steps"], "noise_hold_steps");
   if (root["rollouts"]) cfg->rollouts = get<int>(path, root["rollouts"], "rollouts");
   if (root["horizon"]) cfg->horizon = get<int>(path, root["horizon"], "horizon");
-  if (root["dt_s"]) cfg->dt_s = finite_float(path, root["dt_s"], "dt_s");
+  if (root["dt_s"]) cfg->dt_s = any_float(path, root["dt_s"], "dt_s");
   if (root["iterations"]) cfg->iterations = get<int>(path, root["iterations"], "iterations");
-  if (root["lambda"]) cfg->lambda = finite_float(path, root["lambda"], "lambda");
+  if (root["lambda"]) cfg->lambda = any_float(path, root["lambda"], "lambda");
   if (root["threads"]) cfg->threads = get<int>(path, root["threads"], "threads");
   if (root["seed"]) cfg->seed = get<std::uint64_t>(path, root["seed"], "seed");
   if (const YAML::Node n = root["noise_std"]) {
     if (!n.IsSequence() || n.size() != kControlDim)
       fail(path, "noise_std must be [roll_rate, pitch_rate, yaw_rate, thrust_n]");
     for (int c = 0; c < kControlDim; ++c)
-      cfg->noise_std[c] = finite_float(path, n[static_cast<size_t>(c)], "noise_std");
+      cfg->noise_std[c] = any_float(path, n[static_cast<size_t>(c)], "noise_std");
   }
   if (std::string e = cfg->validate(); !e.empty()) fail(path, e);
 }
 
-void load_sim_config(const std::string& path, TruthSimConfig* truth, MocapSimConfig* mocap,
-                     MocapEstimatorConfig* estimator) {
-  const YAML::Node root = load_file(path);
+// The truth section. Every key that sets a value of an effect also switches that effect on, so
+// that under `ideal: true` (every effect off) a value given is never silently ignored.
+void read_truth(const std::string& path, const YAML::Node& t, TruthSimConfig* truth) {
+  check_keys(path, t,
+             {"thrust_gain_sigma", "battery_sag_per_s", "motor_lag", "drag",
+              "rate_bandwidth_per_s", "gyro_noise_rad_s", "wind", "wind_gust_sigma_n",
+              "rate_disturbance_rad_s", "rate_disturbance_time_constant_s", "max_rate_rp_rad_s",
+              "max_rate_yaw_rad_s", "true_mass_kg"},
+             "truth");
+  auto num = [&](const char* k) { return get<double>(path, t[k], k); };
+  auto flag = [&](const char* k) { return get<bool>(path, t[k], k); };
+  TruthRateLoop& rl = truth->rate_loop;
+  if (t["thrust_gain_sigma"]) {
+    truth->thrust_gain.sigma = num("thrust_gain_sigma");
+    truth->thrust_gain.enabled = true;
+  }
+  if (t["battery_sag_per_s"]) {
+    truth->battery_sag.rate_per_s = num("battery_sag_per_s");
+    truth->battery_sag.enabled = true;
+  }
+  if (t["motor_lag"]) truth->motor_lag.enabled = flag("motor_lag");
+  if (t["drag"]) truth->drag.enabled = flag("drag");
+  if (t["rate_bandwidth_per_s"]) {
+    rl.bandwidth_per_s = num("rate_bandwidth_per_s");
+    rl.bandwidth_enabled = true;
+  }
+  if (t["gyro_noise_rad_s"]) {
+    rl.gyro_noise_rad_s = num("gyro_noise_rad_s");
+    rl.gyro_noise_enabled = true;
+  }
+  if (t["rate_disturbance_rad_s"]) {
+    rl.disturbance_rad_s = num("rate_disturbance_rad_s");
+    rl.disturbance_enabled = rl.disturbance_rad_s > 0.0;
+  }
+  if (t["rate_disturbance_time_constant_s"]) {
+    rl.disturbance_time_constant_s = num("rate_disturbance_time_constant_s");
+    rl.disturbance_enabled = true;
+  }
+  if (t["max_rate_rp_rad_s"]) {
+    rl.max_rate_rp_rad_s = num("max_rate_rp_rad_s");
+    rl.saturation_enabled = true;
+  }
+  if (t["max_rate_yaw_rad_s"]) {
+    rl.max_rate_yaw_rad_s = num("max_rate_yaw_rad_s");
+    rl.saturation_enabled = true;
+  }
+  if (t["true_mass_kg"]) {
+    truth->mass.mass_kg = num("true_mass_kg");
+    truth->mass.enabled = true;
+  }
+  if (t["wind"]) truth->wind.enabled = flag("wind");
+  if (t["wind_gust_sigma_n"]) {
+    if (t["wind"] && !truth->wind.enabled)
+      fail(path, "truth.wind_gust_sigma_n is set but truth.wind is false");
+    truth->wind.gust_sigma_n = num("wind_gust_sigma_n");
+    truth->wind.enabled = true;
+  }
+}
+
+void read_sim_config(const std::string& path, const YAML::Node& root, TruthSimConfig* truth,
+                     MocapSimConfig* mocap, MocapEstimatorConfig* estimator) {
   check_keys(path, root, {"ideal", "truth", "mocap", "estimator"}, "");
   if (root["ideal"] && get<bool>(path, root["ideal"], "ideal")) *truth = TruthSimConfig::ideal();
-  if (const YAML::Node t = root["truth"]) {
-    check_keys(path, t,
-               {"thrust_gain_sigma", "battery_sag_per_s", "motor_lag", "drag",
-                "rate_bandwidth_per_s", "gyro_noise_rad_s", "wind", "wind_gust_sigma_n",
-                "rate_disturbance_rad_s", "rate_disturbance_time_constant_s", "max_rate_rp_rad_s",
-                "max_rate_yaw_rad_s", "true_mass_kg"},
-               "truth");
-    if (t["rate_disturbance_rad_s"]) {
-      truth->rate_loop.disturbance_rad_s =
-          get<double>(path, t["rate_disturbance_rad_s"], "rate_disturbance_rad_s");
-      truth->rate_loop.disturbance_enabled = truth->rate_loop.disturbance_rad_s > 0.0;
-    }
-    if (t["rate_disturbance_time_constant_s"])
-      truth->rate_loop.disturbance_time_constant_s = get<double>(
-          path, t["rate_disturbance_time_constant_s"], "rate_disturbance_time_constant_s");
-    if (t["max_rate_rp_rad_s"])
-      truth->rate_loop.max_rate_rp_rad_s =
-          get<double>(path, t["max_rate_rp_rad_s"], "max_rate_rp_rad_s");
-    if (t["max_rate_yaw_rad_s"])
-      truth->rate_loop.max_rate_yaw_rad_s =
-          get<double>(path, t["max_rate_yaw_rad_s"], "max_rate_yaw_rad_s");
-    if (t["true_mass_kg"]) {
-      truth->mass.enabled = true;
-      truth->mass.mass_kg = get<double>(path, t["true_mass_kg"], "true_mass_kg");
-    }
-    if (t["thrust_gain_sigma"])
-      truth->thrust_gain.sigma = get<double>(path, t["thrust_gain_sigma"], "thrust_gain_sigma");
-    if (t["battery_sag_per_s"])
-      truth->battery_sag.rate_per_s =
-          get<double>(path, t["battery_sag_per_s"], "battery_sag_per_s");
-    if (t["motor_lag"]) truth->motor_lag.enabled = get<bool>(path, t["motor_lag"], "motor_lag");
-    if (t["drag"]) truth->drag.enabled = get<bool>(path, t["drag"], "drag");
-    if (t["rate_bandwidth_per_s"])
-      truth->rate_loop.bandwidth_per_s =
-          get<double>(path, t["rate_bandwidth_per_s"], "rate_bandwidth_per_s");
-    if (t["gyro_noise_rad_s"])
-      truth->rate_loop.gyro_noise_rad_s =
-          get<double>(path, t["gyro_noise_rad_s"], "gyro_noise_rad_s");
-    if (t["wind"]) truth->wind.enabled = get<bool>(path, t["wind"], "wind");
-    if (t["wind_gust_sigma_n"])
-      truth->wind.gust_sigma_n = get<double>(path, t["wind_gust_sigma_n"], "wind_gust_sigma_n");
-  }
+  if (const YAML::Node t = root["truth"]) read_truth(path, t, truth);
   if (const YAML::Node m = root["mocap"]) {
     check_keys(path, m,
                {"rate_hz", "position_noise_m", "attitude_noise_rad", "latency_ms", "jitter_ms",
                 "dropout_probability"},
                "mocap");
-    if (m["rate_hz"]) mocap->rate_hz = get<double>(path, m["rate_hz"], "rate_hz");
-    if (m["position_noise_m"])
-      mocap->position_noise_m = get<double>(path, m["position_noise_m"], "position_noise_m");
-    if (m["attitude_noise_rad"])
-      mocap->attitude_noise_rad = get<double>(path, m["attitude_noise_rad"], "attitude_noise_rad");
-    if (m["latency_ms"]) mocap->latency_ms = get<double>(path, m["latency_ms"], "latency_ms");
-    if (m["jitter_ms"]) mocap->jitter_ms = get<double>(path, m["jitter_ms"], "jitter_ms");
-    if (m["dropout_probability"])
-      mocap->dropout_probability =
-          get<double>(path, m["dropout_probability"], "dropout_probability");
+    auto set = [&](const char* k, double* v) {
+      if (m[k]) *v = get<double>(path, m[k], k);
+    };
+    set("rate_hz", &mocap->rate_hz);
+    set("position_noise_m", &mocap->position_noise_m);
+    set("attitude_noise_rad", &mocap->attitude_noise_rad);
+    set("latency_ms", &mocap->latency_ms);
+    set("jitter_ms", &mocap->jitter_ms);
+    set("dropout_probability", &mocap->dropout_probability);
   }
   if (const YAML::Node e = root["estimator"]) {
     check_keys(path, e, {"compensate_latency", "stale_timeout_ms"}, "estimator");
@@ -257,6 +274,33 @@ void load_sim_config(const std::string& path, TruthSimConfig* truth, MocapSimCon
   if (std::string e = truth->validate(); !e.empty()) fail(path, "truth: " + e);
   if (std::string e = mocap->validate(); !e.empty()) fail(path, "mocap: " + e);
   if (std::string e = estimator->validate(); !e.empty()) fail(path, "estimator: " + e);
+}
+
+// Runs a reader; any YAML error it meets (a sequence where a number belongs, a key that is not a
+// name) becomes a ConfigError naming the file, never a YAML exception.
+template <class Fn>
+auto guarded(const std::string& path, Fn fn) {
+  const YAML::Node root = load_file(path);
+  try {
+    return fn(root);
+  } catch (const YAML::Exception& e) {
+    fail(path, std::string("unexpected YAML structure: ") + e.what());
+  }
+}
+
+}  // namespace
+
+Task load_task(const std::string& path) {
+  return guarded(path, [&](const YAML::Node& r) { return read_task(path, r); });
+}
+
+void load_optimizer_config(const std::string& path, OptimizerConfig* cfg) {
+  guarded(path, [&](const YAML::Node& r) { read_optimizer_config(path, r, cfg); });
+}
+
+void load_sim_config(const std::string& path, TruthSimConfig* truth, MocapSimConfig* mocap,
+                     MocapEstimatorConfig* estimator) {
+  guarded(path, [&](const YAML::Node& r) { read_sim_config(path, r, truth, mocap, estimator); });
 }
 
 std::string task_to_json(const Task& t, const std::string& name) {

@@ -1,19 +1,22 @@
 #include "apps/experiment.h"
 
 #include <algorithm>
+#include <cmath>
 #include <chrono>
 #include <cstdio>
 #include <cstdlib>
 #include <ctime>
 #include <filesystem>
 #include <fstream>
+#include <iostream>
 #include <iomanip>
 #include <ostream>
 #include <sstream>
 #include <stdexcept>
 
+#include "apps/cli.h"
 #include "apps/config_io.h"
-#include "control/cpu_optimizer.h"
+#include "apps/spawn.h"
 
 namespace pi2rh {
 namespace {
@@ -123,7 +126,7 @@ std::vector<TrialResult> run_experiment(const ExperimentOptions& opt,
   std::vector<FlightLog> flights;
   for (int trial = 0; trial < opt.trials; ++trial) {
     OptimizerConfig oc = opt.optimizer;
-    oc.seed = opt.seed * 1000003ULL + static_cast<std::uint64_t>(trial);
+    oc.seed = trial_seed(opt.optimizer.seed, trial);
     std::string err;
     std::unique_ptr<Optimizer> optimizer = factory(oc, &err);
     if (!optimizer) throw std::runtime_error("cannot build the optimizer: " + err);
@@ -162,68 +165,129 @@ std::vector<TrialResult> run_experiment(const ExperimentOptions& opt,
   out << "\n1-second Euler propagation error of the analytic model on the flown trajectories:\n";
   print_table1(out, table);
   if (opt.plots) {
-    const std::string cmd =
-        "/usr/bin/python3 tools/plot_trial.py '" + dir + "' > '" + dir + "/plots.log' 2>&1";
-    if (std::system(cmd.c_str()) == 0) {
+    std::string err;
+    const int rc = run_program({"/usr/bin/python3", "tools/plot_trial.py", dir}, dir + "/plots.log",
+                               &err);
+    if (rc == 0) {
       out << "  plots: " << dir << "/trial_NN.png, " << dir << "/trials.png\n";
     } else {
-      out << "  plots: not drawn (see " << dir
-          << "/plots.log; needs /usr/bin/python3 with matplotlib)\n";
+      out << "  plots: not drawn (" << (rc < 0 ? err : "see " + dir + "/plots.log")
+          << "; needs /usr/bin/python3 with matplotlib)\n";
     }
   }
   return results;
 }
 
-void run_optimizer_bench(const BenchOptions& opt, const Task& task, const OptimizerFactory& factory,
-                         const std::string& model_name, std::ostream& out) {
-  std::ostringstream js;
-  js << std::fixed << std::setprecision(5) << "{\"benchmark\": \"cpu optimizer\", \"model\": \""
-     << model_name << "\", \"horizon\": " << opt.horizon << ", \"threads\": " << opt.threads
-     << ", \"rows\": [";
-  out << "CPU PI2-RH optimizer, " << model_name << " model, T = " << opt.horizon << ", "
-      << opt.threads << " threads, " << opt.iterations
-      << " timed iterations per row (one plan() with 1 iteration each)\n";
-  out << std::setw(8) << "K" << std::setw(14) << "median ms" << std::setw(12) << "p99 ms"
-      << std::setw(22) << "rollout-steps/s\n";
-  for (size_t row = 0; row < opt.rollouts.size(); ++row) {
-    OptimizerConfig cfg;
-    cfg.rollouts = opt.rollouts[row];
-    cfg.horizon = opt.horizon;
-    cfg.iterations = 1;
-    cfg.threads = opt.threads;
-    std::string err;
-    auto o = factory(cfg, &err);
-    if (!o) throw std::runtime_error(err);
-    Stamped<State> s;
-    for (int i = 0; i < 3; ++i) s.value[kPx + i] = task.waypoints_m[0][i];
-    Goal g;
-    for (int i = 0; i < 3; ++i) g.position_m[i] = task.waypoints_m[1][i];
-    Stamped<Plan> p;
-    std::vector<double> ms;
-    for (int i = 0; i < opt.iterations + 20; ++i) {
-      s.measured_ns += s_to_ns(cfg.dt_s);
-      const auto t0 = std::chrono::steady_clock::now();
-      if (o->plan(s, g, &p) != Status::kOk) throw std::runtime_error("plan failed");
-      const double d =
-          std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
-      if (i >= 20) ms.push_back(d);  // the first calls warm caches and threads
-    }
-    std::sort(ms.begin(), ms.end());
-    const double med = ms[ms.size() / 2], p99 = ms[std::min(ms.size() - 1, ms.size() * 99 / 100)];
-    const double rate = static_cast<double>(cfg.rollouts) * cfg.horizon / (med * 1e-3);
-    out << std::setw(8) << cfg.rollouts << std::setw(14) << std::fixed << std::setprecision(3)
-        << med << std::setw(12) << p99 << std::setw(20) << std::scientific << std::setprecision(3)
-        << rate << std::defaultfloat << "\n";
-    js << (row ? ", " : "") << "{\"rollouts\": " << cfg.rollouts << ", \"median_ms\": " << med
-       << ", \"p99_ms\": " << p99 << ", \"rollout_steps_per_s\": " << rate << "}";
+std::uint64_t trial_seed(std::uint64_t base, int trial) {
+  return base * 1000003ULL + static_cast<std::uint64_t>(trial);
+}
+
+std::string ExperimentOptions::validate() const {
+  std::vector<std::string> e;
+  if (trials < 1 || trials > 100) e.push_back("trials must be in [1, 100]");
+  if (std::string s = optimizer.validate(); !s.empty()) e.push_back(s);
+  if (std::string s = lockstep.validate(); !s.empty()) e.push_back(s);
+  if (e.empty()) {
+    // The warm start is shifted by whole rollout steps per control period: a step that does not
+    // divide the period makes the plan drift against the clock.
+    const double steps = lockstep.control_period_ms * 1e-3 / optimizer.dt_s;
+    if (std::abs(steps - std::round(steps)) > 1e-4)
+      e.push_back("dt_s (" + std::to_string(optimizer.dt_s) +
+                  " s) must divide the control period (" +
+                  std::to_string(lockstep.control_period_ms) + " ms)");
+    // A plan must still hold commands when the next one takes effect, or every cycle ends in
+    // hover.
+    const double horizon_ms = optimizer.horizon * optimizer.dt_s * 1e3;
+    if (horizon_ms <= lockstep.control_period_ms + lockstep.compute_latency_ms)
+      e.push_back("the horizon (" + std::to_string(horizon_ms) +
+                  " ms) must outlast the control period plus the compute latency");
   }
-  js << "]}\n";
-  if (!opt.json_path.empty()) {
-    std::ofstream f(opt.json_path);
-    f << js.str();
-    if (!f) throw std::runtime_error("cannot write " + opt.json_path);
-    out << "wrote " << opt.json_path << "\n";
+  std::string out;
+  for (const std::string& s : e) out += (out.empty() ? "" : "; ") + s;
+  return out;
+}
+
+struct ExperimentCommand::Flags {
+  CLI::App* app = nullptr;
+  std::string task_path = "configs/tasks/paper.yaml";
+  std::string model = "analytic";
+  std::string controller_path, sim_path, out_dir;
+  int trials = ExperimentOptions{}.trials;
+  bool no_plots = false;
+  FlagLayer<OptimizerConfig> optimizer;
+  FlagLayer<LockstepConfig> lockstep;
+};
+
+ExperimentCommand::ExperimentCommand(CLI::App& root) : f_(std::make_unique<Flags>()) {
+  Flags& f = *f_;
+  CLI::App* a = root.add_subcommand(
+      "experiment", "Fly a task in lockstep simulation and print the paper's Table 3");
+  f.app = a;
+  a->add_option("--task", f.task_path, "task file (YAML)")->capture_default_str();
+  a->add_option("--model", f.model,
+                "dynamics model the controller uses: analytic, or lwpr:FILE (from pi2rh train)")
+      ->capture_default_str();
+  a->add_option("--trials", f.trials, "number of trials")->capture_default_str();
+  a->add_option("--controller", f.controller_path,
+                "controller file (YAML) with OptimizerConfig keys; flags given here win over it");
+  a->add_option("--sim", f.sim_path, "simulator file (YAML): truth / mocap / estimator overrides");
+  a->add_option("--out", f.out_dir, "run folder (default runs/<time>_<model>)");
+  a->add_flag("--no-plots", f.no_plots, "do not draw the PNG plots");
+  FlagLayer<OptimizerConfig>& o = f.optimizer;
+  o.add(a, "--seed", &OptimizerConfig::seed, "base seed (trial i flies with a seed derived from it)");
+  o.add(a, "--rollouts", &OptimizerConfig::rollouts, "rollouts K");
+  o.add(a, "--horizon", &OptimizerConfig::horizon, "rollout steps T");
+  o.add(a, "--iterations", &OptimizerConfig::iterations, "optimizer iterations per control step");
+  o.add(a, "--lambda", &OptimizerConfig::lambda, "temperature");
+  o.add(a, "--noise-hold", &OptimizerConfig::noise_hold_steps,
+        "steps each sampled perturbation is held");
+  o.add(a, "--threads", &OptimizerConfig::threads, "CPU threads for rollouts");
+  const OptimizerConfig d;
+  o.add_with<std::vector<float>>(
+       a, "--noise-std", "exploration std: roll rate, pitch rate, yaw rate (rad/s), thrust (N)",
+       std::vector<float>(d.noise_std, d.noise_std + kControlDim),
+       [](OptimizerConfig& c, const std::vector<float>& v) {
+         for (int i = 0; i < kControlDim; ++i) c.noise_std[i] = v[static_cast<size_t>(i)];
+       })
+      ->expected(kControlDim);
+  f.lockstep.add(a, "--latency-ms", &LockstepConfig::compute_latency_ms,
+                 "compute latency: a plan takes effect this long after its state");
+}
+
+ExperimentCommand::~ExperimentCommand() = default;
+
+bool ExperimentCommand::parsed() const { return f_->app->parsed(); }
+
+ExperimentOptions ExperimentCommand::resolve() const {
+  const Flags& f = *f_;
+  ExperimentOptions ex;
+  ex.lockstep.task = load_task(f.task_path);
+  ex.task_name = f.task_path;
+  if (!f.controller_path.empty()) load_optimizer_config(f.controller_path, &ex.optimizer);
+  if (!f.sim_path.empty())
+    load_sim_config(f.sim_path, &ex.lockstep.truth, &ex.lockstep.mocap, &ex.lockstep.estimator);
+  f.optimizer.apply(&ex.optimizer);
+  f.lockstep.apply(&ex.lockstep);
+  ex.trials = f.trials;
+  ex.out_dir = f.out_dir;
+  ex.plots = !f.no_plots;
+  ex.model_name = f.model;
+  if (std::string e = ex.validate(); !e.empty()) throw ConfigError(e);
+  return ex;
+}
+
+int ExperimentCommand::run() const {
+  const ExperimentOptions ex = resolve();
+  const OptimizerFactory factory =
+      model_factory(ex.model_name, ex.lockstep.model_params, ex.lockstep.task);
+  const auto results = run_experiment(ex, factory, std::cout, std::cerr);
+  int failed = 0;
+  for (const auto& r : results) failed += r.completed ? 0 : 1;
+  if (failed > 0) {
+    std::cerr << "pi2rh: " << failed << " of " << results.size() << " trials did not complete\n";
+    return kExitFailure;
   }
+  return kExitOk;
 }
 
 }  // namespace pi2rh

@@ -1,5 +1,5 @@
-// `pi2rh experiment` and `pi2rh bench`: the lockstep experiment in the form of the paper's Table 3,
-// and the optimizer timing table. Set-up and reporting code (allocates, prints, throws).
+// `pi2rh experiment`: lockstep flights of a task, reported in the form of the paper's Table 3.
+// Set-up and reporting code (allocates, prints, throws).
 #pragma once
 
 #include <cstdint>
@@ -12,6 +12,10 @@
 #include "apps/lockstep.h"
 #include "control/optimizer.h"
 
+namespace CLI {
+class App;
+}
+
 namespace pi2rh {
 
 // Builds a fresh optimizer for a trial (the model is fixed by the caller).
@@ -20,14 +24,20 @@ using OptimizerFactory =
 
 struct ExperimentOptions {
   LockstepConfig lockstep;
+  // optimizer.seed is the base seed: trial i flies with a seed derived from it and i.
   OptimizerConfig optimizer;
   std::string model_name = "analytic";
   std::string task_name = "paper";
   int trials = 5;
-  std::uint64_t seed = 1;
   std::string out_dir;  // empty: runs/<time>_<model>
   bool plots = true;
+  // Every part valid on its own, and the parts consistent with each other (the rollout step
+  // divides the control period; a plan outlasts the wait for the next one). Empty when valid.
+  std::string validate() const;
 };
+
+// The seed trial i flies with, from the base seed.
+std::uint64_t trial_seed(std::uint64_t base, int trial);
 
 // Runs the trials, writes the run folder (task.json, trial_NN.csv, summary.json, plots) and
 // prints the table. Returns the results.
@@ -39,17 +49,21 @@ std::vector<TrialResult> run_experiment(const ExperimentOptions& opt,
 std::string format_results(const std::vector<TrialResult>& results, const std::string& model,
                            std::ostream& out);
 
-struct BenchOptions {
-  std::vector<int> rollouts = {250, 1000, 4000};
-  int horizon = 50;
-  int iterations = 300;  // timed optimizer iterations per row (>= 200)
-  int threads = 2;
-  std::string json_path;
-};
+// The `experiment` subcommand's flags. resolve() builds the options in the one order every command
+// follows: defaults, then the --controller and --sim files, then the flags given; then validates.
+class ExperimentCommand {
+ public:
+  explicit ExperimentCommand(CLI::App& root);
+  ExperimentCommand(const ExperimentCommand&) = delete;
+  ExperimentCommand& operator=(const ExperimentCommand&) = delete;
+  ~ExperimentCommand();
+  bool parsed() const;
+  ExperimentOptions resolve() const;  // throws ConfigError
+  int run() const;                    // an exit code (apps/cli.h)
 
-// CPU optimizer time per iteration (median, p99) on the paper task's first leg, for the model
-// the factory builds.
-void run_optimizer_bench(const BenchOptions& opt, const Task& task, const OptimizerFactory& factory,
-                         const std::string& model_name, std::ostream& out);
+ private:
+  struct Flags;
+  std::unique_ptr<Flags> f_;
+};
 
 }  // namespace pi2rh

@@ -6,6 +6,7 @@
 #include <cstdlib>
 #include <filesystem>
 #include <fstream>
+#include <iostream>
 #include <iomanip>
 #include <map>
 #include <numeric>
@@ -14,6 +15,12 @@
 #include <span>
 #include <sstream>
 #include <stdexcept>
+
+#include <CLI/CLI.hpp>
+
+#include "apps/cli.h"
+#include "apps/config_io.h"
+#include "apps/spawn.h"
 
 namespace pi2rh {
 namespace {
@@ -30,9 +37,9 @@ std::vector<std::string> split(const std::string& line) {
 
 LoggedFlight read_one(const std::string& path) {
   std::ifstream f(path);
-  if (!f) throw std::runtime_error(path + ": cannot open");
+  if (!f) throw ConfigError(path + ": cannot open");
   std::string line;
-  if (!std::getline(f, line)) throw std::runtime_error(path + ": empty file");
+  if (!std::getline(f, line)) throw ConfigError(path + ": empty file");
   const std::vector<std::string> header = split(line);
   std::map<std::string, size_t> col;
   for (size_t i = 0; i < header.size(); ++i) col[header[i]] = i;
@@ -41,7 +48,7 @@ LoggedFlight read_one(const std::string& path) {
   static const char* kCmd[kControlDim] = {"cmd_p", "cmd_q", "cmd_r", "cmd_thrust_n"};
   auto need = [&](const std::string& n) {
     auto it = col.find(n);
-    if (it == col.end()) throw std::runtime_error(path + ": missing column '" + n + "'");
+    if (it == col.end()) throw ConfigError(path + ": missing column '" + n + "'");
     return it->second;
   };
   const size_t ct = need("t_s");
@@ -58,14 +65,14 @@ LoggedFlight read_one(const std::string& path) {
     ++lineno;
     const std::vector<std::string> v = split(line);
     if (v.size() != header.size())
-      throw std::runtime_error(path + ":" + std::to_string(lineno) + ": expected " +
+      throw ConfigError(path + ":" + std::to_string(lineno) + ": expected " +
                                std::to_string(header.size()) + " fields");
     auto num = [&](size_t i) {
       char* end = nullptr;
       const double d = std::strtod(v[i].c_str(), &end);
       if (end == v[i].c_str())
-        throw std::runtime_error(path + ":" + std::to_string(lineno) +
-                                 ": not a number in column '" + header[i] + "'");
+        throw ConfigError(path + ":" + std::to_string(lineno) + ": not a number in column '" +
+                          header[i] + "'");
       return d;
     };
     State tr, es;
@@ -122,14 +129,14 @@ std::vector<LoggedFlight> read_flight_logs(const std::vector<std::string>& dirs)
   namespace fs = std::filesystem;
   std::vector<LoggedFlight> flights;
   for (const std::string& d : dirs) {
-    if (!fs::is_directory(d)) throw std::runtime_error(d + ": not a run folder");
+    if (!fs::is_directory(d)) throw ConfigError(d + ": not a run folder");
     std::vector<std::string> files;
     for (const auto& e : fs::directory_iterator(d)) {
       const std::string n = e.path().filename().string();
       if (n.rfind("trial_", 0) == 0 && e.path().extension() == ".csv")
         files.push_back(e.path().string());
     }
-    if (files.empty()) throw std::runtime_error(d + ": no trial_NN.csv logs");
+    if (files.empty()) throw ConfigError(d + ": no trial_NN.csv logs");
     std::sort(files.begin(), files.end());
     for (const auto& f : files) flights.push_back(read_one(f));
   }
@@ -138,18 +145,25 @@ std::vector<LoggedFlight> read_flight_logs(const std::vector<std::string>& dirs)
 
 TrainReport train_lwpr_dynamics(const TrainOptions& opt, std::ostream& out,
                                 std::ostream& progress) {
-  if (opt.out_path.empty()) throw std::runtime_error("no --out model file given");
-  if (opt.epochs < 1) throw std::runtime_error("epochs must be >= 1");
-  const LwprInputSet inputs = parse_lwpr_inputs(opt.inputs);
+  if (opt.out_path.empty()) throw ConfigError("no --out model file given");
+  if (opt.epochs < 1) throw ConfigError("epochs must be >= 1");
+  if (!(opt.holdout_fraction >= 0.0 && opt.holdout_fraction <= 0.9))
+    throw ConfigError("holdout must be in [0, 0.9]");
+  LwprInputSet inputs;
+  try {
+    inputs = parse_lwpr_inputs(opt.inputs);
+  } catch (const std::invalid_argument& e) {
+    throw ConfigError(std::string("--inputs: ") + e.what());
+  }
   std::vector<LoggedFlight> flights = read_flight_logs(opt.log_dirs);
   if (flights.size() < 2)
-    throw std::runtime_error("need at least 2 flights (at least one is held out for evaluation)");
+    throw ConfigError("need at least 2 flights (at least one is held out for evaluation)");
   TrainReport rep;
   rep.holdout_flights = std::max(
       1, static_cast<int>(std::lround(opt.holdout_fraction * static_cast<double>(flights.size()))));
   rep.train_flights = static_cast<int>(flights.size()) - rep.holdout_flights;
   if (rep.train_flights < 1)
-    throw std::runtime_error("no flights left for training after the hold-out");
+    throw ConfigError("no flights left for training after the hold-out");
 
   std::vector<std::array<double, 7>> xtr, xho;
   std::vector<std::array<double, 3>> ytr, yho;
@@ -163,7 +177,7 @@ TrainReport train_lwpr_dynamics(const TrainOptions& opt, std::ostream& out,
   rep.train_samples = static_cast<long>(xtr.size());
   rep.holdout_samples = static_cast<long>(xho.size());
   if (xtr.size() < 100 || xho.empty())
-    throw std::runtime_error("too few valid samples in the logs");
+    throw ConfigError("too few valid samples in the logs");
 
   LwprConfig cfg;
   cfg.n_in = inputs.n;
@@ -192,7 +206,7 @@ TrainReport train_lwpr_dynamics(const TrainOptions& opt, std::ostream& out,
   dyn.inputs = inputs;
   std::string err;
   if (dyn.model.configure(cfg, &err) != Status::kOk)
-    throw std::runtime_error("LWPR config: " + err);
+    throw ConfigError("LWPR config: " + err);
 
   double var[3] = {};
   for (int o = 0; o < 3; ++o) {
@@ -298,11 +312,63 @@ TrainReport train_lwpr_dynamics(const TrainOptions& opt, std::ostream& out,
   }
   out << "wrote " << curve_path << " and " << opt.out_path << ".table1.txt\n";
   if (opt.plots) {
-    const std::string cmd = "/usr/bin/python3 tools/plot_learning_curve.py '" + curve_path +
-                            "' --out '" + opt.out_path + ".curve.png' > /dev/null 2>&1";
-    if (std::system(cmd.c_str()) == 0) out << "plot: " << opt.out_path << ".curve.png\n";
+    const int rc = run_program({"/usr/bin/python3", "tools/plot_learning_curve.py", curve_path,
+                                "--out", opt.out_path + ".curve.png"},
+                               "/dev/null");
+    if (rc == 0) out << "plot: " << opt.out_path << ".curve.png\n";
   }
   return rep;
+}
+
+struct TrainCommand::Flags {
+  CLI::App* app = nullptr;
+  TrainOptions opt;
+  bool no_plots = false;
+};
+
+TrainCommand::TrainCommand(CLI::App& root) : f_(std::make_unique<Flags>()) {
+  Flags& f = *f_;
+  TrainOptions& tr = f.opt;
+  CLI::App* t =
+      root.add_subcommand("train", "Learn LWPR dynamics from experiment logs; print Table 1");
+  f.app = t;
+  t->add_option("--logs", tr.log_dirs, "run folders with trial_NN.csv logs")
+      ->required()
+      ->expected(1, 1000);
+  t->add_option("--out", tr.out_path, "model file to write")->required();
+  t->add_option("--inputs", tr.inputs, "LWPR inputs: roll,pitch,yaw,thrust[,vx,vy,vz]")
+      ->capture_default_str();
+  t->add_option("--epochs", tr.epochs, "passes over the training samples")
+      ->check(CLI::Range(1, 1000))
+      ->capture_default_str();
+  t->add_option("--holdout", tr.holdout_fraction, "share of flights held out")
+      ->check(CLI::Range(0.0, 0.9))
+      ->capture_default_str();
+  t->add_option("--init-d", tr.init_d, "LWPR initial distance metric (spherical)")
+      ->check(CLI::PositiveNumber)
+      ->capture_default_str();
+  t->add_option("--init-alpha", tr.init_alpha, "LWPR distance-metric learning rate")
+      ->check(CLI::PositiveNumber)
+      ->capture_default_str();
+  t->add_option("--w-gen", tr.w_gen, "LWPR activation threshold for a new receptive field")
+      ->check(CLI::Range(0.0, 1.0))
+      ->capture_default_str();
+  t->add_option("--penalty", tr.penalty, "LWPR smoothness penalty")
+      ->check(CLI::NonNegativeNumber)
+      ->capture_default_str();
+  t->add_option("--seed", tr.seed, "shuffle seed")->capture_default_str();
+  t->add_flag("--no-plots", f.no_plots, "do not draw the learning-curve PNG");
+}
+
+TrainCommand::~TrainCommand() = default;
+
+bool TrainCommand::parsed() const { return f_->app->parsed(); }
+
+int TrainCommand::run() const {
+  TrainOptions tr = f_->opt;
+  tr.plots = !f_->no_plots;
+  train_lwpr_dynamics(tr, std::cout, std::cerr);
+  return kExitOk;
 }
 
 }  // namespace pi2rh

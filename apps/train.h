@@ -5,12 +5,17 @@
 
 #include <cstdint>
 #include <iosfwd>
+#include <memory>
 #include <string>
 #include <vector>
 
 #include "learning/lwpr.h"
 #include "models/lwpr_dynamics_file.h"
 #include "sim/propagation_error.h"
+
+namespace CLI {
+class App;
+}
 
 namespace pi2rh {
 
@@ -54,6 +59,23 @@ struct TrainReport {
   PropagationErrorTable table1;  // analytic and LWPR on the held-out flights
 };
 
+// Throws ConfigError for bad input (missing or malformed logs, bad options), std::runtime_error
+// when writing the outputs fails.
 TrainReport train_lwpr_dynamics(const TrainOptions& opt, std::ostream& out, std::ostream& progress);
+
+// The `train` subcommand.
+class TrainCommand {
+ public:
+  explicit TrainCommand(CLI::App& root);
+  TrainCommand(const TrainCommand&) = delete;
+  TrainCommand& operator=(const TrainCommand&) = delete;
+  ~TrainCommand();
+  bool parsed() const;
+  int run() const;  // an exit code (apps/cli.h)
+
+ private:
+  struct Flags;
+  std::unique_ptr<Flags> f_;
+};
 
 }  // namespace pi2rh

@@ -3,6 +3,7 @@
 // switch_radius_m, and the controller only ever sees the active waypoint.
 #pragma once
 
+#include <string>
 #include <type_traits>
 
 #include "control/cost.h"
@@ -28,6 +29,9 @@ struct Task {
   float switch_radius_m = 0.25f;  // the paper's switching distance
   float start_yaw_rad = 0.0f;     // the vehicle starts hovering at waypoint 0
   float max_time_s = 120.0f;      // a trial that has not finished by then is "timed out"
+  // Every value in a physically meaningful range and the layout consistent (waypoints in free
+  // space, legs longer than the switching distance). Empty when valid.
+  std::string validate() const;
 };
 static_assert(std::is_trivially_copyable_v<Task>);
 
@@ -47,7 +51,7 @@ class WaypointTracker {
     const float* w = task_->waypoints_m[active_];
     const double dx = p[0] - w[0], dy = p[1] - w[1], dz = p[2] - w[2];
     const double r = task_->switch_radius_m;
-    if (dx * dx + dy * dy + dz * dz > r * r) return false;
+    if (!(dx * dx + dy * dy + dz * dz <= r * r)) return false;  // a NaN position reaches nothing
     ++legs_done_;
     active_ = (active_ + 1) % task_->n_waypoints;
     return true;

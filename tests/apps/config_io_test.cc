@@ -92,5 +92,224 @@ TEST_CASE("controller and simulator files are validated") {
                   ConfigError);
 }
 
+std::string task_with(const std::string& extra) { return std::string(kGood) + extra; }
+
+std::string sim_error(const std::string& text) {
+  TruthSimConfig t;
+  MocapSimConfig m;
+  MocapEstimatorConfig e;
+  try {
+    load_sim_config(write_tmp("se.yaml", text), &t, &m, &e);
+  } catch (const ConfigError& ex) {
+    return ex.what();
+  }
+  return {};
+}
+
+std::string controller_error(const std::string& text) {
+  OptimizerConfig oc;
+  try {
+    load_optimizer_config(write_tmp("ce.yaml", text), &oc);
+  } catch (const ConfigError& ex) {
+    return ex.what();
+  }
+  return {};
+}
+
+TEST_CASE("a number that is finite as a double but not as a float is rejected") {
+  // 1e39 > FLT_MAX: as a float it is inf (walls vanish, every rollout costs 1e30).
+  CHECK(load_error("laps: 2\narena: {x_m: [-1e39, 2], y_m: [-2, 2]}\n"
+                   "waypoints_m: [[0, 0, 1], [1, 0, 1]]\n")
+            .find("arena.x_m") != std::string::npos);
+  CHECK(load_error(std::string(kGood).replace(std::string(kGood).find("w_z: 5"), 6, "w_z: 1e39"))
+            .find("cost.w_z") != std::string::npos);
+  CHECK(controller_error("lambda: 1e39\n").find("lambda") != std::string::npos);
+  CHECK(controller_error("noise_std: [1, 1, 1e39, 0.05]\n").find("noise_std") !=
+        std::string::npos);
+}
+
+TEST_CASE("task values outside their physical range are rejected with the key named") {
+  CHECK(load_error(task_with("switch_radius_m: 50\n")).find("switch_radius_m") !=
+        std::string::npos);
+  // Waypoints 1 m apart: a 1.2 m switching radius would complete every leg at once.
+  CHECK(load_error(task_with("switch_radius_m: 1.2\n")).find("closer than switch_radius_m") !=
+        std::string::npos);
+  CHECK(load_error(task_with("start_yaw_rad: 7\n")).find("start_yaw_rad") != std::string::npos);
+  CHECK(load_error(task_with("max_time_s: 1e5\n")).find("max_time_s") != std::string::npos);
+  CHECK(load_error(std::string(kGood).replace(std::string(kGood).find("radius_m: 0.1"), 13,
+                                              "radius_m: 20"))
+            .find("radius_m") != std::string::npos);
+  CHECK(load_error(std::string(kGood).replace(std::string(kGood).find("w_z: 5"), 6, "w_z: 1e7"))
+            .find("cost.w_z") != std::string::npos);
+  CHECK(load_error(std::string(kGood).replace(std::string(kGood).find("w_z: 5"), 6,
+                                              "obstacle_sharpness: 1e5"))
+            .find("obstacle_sharpness") != std::string::npos);
+  CHECK(load_error(std::string(kGood).replace(std::string(kGood).find("z_max_m: 2.5"), 12,
+                                              "z_max_m: 2.5, vehicle_radius_m: 3"))
+            .find("vehicle_radius_m") != std::string::npos);
+}
+
+TEST_CASE("non-scalar values and non-mapping sections are config errors, not YAML exceptions") {
+  CHECK(load_error(std::string(kGood).replace(std::string(kGood).find("laps: 2"), 7,
+                                              "laps: [1, 2]"))
+            .find("laps") != std::string::npos);
+  CHECK(load_error(std::string(kGood).replace(std::string(kGood).find("cost: {w_z: 5}"), 14,
+                                              "cost: 5"))
+            .find("cost must be a mapping") != std::string::npos);
+  CHECK(load_error(task_with("? [1, 2]\n: 3\n")).find("not a name") != std::string::npos);
+  CHECK(controller_error("rollouts: {a: 1}\n").find("rollouts") != std::string::npos);
+  CHECK(controller_error("- 1\n- 2\n").find("mapping") != std::string::npos);
+  CHECK(sim_error("truth: [1, 2]\n").find("truth must be a mapping") != std::string::npos);
+  CHECK(sim_error("mocap: {rate_hz: [100]}\n").find("rate_hz") != std::string::npos);
+  CHECK(sim_error("estimator: 3\n").find("estimator must be a mapping") != std::string::npos);
+}
+
+TEST_CASE("every task key reaches its field") {
+  const Task t = load_task(write_tmp("all_task.yaml", R"(
+name: all
+laps: 3
+switch_radius_m: 0.3
+max_time_s: 77
+start_yaw_rad: 0.5
+arena: {x_m: [-3.1, 3.2], y_m: [-2.3, 2.4], z_max_m: 2.7, floor_z_m: 0.05, vehicle_radius_m: 0.06}
+waypoints_m: [[0.1, 0.2, 1.1], [1.3, -0.4, 1.2], [-1.5, 0.6, 0.9]]
+obstacles: [{x_m: 0.7, y_m: 1.8, radius_m: 0.11}, {x_m: -0.9, y_m: -1.7, radius_m: 0.12}]
+cost: {w_xy: 1.5, w_z: 11, w_attitude: 0.21, w_velocity: 0.12, w_obstacle: 101,
+       obstacle_sharpness: 9, w_crash: 12, control_cost_scale: 0.5}
+)"));
+  CHECK(t.laps == 3);
+  CHECK(t.switch_radius_m == 0.3f);
+  CHECK(t.max_time_s == 77.f);
+  CHECK(t.start_yaw_rad == 0.5f);
+  CHECK(t.arena.x_min_m == -3.1f);
+  CHECK(t.arena.x_max_m == 3.2f);
+  CHECK(t.arena.y_min_m == -2.3f);
+  CHECK(t.arena.y_max_m == 2.4f);
+  CHECK(t.arena.z_max_m == 2.7f);
+  CHECK(t.arena.floor_z_m == 0.05f);
+  CHECK(t.arena.vehicle_radius_m == 0.06f);
+  REQUIRE(t.n_waypoints == 3);
+  CHECK(t.waypoints_m[1][0] == 1.3f);
+  CHECK(t.waypoints_m[1][1] == -0.4f);
+  CHECK(t.waypoints_m[2][2] == 0.9f);
+  REQUIRE(t.arena.n_obstacles == 2);
+  CHECK(t.arena.obs_x_m[1] == -0.9f);
+  CHECK(t.arena.obs_y_m[1] == -1.7f);
+  CHECK(t.arena.obs_radius_m[1] == 0.12f);
+  CHECK(t.arena.obs_radius_m[0] == 0.11f);
+  CHECK(t.cost.w_xy == 1.5f);
+  CHECK(t.cost.w_z == 11.f);
+  CHECK(t.cost.w_attitude == 0.21f);
+  CHECK(t.cost.w_velocity == 0.12f);
+  CHECK(t.cost.w_obstacle == 101.f);
+  CHECK(t.cost.obstacle_sharpness == 9.f);
+  CHECK(t.cost.w_crash == 12.f);
+  CHECK(t.cost.control_cost_scale == 0.5f);
+}
+
+TEST_CASE("every controller key reaches its field") {
+  OptimizerConfig oc;
+  load_optimizer_config(write_tmp("all_ctrl.yaml", R"(
+rollouts: 333
+horizon: 44
+dt_s: 0.01
+iterations: 4
+lambda: 0.7
+noise_std: [0.6, 0.7, 0.3, 0.02]
+noise_hold_steps: 3
+threads: 1
+seed: 12345678901
+)"),
+                        &oc);
+  CHECK(oc.rollouts == 333);
+  CHECK(oc.horizon == 44);
+  CHECK(oc.dt_s == 0.01f);
+  CHECK(oc.iterations == 4);
+  CHECK(oc.lambda == 0.7f);
+  CHECK(oc.noise_std[0] == 0.6f);
+  CHECK(oc.noise_std[1] == 0.7f);
+  CHECK(oc.noise_std[2] == 0.3f);
+  CHECK(oc.noise_std[3] == 0.02f);
+  CHECK(oc.noise_hold_steps == 3);
+  CHECK(oc.threads == 1);
+  CHECK(oc.seed == 12345678901ULL);
+}
+
+TEST_CASE("every simulator key reaches its field") {
+  TruthSimConfig t;
+  MocapSimConfig m;
+  MocapEstimatorConfig e;
+  load_sim_config(write_tmp("all_sim.yaml", R"(
+truth:
+  thrust_gain_sigma: 0.03
+  battery_sag_per_s: 0.001
+  motor_lag: false
+  drag: false
+  rate_bandwidth_per_s: 12
+  gyro_noise_rad_s: 0.04
+  wind: true
+  wind_gust_sigma_n: 0.007
+  rate_disturbance_rad_s: 0.2
+  rate_disturbance_time_constant_s: 0.4
+  max_rate_rp_rad_s: 4.5
+  max_rate_yaw_rad_s: 2.2
+  true_mass_kg: 0.031
+mocap: {rate_hz: 120, position_noise_m: 0.0015, attitude_noise_rad: 0.004, latency_ms: 7,
+        jitter_ms: 1.5, dropout_probability: 0.003}
+estimator: {compensate_latency: false, stale_timeout_ms: 70}
+)"),
+                  &t, &m, &e);
+  CHECK(t.thrust_gain.sigma == 0.03);
+  CHECK(t.battery_sag.rate_per_s == 0.001);
+  CHECK_FALSE(t.motor_lag.enabled);
+  CHECK_FALSE(t.drag.enabled);
+  CHECK(t.rate_loop.bandwidth_per_s == 12.0);
+  CHECK(t.rate_loop.gyro_noise_rad_s == 0.04);
+  CHECK(t.wind.enabled);
+  CHECK(t.wind.gust_sigma_n == 0.007);
+  CHECK(t.rate_loop.disturbance_rad_s == 0.2);
+  CHECK(t.rate_loop.disturbance_time_constant_s == 0.4);
+  CHECK(t.rate_loop.max_rate_rp_rad_s == 4.5);
+  CHECK(t.rate_loop.max_rate_yaw_rad_s == 2.2);
+  CHECK(t.mass.enabled);
+  CHECK(t.mass.mass_kg == 0.031);
+  CHECK(m.rate_hz == 120.0);
+  CHECK(m.position_noise_m == 0.0015);
+  CHECK(m.attitude_noise_rad == 0.004);
+  CHECK(m.latency_ms == 7.0);
+  CHECK(m.jitter_ms == 1.5);
+  CHECK(m.dropout_probability == 0.003);
+  CHECK_FALSE(e.compensate_latency);
+  CHECK(e.stale_timeout_ms == 70.0);
+}
+
+TEST_CASE("under ideal: true, a key that sets an effect's value switches that effect on") {
+  auto ideal_with = [](const std::string& key_value) {
+    TruthSimConfig t;
+    MocapSimConfig m;
+    MocapEstimatorConfig e;
+    load_sim_config(write_tmp("ideal_key.yaml", "ideal: true\ntruth: {" + key_value + "}\n"), &t,
+                    &m, &e);
+    return t;
+  };
+  CHECK(ideal_with("thrust_gain_sigma: 0.05").thrust_gain.enabled);
+  CHECK(ideal_with("battery_sag_per_s: 0.002").battery_sag.enabled);
+  CHECK(ideal_with("rate_bandwidth_per_s: 15").rate_loop.bandwidth_enabled);
+  CHECK(ideal_with("gyro_noise_rad_s: 0.05").rate_loop.gyro_noise_enabled);
+  CHECK(ideal_with("max_rate_rp_rad_s: 4").rate_loop.saturation_enabled);
+  CHECK(ideal_with("max_rate_yaw_rad_s: 2").rate_loop.saturation_enabled);
+  CHECK(ideal_with("rate_disturbance_time_constant_s: 0.3").rate_loop.disturbance_enabled);
+  CHECK(ideal_with("wind_gust_sigma_n: 0.01").wind.enabled);
+  CHECK(ideal_with("true_mass_kg: 0.03").mass.enabled);
+  // The rest of the ideal vehicle stays off.
+  const TruthSimConfig t = ideal_with("thrust_gain_sigma: 0.05");
+  CHECK_FALSE(t.battery_sag.enabled);
+  CHECK_FALSE(t.drag.enabled);
+  CHECK_FALSE(t.rate_loop.gyro_noise_enabled);
+  // A value for an effect switched off in the same section is a contradiction.
+  CHECK(sim_error("truth: {wind: false, wind_gust_sigma_n: 0.01}\n").find("wind is false") !=
+        std::string::npos);
+}
+
 }  // namespace
 }  // namespace pi2rh

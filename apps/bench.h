@@ -1,0 +1,47 @@
+// `pi2rh bench`: timing and accuracy tables (the optimizer per iteration; LWPR per call and on the
+// cross benchmark). Benchmarks print tables and write JSON; nothing here asserts a time.
+#pragma once
+
+#include <iosfwd>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "apps/experiment.h"
+#include "control/task.h"
+
+namespace CLI {
+class App;
+}
+
+namespace pi2rh {
+
+struct BenchOptions {
+  std::vector<int> rollouts = {250, 1000, 4000};
+  int horizon = 50;
+  int iterations = 300;  // timed optimizer iterations per row (>= 200)
+  int threads = 2;
+  std::string json_path = "runs/bench_optimizer.json";
+};
+
+// CPU optimizer time per iteration (median, p99) on the paper task's first leg, for the model
+// the factory builds.
+void run_optimizer_bench(const BenchOptions& opt, const Task& task, const OptimizerFactory& factory,
+                         const std::string& model_name, std::ostream& out);
+
+// The `bench` subcommand and its `lwpr` and `lwpr-cross` subcommands.
+class BenchCommand {
+ public:
+  explicit BenchCommand(CLI::App& root);
+  BenchCommand(const BenchCommand&) = delete;
+  BenchCommand& operator=(const BenchCommand&) = delete;
+  ~BenchCommand();
+  bool parsed() const;
+  int run() const;  // an exit code (apps/cli.h); throws ConfigError for bad input
+
+ private:
+  struct Flags;
+  std::unique_ptr<Flags> f_;
+};
+
+}  // namespace pi2rh

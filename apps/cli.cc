@@ -1,0 +1,72 @@
+#include "apps/cli.h"
+
+#include <exception>
+#include <filesystem>
+#include <iostream>
+
+#include "apps/bench.h"
+#include "apps/train.h"
+#include "control/cpu_optimizer.h"
+#include "models/lwpr_dynamics_file.h"
+
+namespace pi2rh {
+
+OptimizerFactory model_factory(const std::string& model, const QuadParams& params,
+                               const Task& task) {
+  if (model == "analytic") {
+    const AnalyticModel m{params};
+    return [m, task](const OptimizerConfig& c, std::string* err) {
+      return make_cpu_optimizer(c, m, task, err);
+    };
+  }
+  if (model.rfind("lwpr:", 0) == 0) {
+    std::shared_ptr<LwprRolloutModel> learned;
+    try {
+      learned = std::make_shared<LwprRolloutModel>(
+          make_lwpr_rollout_model(load_lwpr_dynamics(model.substr(5)), params));
+    } catch (const std::exception& e) {
+      // Missing, truncated, corrupt, newer or oversized model files are all bad input.
+      throw ConfigError(std::string("--model ") + model + ": " + e.what());
+    }
+    return [learned, task](const OptimizerConfig& c, std::string* err) {
+      return learned->wide ? make_cpu_optimizer(c, learned->model8, task, err)
+                           : make_cpu_optimizer(c, learned->model4, task, err);
+    };
+  }
+  throw ConfigError("unknown --model '" + model + "' (expected analytic or lwpr:FILE)");
+}
+
+void ensure_parent_dir(const std::string& path) {
+  const std::filesystem::path parent = std::filesystem::path(path).parent_path();
+  if (!parent.empty()) std::filesystem::create_directories(parent);
+}
+
+int run_cli(int argc, const char* const* argv) {
+  CLI::App app{"pi2rh: receding-horizon path-integral control for Crazyflie quadrotors"};
+  app.require_subcommand(1);
+  app.footer("Exit codes: 0 ok, 1 runtime failure, 2 bad input or config.");
+  const ExperimentCommand experiment(app);
+  const TrainCommand train(app);
+  const BenchCommand bench(app);
+  try {
+    app.parse(argc, argv);
+  } catch (const CLI::ParseError& e) {
+    if (e.get_exit_code() == 0) return app.exit(e);  // --help
+    std::cerr << "pi2rh: " << e.what() << " (see --help)\n";
+    return kExitBadInput;
+  }
+  try {
+    if (experiment.parsed()) return experiment.run();
+    if (train.parsed()) return train.run();
+    if (bench.parsed()) return bench.run();
+    return kExitBadInput;  // require_subcommand(1) makes this unreachable
+  } catch (const ConfigError& e) {
+    std::cerr << "pi2rh: config error: " << e.what() << "\n";
+    return kExitBadInput;
+  } catch (const std::exception& e) {
+    std::cerr << "pi2rh: error: " << e.what() << "\n";
+    return kExitFailure;
+  }
+}
+
+}  // namespace pi2rh

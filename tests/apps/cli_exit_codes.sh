@@ -1,0 +1,51 @@
+#!/usr/bin/env bash
+# Runs the pi2rh binary on good and bad command lines and checks each exit code exactly:
+# 0 ok, 1 runtime failure, 2 bad input or config (apps/cli.h). Usage: cli_exit_codes.sh PI2RH TMPDIR
+set -u
+pi2rh=$1
+tmp=$2
+rm -rf "$tmp" && mkdir -p "$tmp"
+fails=0
+expect() {
+  local want=$1
+  shift
+  "$pi2rh" "$@" >"$tmp/out" 2>"$tmp/err"
+  local got=$?
+  if [[ $got -ne $want ]]; then
+    echo "FAIL: pi2rh $* exited $got, expected $want"; sed 's/^/  stderr: /' "$tmp/err" | head -3
+    fails=$((fails + 1))
+  elif [[ $want -ne 0 && ! -s $tmp/err ]]; then
+    echo "FAIL: pi2rh $* exited $got without a message on stderr"; fails=$((fails + 1))
+  else
+    echo "ok ($got): pi2rh $*"
+  fi
+}
+printf 'laps: 1\nmax_time_s: 0.4\narena: {x_m: [-3, 3], y_m: [-3, 3]}\nwaypoints_m: [[0, 0, 1], [2, 0, 1]]\n' >"$tmp/short.yaml"
+printf 'rollouts: 1000\nseed: 3\n' >"$tmp/controller.yaml"
+printf 'rollouts: [1, 2]\n' >"$tmp/nonscalar.yaml"
+printf 'not a model\n' >"$tmp/bad.model"
+
+expect 0 --help
+expect 0 experiment --help
+expect 2
+expect 2 fly-to-the-moon
+expect 2 experiment --bogus
+expect 2 experiment --rollouts -5
+expect 2 experiment --rollouts many
+expect 2 experiment --trials 0
+expect 2 experiment --noise-std 1 2
+expect 2 experiment --task "$tmp/missing.yaml"
+expect 2 experiment --model quantum
+expect 2 experiment --model "lwpr:$tmp/bad.model"
+expect 2 experiment --model "lwpr:$tmp/missing.model"
+expect 2 experiment --controller "$tmp/nonscalar.yaml"
+expect 2 experiment --controller "$tmp/controller.yaml" --lambda 0
+expect 2 train --out "$tmp/m.model"
+expect 2 train --logs "$tmp/no_such_run" --out "$tmp/m.model"
+expect 2 bench --iterations 5
+expect 2 bench --model "lwpr:$tmp/bad.model"
+# A trial that does not complete (0.4 s is too short for the leg) is a runtime failure.
+expect 1 experiment --task "$tmp/short.yaml" --trials 1 --rollouts 64 --no-plots --out "$tmp/run"
+# An output folder that cannot be created is a runtime failure.
+expect 1 experiment --task "$tmp/short.yaml" --trials 1 --rollouts 64 --no-plots --out /proc/pi2rh/run
+exit $((fails > 0))
