@@ -93,8 +93,8 @@ BenchCommand::BenchCommand(CLI::App& root) : f_(std::make_unique<Flags>()) {
       "lwpr", "LWPR update and prediction time per call (cross and quadrotor models)");
   f.lwpr->add_option("--json", f.lwpr_json, "also write the table as JSON here")
       ->capture_default_str();
-  f.cross = b->add_subcommand(
-      "lwpr-cross", "LWPR accuracy on the 2-D cross benchmark (nMSE, receptive fields)");
+  f.cross = b->add_subcommand("lwpr-cross",
+                              "LWPR accuracy on the 2-D cross benchmark (nMSE, receptive fields)");
   f.cross->add_option("--json", f.cross_json, "also write the table as JSON here")
       ->capture_default_str();
   f.cross->add_option("--seed", f.cross_seed, "sample seed")->capture_default_str();

@@ -59,9 +59,11 @@ constexpr double kFloatMax = 3.0e38;
 
 void check_keys(const std::string& path, const YAML::Node& n, const std::set<std::string>& allowed,
                 const std::string& where) {
-  if (!n.IsMap()) fail(path, (where.empty() ? std::string("the file") : where) + " must be a mapping");
+  if (!n.IsMap())
+    fail(path, (where.empty() ? std::string("the file") : where) + " must be a mapping");
   for (const auto& kv : n) {
-    if (!kv.first.IsScalar()) fail(path, "a key " + (where.empty() ? "" : "in " + where + " ") + "is not a name");
+    if (!kv.first.IsScalar())
+      fail(path, "a key " + (where.empty() ? "" : "in " + where + " ") + "is not a name");
     const std::string k = kv.first.as<std::string>();
     if (!allowed.count(k))
       fail(path, "unknown key '" + k + "'" + (where.empty() ? "" : " in " + where));
@@ -104,7 +106,8 @@ Task read_task(const std::string& path, const YAML::Node& root) {
   read_pair(path, arena["x_m"], "arena.x_m", &t.arena.x_min_m, &t.arena.x_max_m);
   read_pair(path, arena["y_m"], "arena.y_m", &t.arena.y_min_m, &t.arena.y_max_m);
   if (arena["z_max_m"]) t.arena.z_max_m = any_float(path, arena["z_max_m"], "arena.z_max_m");
-  if (arena["floor_z_m"]) t.arena.floor_z_m = any_float(path, arena["floor_z_m"], "arena.floor_z_m");
+  if (arena["floor_z_m"])
+    t.arena.floor_z_m = any_float(path, arena["floor_z_m"], "arena.floor_z_m");
   if (arena["vehicle_radius_m"])
     t.arena.vehicle_radius_m = any_float(path, arena["vehicle_radius_m"], "arena.vehicle_radius_m");
 
@@ -160,8 +163,7 @@ Task read_task(const std::string& path, const YAML::Node& root) {
   return t;
 }
 
-void read_optimizer_config(const std::string& path, const YAML::Node& root,
-                           OptimizerConfig* cfg) {
+void read_optimizer_config(const std::string& path, const YAML::Node& root, OptimizerConfig* cfg) {
   check_keys(path, root,
              {"rollouts", "horizon", "dt_s", "iterations", "lambda", "noise_std",
               "noise_hold_steps", "threads", "seed"},
@@ -188,10 +190,10 @@ void read_optimizer_config(const std::string& path, const YAML::Node& root,
 // that under `ideal: true` (every effect off) a value given is never silently ignored.
 void read_truth(const std::string& path, const YAML::Node& t, TruthSimConfig* truth) {
   check_keys(path, t,
-             {"thrust_gain_sigma", "battery_sag_per_s", "motor_lag", "drag",
-              "rate_bandwidth_per_s", "gyro_noise_rad_s", "wind", "wind_gust_sigma_n",
-              "rate_disturbance_rad_s", "rate_disturbance_time_constant_s", "max_rate_rp_rad_s",
-              "max_rate_yaw_rad_s", "true_mass_kg"},
+             {"thrust_gain_sigma", "battery_sag_per_s", "motor_lag", "drag", "rate_bandwidth_per_s",
+              "gyro_noise_rad_s", "wind", "wind_gust_sigma_n", "rate_disturbance_rad_s",
+              "rate_disturbance_time_constant_s", "max_rate_rp_rad_s", "max_rate_yaw_rad_s",
+              "true_mass_kg"},
              "truth");
   auto num = [&](const char* k) { return get<double>(path, t[k], k); };
   auto flag = [&](const char* k) { return get<bool>(path, t[k], k); };

@@ -1,15 +1,15 @@
 #include "apps/experiment.h"
 
 #include <algorithm>
-#include <cmath>
 #include <chrono>
+#include <cmath>
 #include <cstdio>
 #include <cstdlib>
 #include <ctime>
 #include <filesystem>
 #include <fstream>
-#include <iostream>
 #include <iomanip>
+#include <iostream>
 #include <ostream>
 #include <sstream>
 #include <stdexcept>
@@ -166,8 +166,8 @@ std::vector<TrialResult> run_experiment(const ExperimentOptions& opt,
   print_table1(out, table);
   if (opt.plots) {
     std::string err;
-    const int rc = run_program({"/usr/bin/python3", "tools/plot_trial.py", dir}, dir + "/plots.log",
-                               &err);
+    const int rc =
+        run_program({"/usr/bin/python3", "tools/plot_trial.py", dir}, dir + "/plots.log", &err);
     if (rc == 0) {
       out << "  plots: " << dir << "/trial_NN.png, " << dir << "/trials.png\n";
     } else {
@@ -234,7 +234,8 @@ ExperimentCommand::ExperimentCommand(CLI::App& root) : f_(std::make_unique<Flags
   a->add_option("--out", f.out_dir, "run folder (default runs/<time>_<model>)");
   a->add_flag("--no-plots", f.no_plots, "do not draw the PNG plots");
   FlagLayer<OptimizerConfig>& o = f.optimizer;
-  o.add(a, "--seed", &OptimizerConfig::seed, "base seed (trial i flies with a seed derived from it)");
+  o.add(a, "--seed", &OptimizerConfig::seed,
+        "base seed (trial i flies with a seed derived from it)");
   o.add(a, "--rollouts", &OptimizerConfig::rollouts, "rollouts K");
   o.add(a, "--horizon", &OptimizerConfig::horizon, "rollout steps T");
   o.add(a, "--iterations", &OptimizerConfig::iterations, "optimizer iterations per control step");

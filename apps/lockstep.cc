@@ -232,7 +232,13 @@ TrialResult run_trial(const LockstepConfig& cfg, Optimizer& optimizer, int trial
       const Goal g = tracker.goal();
       const double q = state_cost(task.cost, task.arena, xf, g.position_m, &crashed_flag);
       r.total_cost += q;
-      row = LogRow{t, truth.state(), est, est_valid, q, tracker.active(), tracker.laps_done(),
+      row = LogRow{t,
+                   truth.state(),
+                   est,
+                   est_valid,
+                   q,
+                   tracker.active(),
+                   tracker.laps_done(),
                    truth.contact()};
       row_open = true;
       for (double& v : cmd_sum) v = 0.0;

@@ -6,8 +6,8 @@
 #include <cstdlib>
 #include <filesystem>
 #include <fstream>
-#include <iostream>
 #include <iomanip>
+#include <iostream>
 #include <map>
 #include <numeric>
 #include <ostream>
@@ -66,7 +66,7 @@ LoggedFlight read_one(const std::string& path) {
     const std::vector<std::string> v = split(line);
     if (v.size() != header.size())
       throw ConfigError(path + ":" + std::to_string(lineno) + ": expected " +
-                               std::to_string(header.size()) + " fields");
+                        std::to_string(header.size()) + " fields");
     auto num = [&](size_t i) {
       char* end = nullptr;
       const double d = std::strtod(v[i].c_str(), &end);
@@ -162,8 +162,7 @@ TrainReport train_lwpr_dynamics(const TrainOptions& opt, std::ostream& out,
   rep.holdout_flights = std::max(
       1, static_cast<int>(std::lround(opt.holdout_fraction * static_cast<double>(flights.size()))));
   rep.train_flights = static_cast<int>(flights.size()) - rep.holdout_flights;
-  if (rep.train_flights < 1)
-    throw ConfigError("no flights left for training after the hold-out");
+  if (rep.train_flights < 1) throw ConfigError("no flights left for training after the hold-out");
 
   std::vector<std::array<double, 7>> xtr, xho;
   std::vector<std::array<double, 3>> ytr, yho;
@@ -176,8 +175,7 @@ TrainReport train_lwpr_dynamics(const TrainOptions& opt, std::ostream& out,
   }
   rep.train_samples = static_cast<long>(xtr.size());
   rep.holdout_samples = static_cast<long>(xho.size());
-  if (xtr.size() < 100 || xho.empty())
-    throw ConfigError("too few valid samples in the logs");
+  if (xtr.size() < 100 || xho.empty()) throw ConfigError("too few valid samples in the logs");
 
   LwprConfig cfg;
   cfg.n_in = inputs.n;
@@ -205,8 +203,7 @@ TrainReport train_lwpr_dynamics(const TrainOptions& opt, std::ostream& out,
   LwprDynamics dyn;
   dyn.inputs = inputs;
   std::string err;
-  if (dyn.model.configure(cfg, &err) != Status::kOk)
-    throw ConfigError("LWPR config: " + err);
+  if (dyn.model.configure(cfg, &err) != Status::kOk) throw ConfigError("LWPR config: " + err);
 
   double var[3] = {};
   for (int o = 0; o < 3; ++o) {

@@ -49,7 +49,8 @@ std::string Task::validate() const {
     const float* w = waypoints_m[i];
     for (int j = 0; j < 3; ++j) range("waypoints_m", w[j], -kMaxCoordM, kMaxCoordM);
     const Contact c = arena_contact(a, w[0], w[1], w[2]);
-    if (c != Contact::kNone) e << "waypoint " << i << " is not free space (" << to_string(c) << "); ";
+    if (c != Contact::kNone)
+      e << "waypoint " << i << " is not free space (" << to_string(c) << "); ";
     // A leg shorter than the switching distance is "reached" the moment it starts.
     const float* v = waypoints_m[(i + 1) % n_waypoints];
     const double leg = std::sqrt((v[0] - w[0]) * (v[0] - w[0]) + (v[1] - w[1]) * (v[1] - w[1]) +

@@ -1,5 +1,7 @@
 // The command line's one layering rule (explicit flag > config file > default) for every option a
 // file can also set, and the controller file's seed reaching the trials.
+#include "apps/cli.h"
+
 #include <filesystem>
 #include <fstream>
 #include <string>
@@ -8,7 +10,6 @@
 #include <CLI/CLI.hpp>
 #include <doctest/doctest.h>
 
-#include "apps/cli.h"
 #include "apps/experiment.h"
 
 namespace pi2rh {
@@ -67,10 +68,17 @@ TEST_CASE("a controller file sets every key it names when no flag is given") {
 }
 
 TEST_CASE("an explicit flag wins over the controller file, for every flag the file can set") {
-  const ExperimentOptions ex =
-      resolve({"--controller", write_tmp("c2.yaml", kController), "--rollouts", "256",
-               "--horizon", "45", "--iterations", "1", "--lambda", "0.5", "--noise-hold", "2",
-               "--threads", "2", "--seed", "9", "--noise-std", "0.1", "0.2", "0.3", "0.01"});
+  const ExperimentOptions ex = resolve({"--controller", write_tmp("c2.yaml", kController),
+                                        "--rollouts",   "256",
+                                        "--horizon",    "45",
+                                        "--iterations", "1",
+                                        "--lambda",     "0.5",
+                                        "--noise-hold", "2",
+                                        "--threads",    "2",
+                                        "--seed",       "9",
+                                        "--noise-std",  "0.1",
+                                        "0.2",          "0.3",
+                                        "0.01"});
   CHECK(ex.optimizer.rollouts == 256);
   CHECK(ex.optimizer.horizon == 45);
   CHECK(ex.optimizer.iterations == 1);

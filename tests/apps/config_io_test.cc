@@ -124,8 +124,7 @@ TEST_CASE("a number that is finite as a double but not as a float is rejected") 
   CHECK(load_error(std::string(kGood).replace(std::string(kGood).find("w_z: 5"), 6, "w_z: 1e39"))
             .find("cost.w_z") != std::string::npos);
   CHECK(controller_error("lambda: 1e39\n").find("lambda") != std::string::npos);
-  CHECK(controller_error("noise_std: [1, 1, 1e39, 0.05]\n").find("noise_std") !=
-        std::string::npos);
+  CHECK(controller_error("noise_std: [1, 1, 1e39, 0.05]\n").find("noise_std") != std::string::npos);
 }
 
 TEST_CASE("task values outside their physical range are rejected with the key named") {
@@ -150,11 +149,11 @@ TEST_CASE("task values outside their physical range are rejected with the key na
 }
 
 TEST_CASE("non-scalar values and non-mapping sections are config errors, not YAML exceptions") {
-  CHECK(load_error(std::string(kGood).replace(std::string(kGood).find("laps: 2"), 7,
-                                              "laps: [1, 2]"))
-            .find("laps") != std::string::npos);
-  CHECK(load_error(std::string(kGood).replace(std::string(kGood).find("cost: {w_z: 5}"), 14,
-                                              "cost: 5"))
+  CHECK(
+      load_error(std::string(kGood).replace(std::string(kGood).find("laps: 2"), 7, "laps: [1, 2]"))
+          .find("laps") != std::string::npos);
+  CHECK(load_error(
+            std::string(kGood).replace(std::string(kGood).find("cost: {w_z: 5}"), 14, "cost: 5"))
             .find("cost must be a mapping") != std::string::npos);
   CHECK(load_error(task_with("? [1, 2]\n: 3\n")).find("not a name") != std::string::npos);
   CHECK(controller_error("rollouts: {a: 1}\n").find("rollouts") != std::string::npos);

@@ -98,9 +98,8 @@ TEST_CASE("a log row's command is the mean command flown until the next row") {
     const TimeNs t = static_cast<TimeNs>(std::llround(rows[i][0] * 1e9));
     CHECK(t == static_cast<TimeNs>(i) * kPeriod);
     if (!called(t) || !called(t - kPeriod)) continue;  // before the estimate is valid
-    const double expected = (3.0 * StampOptimizer::value(t - kPeriod, 1) +
-                             7.0 * StampOptimizer::value(t, 0)) /
-                            10.0;
+    const double expected =
+        (3.0 * StampOptimizer::value(t - kPeriod, 1) + 7.0 * StampOptimizer::value(t, 0)) / 10.0;
     // Float commands averaged in double and printed with 9 digits: exact to ~1e-9.
     CHECK(std::abs(rows[i][c_p] - expected) < 1e-8);
     ++checked;
