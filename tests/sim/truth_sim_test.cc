@@ -7,6 +7,7 @@
 #include <doctest/doctest.h>
 
 #include "models/analytic_model.h"
+#include "tests/core/arena_sweep.h"
 #include "tests/sim/alloc_counter.h"
 
 namespace pi2rh {
@@ -445,6 +446,37 @@ TEST_CASE("contacts are reported with their kind, time and place, and the vehicl
     for (int k = 0; k < 50; ++k) sim.step(cmd(0, 0, 0, kHover), 0.02);
     CHECK(sim.contact() == Contact::kNone);
   }
+}
+
+TEST_CASE("contact agrees with core/arena.h on sweeps through poles, floor, ceiling and walls") {
+  // The simulator reports a contact of the initial state at reset(); at every sweep point that is
+  // the hand-derived kind (tests/core/arena_sweep.h), and the rollouts' float crash indicator
+  // (arena_hit, used by the cost) agrees away from the boundaries.
+  const Arena a = test::sweep_arena();
+  TruthSim sim;
+  REQUIRE(sim.configure(TruthSimConfig::ideal(), kParams, a) == Status::kOk);
+  int seen[4] = {};
+  for (const test::SweepLine& l : test::sweep_lines()) {
+    CAPTURE(l.name);
+    for (double s = l.s_min; s <= l.s_max + 1e-12; s += 0.002) {
+      double margin;
+      const Contact want = test::sweep_expected(l, s, &margin);
+      State x;
+      for (int i = 0; i < 3; ++i) x[kPx + i] = l.p0[i] + s * l.dir[i];
+      sim.reset(1, x);
+      CAPTURE(s);
+      if (margin > 1e-9) {  // exactly at an interval end the answer depends on rounding
+        CHECK(sim.contact() == want);
+        ++seen[static_cast<int>(sim.contact())];
+      }
+      CHECK(sim.contact() == arena_contact<double>(a, x[kPx], x[kPy], x[kPz]));
+      if (margin > 1e-5) {  // float positions round at ~1e-7 m
+        CHECK(arena_hit<float>(a, static_cast<float>(x[kPx]), static_cast<float>(x[kPy]),
+                               static_cast<float>(x[kPz])) == (sim.contact() != Contact::kNone));
+      }
+    }
+  }
+  for (int k = 0; k < 4; ++k) CHECK(seen[k] > 50);
 }
 
 TEST_CASE("config validation and lifecycle") {
