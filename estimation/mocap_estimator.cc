@@ -2,6 +2,8 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdio>
+#include <utility>
 
 #include "models/rigid_body.h"
 
@@ -20,7 +22,18 @@ double wrap_pi(double a) {
   return a <= -kPi ? a + 2.0 * kPi : a;
 }
 
-bool finite_pos(double v) { return std::isfinite(v) && v > 0.0; }
+std::string fmt(double v) {
+  char b[32];
+  std::snprintf(b, sizeof b, "%g", v);
+  return b;
+}
+
+// Empty when lo <= v <= hi (NaN fails), else "<key> must be in [lo, hi] <unit> (got v)".
+std::string in_range(const char* key, double v, double lo, double hi, const char* unit) {
+  if (v >= lo && v <= hi) return {};
+  return std::string(key) + " must be in [" + fmt(lo) + ", " + fmt(hi) + "] " + unit + " (got " +
+         fmt(v) + ")";
+}
 
 // Body rates (p, q, r) from Z-Y-X Euler-angle rates: the inverse of euler_rates().
 void body_rates_from_euler_rates(double phi, double theta, const double e[3], double pqr[3]) {
@@ -89,21 +102,32 @@ bool axis_finite(const Axis& a) {
 }  // namespace
 
 std::string MocapEstimatorConfig::validate() const {
-  if (!finite_pos(position_noise_m) || !finite_pos(attitude_noise_rad)) {
-    return "position_noise_m and attitude_noise_rad must be > 0";
-  }
-  if (!finite_pos(position_jerk_psd) || !finite_pos(attitude_jerk_psd)) {
-    return "position_jerk_psd and attitude_jerk_psd must be > 0";
-  }
-  if (min_frames < 1) return "min_frames must be >= 1";
-  if (!finite_pos(stale_timeout_ms)) return "stale_timeout_ms must be > 0";
-  if (!finite_pos(restart_gap_ms) || restart_gap_ms < stale_timeout_ms) {
-    return "restart_gap_ms must be >= stale_timeout_ms";
-  }
-  if (!finite_pos(prediction_step_ms) || prediction_step_ms > stale_timeout_ms) {
-    return "prediction_step_ms must be in (0, stale_timeout_ms]";
-  }
-  return {};
+  std::string e;
+  auto check = [&e](std::string m) {
+    if (e.empty()) e = std::move(m);
+  };
+  // The measurement stds must be > 0 (the Kalman gain divides by them); beyond 5 cm / 0.1 rad a
+  // frame is not a motion-capture measurement (MocapSimConfig's bounds).
+  check(in_range("position_noise_m", position_noise_m, 1e-6, 0.05, "m"));
+  check(in_range("attitude_noise_rad", attitude_noise_rad, 1e-6, 0.1, "rad"));
+  // > 0 or the filter stops following manoeuvres; 1e4 x the tuned 20 and 300: beyond that the
+  // filter ignores its motion model and just differentiates frames.
+  check(in_range("position_jerk_psd", position_jerk_psd, 1e-6, 2e5, "(m/s^3)^2/Hz"));
+  check(in_range("attitude_jerk_psd", attitude_jerk_psd, 1e-6, 3e6, "(rad/s^3)^2/Hz"));
+  // Up to 10 s of frames at 100 Hz.
+  check(in_range("min_frames", min_frames, 1, 1000, "frames"));
+  // The prediction past the last frame is open loop; 500 ms is the worst mocap latency reported
+  // (mocap-udp.md §2.2).
+  check(in_range("stale_timeout_ms", stale_timeout_ms, 1.0, 500.0, "ms"));
+  // At least the stale timeout, at most 10 s.
+  check(in_range("restart_gap_ms", restart_gap_ms, stale_timeout_ms, 10000.0,
+                 "ms (from stale_timeout_ms)"));
+  // RK4 step: 10 ms is k h = 0.25 on the 25 /s rate pole, ~1e-5 of a rate change per step; the
+  // lower bound keeps estimate() at most 1000 steps over the stale_timeout_ms horizon.
+  check(in_range("prediction_step_ms", prediction_step_ms, stale_timeout_ms / 1000.0,
+                 std::min(10.0, stale_timeout_ms),
+                 "ms (stale_timeout_ms / 1000 .. min(10, stale_timeout_ms))"));
+  return e;
 }
 
 Status MocapEstimator::configure(const MocapEstimatorConfig& config, const QuadParams& params) {

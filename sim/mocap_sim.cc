@@ -1,6 +1,8 @@
 #include "sim/mocap_sim.h"
 
 #include <cmath>
+#include <cstdio>
+#include <utility>
 
 namespace pi2rh {
 namespace {
@@ -14,34 +16,47 @@ double wrap_pi(double a) {
   return a <= -kPi ? a + 2.0 * kPi : a;
 }
 
-bool finite_nonneg(double v) { return std::isfinite(v) && v >= 0.0; }
+std::string fmt(double v) {
+  char b[32];
+  std::snprintf(b, sizeof b, "%g", v);
+  return b;
+}
+
+// Empty when lo <= v <= hi (NaN fails), else "<key> must be in [lo, hi] <unit> (got v)".
+std::string in_range(const char* key, double v, double lo, double hi, const char* unit) {
+  if (v >= lo && v <= hi) return {};
+  return std::string(key) + " must be in [" + fmt(lo) + ", " + fmt(hi) + "] " + unit + " (got " +
+         fmt(v) + ")";
+}
 
 }  // namespace
 
 std::string MocapSimConfig::validate() const {
-  if (!std::isfinite(rate_hz) || rate_hz <= 0.0 || rate_hz > 10000.0) {
-    return "rate_hz must be in (0, 10000]";
+  std::string e;
+  auto check = [&e](std::string m) {
+    if (e.empty()) e = std::move(m);
+  };
+  // 100-300 Hz is what deployments report (mocap-udp.md §2.1); 1 kHz is the firmware's main loop
+  // and above any of them; below 1 Hz it is no longer a stream.
+  check(in_range("rate_hz", rate_hz, 1.0, 1000.0, "Hz"));
+  // 100x the assumed 0.5 mm / 1 mrad: worse than that is not motion capture.
+  check(in_range("position_noise_m", position_noise_m, 0.0, 0.05, "m"));
+  check(in_range("attitude_noise_rad", attitude_noise_rad, 0.0, 0.1, "rad"));
+  // 500 ms: the worst client-side queueing reported (mocap-udp.md §2.2).
+  check(in_range("latency_ms", latency_ms, 0.0, 500.0, "ms"));
+  check(in_range("jitter_ms", jitter_ms, 0.0, 500.0, "ms"));
+  check(in_range("dropout_probability", dropout_probability, 0.0, 1.0, ""));
+  // A burst of up to 100 s at the highest rate.
+  check(in_range("dropout_burst_frames", dropout_burst_frames, 1, 100000, "frames"));
+  check(in_range("occlusion_probability", occlusion_probability, 0.0, 1.0, ""));
+  // configure() allocates the queue: at most 64 Ki frames (a few MB). It must also hold every
+  // frame in flight, rate_hz x (latency_ms + jitter_ms) / 1000, plus 2.
+  check(in_range("queue_capacity", queue_capacity, 2, 65536, "frames"));
+  if (e.empty() && queue_capacity < rate_hz * (latency_ms + jitter_ms) * 1e-3 + 2.0) {
+    e = "queue_capacity must be >= rate_hz x (latency_ms + jitter_ms) / 1000 + 2 (the frames in "
+        "flight)";
   }
-  if (!finite_nonneg(position_noise_m) || !finite_nonneg(attitude_noise_rad)) {
-    return "position_noise_m and attitude_noise_rad must be >= 0";
-  }
-  if (!finite_nonneg(latency_ms) || !finite_nonneg(jitter_ms)) {
-    return "latency_ms and jitter_ms must be >= 0";
-  }
-  if (!std::isfinite(dropout_probability) || dropout_probability < 0.0 ||
-      dropout_probability > 1.0) {
-    return "dropout_probability must be in [0, 1]";
-  }
-  if (dropout_burst_frames < 1) return "dropout_burst_frames must be >= 1";
-  if (!std::isfinite(occlusion_probability) || occlusion_probability < 0.0 ||
-      occlusion_probability > 1.0) {
-    return "occlusion_probability must be in [0, 1]";
-  }
-  const double in_flight = rate_hz * (latency_ms + jitter_ms) * 1e-3;
-  if (queue_capacity < 2 || queue_capacity < in_flight + 2.0) {
-    return "queue_capacity must be >= 2 and exceed rate_hz x (latency_ms + jitter_ms) / 1000 + 1";
-  }
-  return {};
+  return e;
 }
 
 Status MocapSim::configure(const MocapSimConfig& config) {

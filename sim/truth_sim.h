@@ -2,18 +2,19 @@
 // with substeps of at most max_substep_s, zero-order hold of the command over each step().
 //
 // It integrates the same rigid body as the analytic model (models/rigid_body.h) plus what a real
-// Crazyflie has and the model lacks, each effect with its own switch:
+// Crazyflie has and the model lacks, each effect set by its own values:
 //   motor lag        first-order thrust response, separate up/down time constants
 //   thrust gain      per-flight gain error drawn from the seed, times a battery-sag factor of time
 //   drag             linear + quadratic, BODY frame: f_b = -(k1 + k2 |v_b|) .* v_b, v_b = R^T v
 //                    (velocity relative to still air; wind enters as a force)
 //   rate loop        onboard rate controller: its own bandwidth, command saturation, angular-
 //                    acceleration limit, gyro noise and bias, coloured rate disturbance
-//   thrust limit     the collective command is clamped to [0, max_thrust_n] before the gain
+//   thrust limit     the collective command is clamped to [min, max] before the gain
 //   wind             world-frame force: constant mean + Ornstein-Uhlenbeck gusts (off by default)
 //   mass             a true mass different from QuadParams::mass_kg (off by default)
-// TruthSimConfig{} is the "realistic" vehicle; TruthSimConfig::ideal() switches every effect off,
-// and then the simulator integrates exactly the analytic model's equations (with RK4).
+// TruthSimConfig{} is the "realistic" vehicle (wind and a different true mass are off by default);
+// TruthSimConfig::ideal() sets every effect to its neutral value, and then the simulator integrates
+// exactly the analytic model's equations (with RK4).
 //
 // Pure: no clocks, threads or I/O. step() is noexcept, bounded and allocation-free; the same seed
 // and command sequence give bit-identical states.
@@ -30,17 +31,22 @@
 
 namespace pi2rh {
 
-// CrazyS Crazyflie rotor time constants, crazyflie-protocol.md §11 (applied here to thrust).
+// Every value below acts on its own: there are no enable switches. An effect is off when its
+// values are neutral (a zero std, rate or coefficient; an infinite limit; 0 for "the model's
+// value" where noted), which is what ideal() sets. So a value given on top of ideal() takes effect.
+
+// First-order thrust response with separate up/down time constants; both 0: no lag (the thrust
+// follows the command at once). CrazyS Crazyflie rotor time constants, crazyflie-protocol.md §11
+// (applied here to thrust).
 struct TruthMotorLag {
-  bool enabled = true;
   double tau_up_s = 0.0125;
   double tau_down_s = 0.025;
 };
 
 // Per-flight thrust-gain error g0 ~ N(1, sigma), clipped to [min_gain, max_gain]: calibration,
-// propeller and mass uncertainty in one number. Assumed value; no public identification at hand.
+// propeller and mass uncertainty in one number. sigma 0: g0 = 1. Assumed value; no public
+// identification at hand.
 struct TruthThrustGain {
-  bool enabled = true;
   double sigma = 0.08;
   double min_gain = 0.6;
   double max_gain = 1.4;
@@ -48,25 +54,23 @@ struct TruthThrustGain {
 
 enum class SagShape : int { kLinear = 0, kExponential };
 
-// Battery sag s(t), multiplying the thrust gain (t = time since reset):
+// Battery sag s(t), multiplying the thrust gain (t = time since reset). Both shapes start at 1
+// with slope -rate_per_s and never go below floor:
 //   kLinear:      s = max(1 - rate_per_s t, floor)
-//   kExponential: s = floor + (1 - floor) exp(-t / time_constant_s)
-// The firmware's battery compensation is only "approximately linear" (crazyflie-protocol.md §5.4);
-// the defaults (-0.2 %/s, i.e. -6 % after 30 s) are assumed.
+//   kExponential: s = floor + (1 - floor) exp(-rate_per_s t / (1 - floor))
+// rate_per_s 0 (or floor 1): no sag. The firmware's battery compensation is only "approximately
+// linear" (crazyflie-protocol.md §5.4); the defaults (-0.2 %/s, i.e. -6 % after 30 s) are assumed.
 struct TruthBatterySag {
-  bool enabled = true;
   SagShape shape = SagShape::kLinear;
   double rate_per_s = 0.002;
   double floor = 0.85;
-  double time_constant_s = 60.0;
 };
 
-// Body-frame drag, per body axis x, y, z. Linear default: CrazySim rotorDrag 9.1785e-7 N s/(m rad)
-// times the hover rotor speed sum (4 x 2355 rad/s, from k_F = 1.28192e-8 and 29 g), both
-// crazyflie-protocol.md §11; z and the quadratic terms (0.5 rho Cd A, Cd ~ 1 on the frame's side
-// and top areas) are estimates.
+// Body-frame drag, per body axis x, y, z; all 0: no drag. Linear default: CrazySim rotorDrag
+// 9.1785e-7 N s/(m rad) times the hover rotor speed sum (4 x 2355 rad/s, from k_F = 1.28192e-8
+// and 29 g), both crazyflie-protocol.md §11; z and the quadratic terms (0.5 rho Cd A, Cd ~ 1 on the
+// frame's side and top areas) are estimates.
 struct TruthDrag {
-  bool enabled = true;
   double linear_n_s_m[3] = {0.0086, 0.0086, 0.011};
   double quadratic_n_s2_m2[3] = {0.002, 0.002, 0.004};
 };
@@ -78,53 +82,47 @@ struct TruthDrag {
 // firmware's rate PID leaves partly uncorrected (centre-of-mass offset, propeller imbalance,
 // airflow). A 1 mm CoM offset alone is 17 rad/s^2, ~1 rad/s of P-only rate error at 15 /s, which
 // the PID's integral (ki/kp = 2 /s, crazyflie-protocol.md §5.4) removes over ~0.5 s.
-// Each part has its own switch; with bandwidth_enabled off the loop runs at
-// QuadParams::rate_gain_per_s (the model's 25 /s). Bandwidth, saturation, noise and disturbance
-// are assumed values. Acceleration limits: the torque left from the 0.12 N per-motor limit at
-// hover, on the 0.0325 m roll/pitch arm and the 0.007 m thrust-to-torque ratio, over the Förster
-// inertia (crazyflie-protocol.md §11): about 380 and 45 rad/s^2.
+// bandwidth_per_s 0: the loop runs at QuadParams::rate_gain_per_s (the model's 25 /s). Limits
+// +infinity: none. Stds 0: none. Bandwidth, saturation, noise and disturbance are assumed values.
+// Acceleration limits: the torque left from the 0.12 N per-motor limit at hover, on the 0.0325 m
+// roll/pitch arm and the 0.007 m thrust-to-torque ratio, over the Förster inertia
+// (crazyflie-protocol.md §11): about 380 and 45 rad/s^2.
 struct TruthRateLoop {
-  bool bandwidth_enabled = true;
   double bandwidth_per_s = 15.0;
-  bool saturation_enabled = true;
-  double max_rate_rp_rad_s = 5.0;
+  double max_rate_rp_rad_s = 5.0;  // command saturation
   double max_rate_yaw_rad_s = 2.5;
-  bool accel_limit_enabled = true;
   double max_accel_rp_rad_s2 = 380.0;
   double max_accel_yaw_rad_s2 = 45.0;
-  bool gyro_noise_enabled = true;
-  double gyro_noise_rad_s = 0.05;       // white, drawn once per substep
-  double gyro_bias_sigma_rad_s = 0.02;  // per axis, drawn once per flight
-  bool disturbance_enabled = true;
+  double gyro_noise_rad_s = 0.05;            // white, drawn once per substep
+  double gyro_bias_sigma_rad_s = 0.02;       // per axis, drawn once per flight
   double disturbance_rad_s = 0.25;           // stationary std of d, per axis
   double disturbance_time_constant_s = 0.5;  // correlation time of d
 };
 
-// Collective thrust limit: 4 x 0.12 N (crazyflie-protocol.md §5.4, 2.1+ propellers). The command is
-// clamped to [0, max_thrust_n] and then scaled by the thrust gain, so a weak battery also lowers
-// the reachable thrust.
+// Collective thrust limit: the command is clamped to [min_thrust_n, max_thrust_n] and then scaled
+// by the thrust gain, so a weak battery also lowers the reachable thrust. 4 x 0.12 N
+// (crazyflie-protocol.md §5.4, 2.1+ propellers); propellers only push (0). -inf / +inf: no clamp.
 struct TruthThrustLimit {
-  bool enabled = true;
+  double min_thrust_n = 0.0;
   double max_thrust_n = 0.48;
 };
 
 // World-frame wind force: mean_force_n + OU gusts with stationary std gust_sigma_n per axis and
-// correlation time gust_time_constant_s, sampled exactly once per substep.
+// correlation time gust_time_constant_s, sampled exactly once per substep. All 0 (the default): no
+// wind.
 struct TruthWind {
-  bool enabled = false;
   double mean_force_n[3] = {0.0, 0.0, 0.0};
-  double gust_sigma_n = 0.005;
+  double gust_sigma_n = 0.0;
   double gust_time_constant_s = 0.5;
 };
 
-// True mass when enabled (the model keeps QuadParams::mass_kg). 32 g: a 29 g CF 2.1 with markers.
+// The true mass; 0 (the default): QuadParams::mass_kg, the model's. A CF 2.1 with markers is ~32 g.
 struct TruthMass {
-  bool enabled = false;
-  double mass_kg = 0.032;
+  double mass_kg = 0.0;
 };
 
 struct TruthSimConfig {
-  double max_substep_s = 0.001;  // RK4 substep bound; must be <= 0.002 (>= 500 Hz)
+  double max_substep_s = 0.001;  // RK4 substep bound
   TruthMotorLag motor_lag;
   TruthThrustGain thrust_gain;
   TruthBatterySag battery_sag;
@@ -134,9 +132,10 @@ struct TruthSimConfig {
   TruthWind wind;
   TruthMass mass;
 
-  // Every effect off: the simulator then follows the analytic model's equations.
+  // Every effect off (neutral values): the simulator then follows the analytic model's equations.
   static TruthSimConfig ideal();
-  // Empty when the config is usable, else a readable message naming the field.
+  // Empty when every value is within its physical range (the ranges and their reasons are in
+  // truth_sim.cc), else a message naming the first offending field, e.g. "thrust_gain.sigma".
   std::string validate() const;
 };
 
@@ -197,6 +196,8 @@ class TruthSim {
   bool reset_done_ = false;
   double mass_kg_ = 0.0;
   double rate_gain_ = 0.0;
+  bool lag_on_ = false;
+  bool drag_on_ = false;
 
   State x_;
   double thrust_n_ = 0.0;

@@ -321,5 +321,50 @@ TEST_CASE("config validation") {
   CHECK(est.configure(c, kParams) == Status::kInvalidArgument);
 }
 
+// One representative out-of-range value per key (ranges and reasons in
+// MocapEstimatorConfig::validate()); each is rejected with a message naming the key.
+TEST_CASE("every config value is range-checked, and the message names the key") {
+  struct Bad {
+    const char* key;
+    void (*set)(MocapEstimatorConfig&);
+  };
+  const Bad bad[] = {
+      {"position_noise_m", [](MocapEstimatorConfig& c) { c.position_noise_m = 1.0; }},
+      {"position_noise_m", [](MocapEstimatorConfig& c) { c.position_noise_m = 0.0; }},
+      {"attitude_noise_rad", [](MocapEstimatorConfig& c) { c.attitude_noise_rad = 1.0; }},
+      {"position_jerk_psd", [](MocapEstimatorConfig& c) { c.position_jerk_psd = 1e9; }},
+      {"attitude_jerk_psd", [](MocapEstimatorConfig& c) { c.attitude_jerk_psd = 1e12; }},
+      {"attitude_jerk_psd", [](MocapEstimatorConfig& c) { c.attitude_jerk_psd = -1.0; }},
+      {"min_frames", [](MocapEstimatorConfig& c) { c.min_frames = 100000; }},
+      {"min_frames", [](MocapEstimatorConfig& c) { c.min_frames = 0; }},
+      {"stale_timeout_ms", [](MocapEstimatorConfig& c) {
+         c.stale_timeout_ms = 5000.0;
+         c.restart_gap_ms = 8000.0;
+       }},
+      {"restart_gap_ms", [](MocapEstimatorConfig& c) { c.restart_gap_ms = 1e6; }},
+      {"restart_gap_ms", [](MocapEstimatorConfig& c) { c.restart_gap_ms = 10.0; }},
+      {"prediction_step_ms", [](MocapEstimatorConfig& c) { c.prediction_step_ms = 1e-4; }},
+      {"prediction_step_ms", [](MocapEstimatorConfig& c) { c.prediction_step_ms = 20.0; }},
+  };
+  for (const Bad& b : bad) {
+    const std::string key = b.key;
+    CAPTURE(key);
+    MocapEstimatorConfig c;
+    b.set(c);
+    const std::string why = c.validate();
+    CAPTURE(why);
+    CHECK(why.find(b.key) != std::string::npos);
+    MocapEstimator est;
+    CHECK(est.configure(c, kParams) == Status::kInvalidArgument);
+  }
+  // The edges are accepted.
+  MocapEstimatorConfig c;
+  c.stale_timeout_ms = 500.0;
+  c.restart_gap_ms = 10000.0;
+  c.prediction_step_ms = 0.5;  // 1000 steps over the 500 ms horizon
+  c.min_frames = 1000;
+  CHECK(c.validate() == "");
+}
+
 }  // namespace
 }  // namespace pi2rh

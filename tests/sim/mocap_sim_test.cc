@@ -227,5 +227,52 @@ TEST_CASE("config validation") {
   CHECK(m.configure(c) == Status::kInvalidArgument);
 }
 
+// One representative out-of-range value per key (ranges and reasons in MocapSimConfig::validate());
+// the queue is made large enough that only the key under test is wrong. Only validate() is called:
+// a huge queue_capacity accepted by configure() would allocate it.
+TEST_CASE("every config value is range-checked, and the message names the key") {
+  struct Bad {
+    const char* key;
+    void (*set)(MocapSimConfig&);
+  };
+  const Bad bad[] = {
+      {"rate_hz", [](MocapSimConfig& c) { c.rate_hz = 5000.0; }},
+      {"rate_hz", [](MocapSimConfig& c) { c.rate_hz = 0.5; }},
+      {"rate_hz", [](MocapSimConfig& c) { c.rate_hz = std::nan(""); }},
+      {"position_noise_m", [](MocapSimConfig& c) { c.position_noise_m = 1.0; }},
+      {"attitude_noise_rad", [](MocapSimConfig& c) { c.attitude_noise_rad = 2.0; }},
+      {"latency_ms", [](MocapSimConfig& c) { c.latency_ms = 900.0; }},
+      {"latency_ms", [](MocapSimConfig& c) { c.latency_ms = -1.0; }},
+      {"jitter_ms", [](MocapSimConfig& c) { c.jitter_ms = 800.0; }},
+      {"dropout_probability", [](MocapSimConfig& c) { c.dropout_probability = 1.5; }},
+      {"dropout_burst_frames", [](MocapSimConfig& c) { c.dropout_burst_frames = 0; }},
+      {"dropout_burst_frames", [](MocapSimConfig& c) { c.dropout_burst_frames = 10000000; }},
+      {"occlusion_probability", [](MocapSimConfig& c) { c.occlusion_probability = -0.1; }},
+      {"queue_capacity", [](MocapSimConfig& c) { c.queue_capacity = 100000000; }},
+      {"queue_capacity", [](MocapSimConfig& c) { c.queue_capacity = 1; }},
+  };
+  for (const Bad& b : bad) {
+    const std::string key = b.key;
+    CAPTURE(key);
+    MocapSimConfig c;
+    c.queue_capacity = 4096;
+    b.set(c);
+    const std::string why = c.validate();
+    CAPTURE(why);
+    CHECK(why.find(b.key) != std::string::npos);
+  }
+  // The edges are accepted.
+  MocapSimConfig c;
+  c.rate_hz = 1000.0;
+  c.latency_ms = 500.0;
+  c.jitter_ms = 500.0;
+  c.queue_capacity = 1002;  // 1000 frames in flight + 2
+  c.position_noise_m = 0.05;
+  c.attitude_noise_rad = 0.1;
+  CHECK(c.validate() == "");
+  c.rate_hz = 1.0;
+  CHECK(c.validate() == "");
+}
+
 }  // namespace
 }  // namespace pi2rh

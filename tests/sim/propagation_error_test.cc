@@ -136,7 +136,7 @@ TEST_CASE("a model that knows the thrust gain removes the vertical error it caus
   // Thrust gain is an effect a learned acceleration model on (phi, theta, psi, F) can capture: with
   // only it on, the analytic model given the true gain is back at the integration floor.
   TruthSimConfig c = TruthSimConfig::ideal();
-  c.thrust_gain.enabled = true;
+  c.thrust_gain = TruthThrustGain{};
   ExcitationFlightConfig fc;
   fc.duration_s = 20.0;
   TruthSim probe;

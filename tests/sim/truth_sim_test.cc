@@ -130,10 +130,11 @@ TEST_CASE("hover with the right thrust stays put") {
   }
   SUBCASE("deterministic effects that vanish at hover: motor lag, drag, limits, bandwidth") {
     TruthSimConfig c;
-    c.thrust_gain.enabled = false;
-    c.battery_sag.enabled = false;
-    c.rate_loop.gyro_noise_enabled = false;
-    c.rate_loop.disturbance_enabled = false;
+    c.thrust_gain.sigma = 0.0;
+    c.battery_sag.rate_per_s = 0.0;
+    c.rate_loop.gyro_noise_rad_s = 0.0;
+    c.rate_loop.gyro_bias_sigma_rad_s = 0.0;
+    c.rate_loop.disturbance_rad_s = 0.0;
     c.drag.linear_n_s_m[2] = 0.0;  // the residual sink above would meet vertical drag
     c.drag.quadratic_n_s2_m2[2] = 0.0;
     TruthSim sim = make(c, at_height(1.0));
@@ -154,7 +155,7 @@ double crossing_time(TruthSim& sim, const Control& u, double level, bool up, F f
 
 TEST_CASE("motor lag delays the thrust response by about tau") {
   TruthSimConfig c = TruthSimConfig::ideal();
-  c.motor_lag.enabled = true;
+  c.motor_lag = TruthMotorLag{};
   const double df = 0.1;
   TruthSim sim = make(c, at_height(1.0));
   CHECK(sim.actual_thrust_n() == rel(kHover, 1e-9));
@@ -184,7 +185,7 @@ TEST_CASE("motor lag delays the thrust response by about tau") {
 
 TEST_CASE("thrust gain: drawn per flight from the seed, scales the thrust") {
   TruthSimConfig c = TruthSimConfig::ideal();
-  c.thrust_gain.enabled = true;
+  c.thrust_gain = TruthThrustGain{};
   c.thrust_gain.sigma = 0.1;
   double sum = 0, sum2 = 0;
   const int n = 400;
@@ -207,7 +208,7 @@ TEST_CASE("thrust gain: drawn per flight from the seed, scales the thrust") {
 
 TEST_CASE("battery sag lowers the thrust over time") {
   TruthSimConfig c = TruthSimConfig::ideal();
-  c.battery_sag.enabled = true;
+  c.battery_sag = TruthBatterySag{};
   c.battery_sag.rate_per_s = 0.01;
   c.battery_sag.floor = 0.5;
   TruthSim sim = make(c, at_height(2.0), 1, open_sky());
@@ -218,15 +219,15 @@ TEST_CASE("battery sag lowers the thrust over time") {
   CHECK(sim.state()[kVz] == rel((fm - kG) * 2.0 - 0.01 * fm * 2.0 * 2.0 / 2.0, 1e-9));
   CHECK(sim.actual_thrust_n() == rel(0.98 * f32(kHover), 1e-12));
 
-  c.battery_sag.rate_per_s = 0.1;
+  c.battery_sag.rate_per_s = 0.05;
   c.battery_sag.floor = 0.85;
   TruthSim floored = make(c, at_height(2.0), 1, open_sky());
-  for (int k = 0; k < 150; ++k) floored.step(cmd(0, 0, 0, kHover), 0.02);
+  for (int k = 0; k < 200; ++k) floored.step(cmd(0, 0, 0, kHover), 0.02);  // 1 - 0.05 t < 0.85
   CHECK(floored.thrust_gain() == rel(0.85, 1e-9));
 
   c.battery_sag.shape = SagShape::kExponential;
   c.battery_sag.floor = 0.8;
-  c.battery_sag.time_constant_s = 5.0;
+  c.battery_sag.rate_per_s = 0.04;  // time constant (1 - floor) / rate = 5 s
   TruthSim expo = make(c, at_height(2.0), 1, open_sky());
   for (int k = 0; k < 250; ++k) expo.step(cmd(0, 0, 0, kHover), 0.02);
   CHECK(expo.thrust_gain() == rel(0.8 + 0.2 * std::exp(-1.0), 1e-9));
@@ -234,7 +235,7 @@ TEST_CASE("battery sag lowers the thrust over time") {
 
 TEST_CASE("drag acts in the body frame against the velocity") {
   TruthSimConfig c = TruthSimConfig::ideal();
-  c.drag.enabled = true;
+  c.drag = TruthDrag{};
   const TruthDrag& d = c.drag;
 
   SUBCASE("a moving level vehicle slows down, drag antiparallel to velocity") {
@@ -296,13 +297,14 @@ TEST_CASE("rate loop bandwidth sets the rate rise time") {
   };
   TruthSimConfig c = TruthSimConfig::ideal();
   CHECK(rise(c) == rel(1.0 / kParams.rate_gain_per_s, 0.03));
-  c.rate_loop.bandwidth_enabled = true;
+  c.rate_loop.bandwidth_per_s = TruthRateLoop{}.bandwidth_per_s;
   CHECK(rise(c) == rel(1.0 / c.rate_loop.bandwidth_per_s, 0.02));
 }
 
 TEST_CASE("rate saturation caps the rates") {
   TruthSimConfig c = TruthSimConfig::ideal();
-  c.rate_loop.saturation_enabled = true;
+  c.rate_loop.max_rate_rp_rad_s = TruthRateLoop{}.max_rate_rp_rad_s;
+  c.rate_loop.max_rate_yaw_rad_s = TruthRateLoop{}.max_rate_yaw_rad_s;
   TruthSim sim = make(c, at_height(1.5));
   double max_p = 0, max_r = 0;
   for (int k = 0; k < 300; ++k) {
@@ -318,7 +320,8 @@ TEST_CASE("rate saturation caps the rates") {
 
 TEST_CASE("angular acceleration limit") {
   TruthSimConfig c = TruthSimConfig::ideal();
-  c.rate_loop.accel_limit_enabled = true;
+  c.rate_loop.max_accel_rp_rad_s2 = TruthRateLoop{}.max_accel_rp_rad_s2;
+  c.rate_loop.max_accel_yaw_rad_s2 = TruthRateLoop{}.max_accel_yaw_rad_s2;
   TruthSim sim = make(c, at_height(1.5));
   // Unlimited: 25 * 20 = 500 > 380 rad/s^2 (roll) and 25 * 3 = 75 > 45 (yaw) throughout 10 ms.
   sim.step(cmd(20.0, 0.0, 3.0, kHover), 0.01);
@@ -329,7 +332,7 @@ TEST_CASE("angular acceleration limit") {
 TEST_CASE("thrust limit, true mass and wind") {
   SUBCASE("thrust is clamped to [0, max_thrust_n]") {
     TruthSimConfig c = TruthSimConfig::ideal();
-    c.thrust_limit.enabled = true;
+    c.thrust_limit = TruthThrustLimit{};
     TruthSim sim = make(c, at_height(1.0));
     sim.step(cmd(0, 0, 0, 1.0), 0.1);
     CHECK(sim.state()[kVz] / 0.1 == rel(c.thrust_limit.max_thrust_n / kM - kG, 1e-9));
@@ -339,7 +342,7 @@ TEST_CASE("thrust limit, true mass and wind") {
   }
   SUBCASE("a heavier true vehicle sinks under the model's hover thrust") {
     TruthSimConfig c = TruthSimConfig::ideal();
-    c.mass.enabled = true;
+    c.mass.mass_kg = 0.032;
     TruthSim sim = make(c, at_height(1.0));
     CHECK(sim.true_mass_kg() == c.mass.mass_kg);
     sim.step(cmd(0, 0, 0, kHover), 0.1);
@@ -347,7 +350,6 @@ TEST_CASE("thrust limit, true mass and wind") {
   }
   SUBCASE("mean wind pushes; gusts have the configured spread") {
     TruthSimConfig c = TruthSimConfig::ideal();
-    c.wind.enabled = true;
     c.wind.mean_force_n[0] = 0.01;
     c.wind.gust_sigma_n = 0.0;
     TruthSim steady = make(c, at_height(1.0), 1, open_sky());
@@ -381,7 +383,7 @@ TEST_CASE("noise: same seed bit-identical, different seeds differ") {
   CHECK(!bit_identical(a, c));
 
   TruthSimConfig gyro_only = TruthSimConfig::ideal();
-  gyro_only.rate_loop.gyro_noise_enabled = true;
+  gyro_only.rate_loop.gyro_noise_rad_s = TruthRateLoop{}.gyro_noise_rad_s;
   const State g1 = run(gyro_only, 1), g2 = run(gyro_only, 2);
   CHECK(std::abs(g1[kRoll] - g2[kRoll]) > 1e-6);
 
@@ -489,26 +491,180 @@ TEST_CASE("config validation and lifecycle") {
   CHECK(sim.configure(c, kParams, Arena{}) == Status::kInvalidArgument);
   sim.step(cmd(0, 0, 0, 1.0), 0.02);  // not configured: no effect
   CHECK(sim.time_s() == 0.0);
-  c = TruthSimConfig{};
-  c.motor_lag.tau_up_s = 0.0;
-  CHECK(!c.validate().empty());
-  c = TruthSimConfig{};
-  c.battery_sag.floor = 1.5;
-  CHECK(!c.validate().empty());
-  c = TruthSimConfig{};
-  c.drag.linear_n_s_m[2] = -1.0;
-  CHECK(!c.validate().empty());
-  c = TruthSimConfig{};
-  c.rate_loop.disturbance_time_constant_s = 0.0;
-  CHECK(!c.validate().empty());
-  c = TruthSimConfig{};
-  c.thrust_gain.min_gain = 1.1;
-  CHECK(!c.validate().empty());
+}
+
+// One representative out-of-range value per key (the ranges and their reasons are in
+// TruthSimConfig::validate()); each must be rejected with a message naming the key.
+TEST_CASE("every config value is range-checked, and the message names the key") {
+  struct Bad {
+    const char* key;
+    void (*set)(TruthSimConfig&);
+  };
+  const Bad bad[] = {
+      {"max_substep_s", [](TruthSimConfig& c) { c.max_substep_s = 1e-9; }},
+      {"max_substep_s", [](TruthSimConfig& c) { c.max_substep_s = std::nan(""); }},
+      {"motor_lag.tau_up_s", [](TruthSimConfig& c) { c.motor_lag.tau_up_s = 5.0; }},
+      {"motor_lag.tau_down_s", [](TruthSimConfig& c) { c.motor_lag.tau_down_s = 1e-5; }},
+      {"thrust_gain.sigma", [](TruthSimConfig& c) { c.thrust_gain.sigma = 2.0; }},
+      {"thrust_gain.sigma", [](TruthSimConfig& c) { c.thrust_gain.sigma = -0.1; }},
+      {"thrust_gain.min_gain", [](TruthSimConfig& c) { c.thrust_gain.min_gain = 0.01; }},
+      {"thrust_gain.max_gain", [](TruthSimConfig& c) { c.thrust_gain.max_gain = 50.0; }},
+      {"battery_sag.rate_per_s", [](TruthSimConfig& c) { c.battery_sag.rate_per_s = 0.5; }},
+      {"battery_sag.floor", [](TruthSimConfig& c) { c.battery_sag.floor = 0.1; }},
+      {"battery_sag.shape",
+       [](TruthSimConfig& c) { c.battery_sag.shape = static_cast<SagShape>(7); }},
+      {"drag.linear_n_s_m", [](TruthSimConfig& c) { c.drag.linear_n_s_m[1] = 5.0; }},
+      {"drag.quadratic_n_s2_m2", [](TruthSimConfig& c) { c.drag.quadratic_n_s2_m2[2] = 3.0; }},
+      {"rate_loop.bandwidth_per_s", [](TruthSimConfig& c) { c.rate_loop.bandwidth_per_s = 1e5; }},
+      {"rate_loop.max_rate_rp_rad_s",
+       [](TruthSimConfig& c) { c.rate_loop.max_rate_rp_rad_s = 500.0; }},
+      {"rate_loop.max_rate_yaw_rad_s",
+       [](TruthSimConfig& c) { c.rate_loop.max_rate_yaw_rad_s = 0.001; }},
+      {"rate_loop.max_accel_rp_rad_s2",
+       [](TruthSimConfig& c) { c.rate_loop.max_accel_rp_rad_s2 = 1e7; }},
+      {"rate_loop.max_accel_yaw_rad_s2",
+       [](TruthSimConfig& c) { c.rate_loop.max_accel_yaw_rad_s2 = 0.01; }},
+      {"rate_loop.gyro_noise_rad_s",
+       [](TruthSimConfig& c) { c.rate_loop.gyro_noise_rad_s = 30.0; }},
+      {"rate_loop.gyro_bias_sigma_rad_s",
+       [](TruthSimConfig& c) { c.rate_loop.gyro_bias_sigma_rad_s = 10.0; }},
+      {"rate_loop.disturbance_rad_s",
+       [](TruthSimConfig& c) { c.rate_loop.disturbance_rad_s = 40.0; }},
+      {"rate_loop.disturbance_time_constant_s",
+       [](TruthSimConfig& c) { c.rate_loop.disturbance_time_constant_s = 1e-6; }},
+      {"thrust_limit.max_thrust_n", [](TruthSimConfig& c) { c.thrust_limit.max_thrust_n = 100.0; }},
+      {"thrust_limit.max_thrust_n", [](TruthSimConfig& c) { c.thrust_limit.max_thrust_n = 0.01; }},
+      {"wind.mean_force_n", [](TruthSimConfig& c) { c.wind.mean_force_n[0] = 3.0; }},
+      {"wind.gust_sigma_n", [](TruthSimConfig& c) { c.wind.gust_sigma_n = 2.0; }},
+      {"wind.gust_time_constant_s", [](TruthSimConfig& c) { c.wind.gust_time_constant_s = 1e-6; }},
+      {"mass.mass_kg", [](TruthSimConfig& c) { c.mass.mass_kg = 2.0; }},
+      {"mass.mass_kg", [](TruthSimConfig& c) { c.mass.mass_kg = 0.001; }},
+  };
+  for (const Bad& b : bad) {
+    const std::string key = b.key;
+    CAPTURE(key);
+    for (const TruthSimConfig& base : {TruthSimConfig{}, TruthSimConfig::ideal()}) {
+      TruthSimConfig c = base;
+      b.set(c);
+      const std::string why = c.validate();
+      CAPTURE(why);
+      CHECK(why.find(b.key) != std::string::npos);
+      TruthSim sim;
+      CHECK(sim.configure(c, kParams, Arena{}) == Status::kInvalidArgument);
+    }
+  }
+}
+
+TEST_CASE("range edges are accepted") {
+  TruthSimConfig c;
+  c.max_substep_s = 0.002;
+  c.motor_lag.tau_up_s = 0.002;
+  c.motor_lag.tau_down_s = 0.2;
+  c.thrust_gain.sigma = 0.3;
+  c.battery_sag.rate_per_s = 0.05;
+  c.battery_sag.floor = 0.5;
+  c.drag.linear_n_s_m[0] = 0.1;
+  c.drag.quadratic_n_s2_m2[0] = 0.05;
+  c.rate_loop.bandwidth_per_s = 200.0;
+  c.rate_loop.max_rate_rp_rad_s = 20.0;
+  c.rate_loop.max_accel_rp_rad_s2 = 4000.0;
+  c.rate_loop.gyro_noise_rad_s = 1.0;
+  c.rate_loop.disturbance_time_constant_s = 10.0;
+  c.thrust_limit.max_thrust_n = 2.0;
+  c.wind.mean_force_n[2] = -0.2;
+  c.wind.gust_sigma_n = 0.1;
+  c.mass.mass_kg = 0.058;
+  CHECK(c.validate() == "");
+}
+
+// The sim-config loader applies `ideal: true` and then the file's values; each value must act on
+// its own, with no separate switch to forget (issue 8: such keys were silently ignored).
+TEST_CASE("a value set on top of ideal() takes effect") {
+  const TruthSimConfig ideal = TruthSimConfig::ideal();
+  auto one_step = [](const TruthSimConfig& c, const Control& u, double dt, std::uint64_t seed = 7,
+                     const State& x0 = at_height(1.0)) {
+    TruthSim sim = make(c, x0, seed, open_sky());
+    sim.step(u, dt);
+    return sim;
+  };
+  SUBCASE("thrust_gain.sigma") {
+    TruthSimConfig c = ideal;
+    c.thrust_gain.sigma = 0.1;
+    CHECK(make(c, at_height(1.0), 7).thrust_gain_draw() != 1.0);
+  }
+  SUBCASE("battery_sag.rate_per_s") {
+    TruthSimConfig c = ideal;
+    c.battery_sag.rate_per_s = 0.01;
+    CHECK(one_step(c, cmd(0, 0, 0, kHover), 1.0).thrust_gain() == rel(0.99, 1e-12));
+  }
+  SUBCASE("motor_lag") {
+    TruthSimConfig c = ideal;
+    c.motor_lag.tau_up_s = 0.0125;
+    c.motor_lag.tau_down_s = 0.025;
+    // 1 ms into a 0.1 N step: 1 - exp(-1 / 12.5) = 7.7 % of it.
+    CHECK(one_step(c, cmd(0, 0, 0, kHover + 0.1), 0.001).actual_thrust_n() < kHover + 0.01);
+  }
+  SUBCASE("drag") {
+    TruthSimConfig c = ideal;
+    c.drag.linear_n_s_m[0] = 0.01;
+    State x0 = at_height(1.0);
+    x0[kVx] = 1.0;
+    CHECK(one_step(c, cmd(0, 0, 0, kHover), 0.1, 7, x0).state()[kVx] < 1.0 - 0.01);
+  }
+  SUBCASE("rate_loop.bandwidth_per_s") {
+    TruthSimConfig c = ideal;
+    c.rate_loop.bandwidth_per_s = 15.0;
+    // p(10 ms) = 1 - exp(-k 0.01): 0.139 at 15 /s, 0.221 at the model's 25 /s.
+    CHECK(one_step(c, cmd(1, 0, 0, kHover), 0.01).state()[kRateP] ==
+          rel(1.0 - std::exp(-0.15), 1e-6));
+  }
+  SUBCASE("rate_loop.max_rate_rp_rad_s and max_rate_yaw_rad_s") {
+    TruthSimConfig c = ideal;
+    c.rate_loop.max_rate_rp_rad_s = 2.0;
+    c.rate_loop.max_rate_yaw_rad_s = 1.0;
+    const TruthSim sim = one_step(c, cmd(10, 0, -10, kHover), 1.0);
+    CHECK(sim.state()[kRateP] == rel(2.0, 1e-6));
+    CHECK(sim.state()[kRateR] == rel(-1.0, 1e-6));
+  }
+  SUBCASE("rate_loop.max_accel_rp_rad_s2") {
+    TruthSimConfig c = ideal;
+    c.rate_loop.max_accel_rp_rad_s2 = 100.0;
+    CHECK(one_step(c, cmd(20, 0, 0, kHover), 0.01).state()[kRateP] == rel(1.0, 1e-9));
+  }
+  SUBCASE("rate_loop.gyro_noise_rad_s, gyro_bias_sigma_rad_s, disturbance_rad_s") {
+    TruthSimConfig c = ideal;
+    c.rate_loop.gyro_noise_rad_s = 0.05;
+    CHECK(one_step(c, cmd(0, 0, 0, kHover), 0.1).state()[kRateP] != 0.0);
+    c = ideal;
+    c.rate_loop.gyro_bias_sigma_rad_s = 0.02;
+    CHECK(make(c, at_height(1.0), 7).gyro_bias_rad_s()[0] != 0.0);
+    c = ideal;
+    c.rate_loop.disturbance_rad_s = 0.25;
+    CHECK(make(c, at_height(1.0), 7).rate_disturbance_rad_s()[0] != 0.0);
+  }
+  SUBCASE("thrust_limit.max_thrust_n") {
+    TruthSimConfig c = ideal;
+    c.thrust_limit.max_thrust_n = 0.4;
+    CHECK(one_step(c, cmd(0, 0, 0, 1.0), 0.1).state()[kVz] / 0.1 == rel(0.4 / kM - kG, 1e-9));
+  }
+  SUBCASE("wind.mean_force_n and gust_sigma_n") {
+    TruthSimConfig c = ideal;
+    c.wind.mean_force_n[0] = 0.01;
+    CHECK(one_step(c, cmd(0, 0, 0, kHover), 0.1).state()[kVx] / 0.1 == rel(0.01 / kM, 1e-9));
+    c = ideal;
+    c.wind.gust_sigma_n = 0.005;
+    CHECK(one_step(c, cmd(0, 0, 0, kHover), 0.1).wind_force_n()[1] != 0.0);
+  }
+  SUBCASE("mass.mass_kg") {
+    TruthSimConfig c = ideal;
+    c.mass.mass_kg = 0.032;
+    CHECK(make(c, at_height(1.0)).true_mass_kg() == 0.032);
+  }
 }
 
 TEST_CASE("step() does not allocate") {
   TruthSimConfig c;
-  c.wind.enabled = true;
+  c.wind.gust_sigma_n = 0.005;
   TruthSim sim = make(c, at_height(1.0));
   void* probe = ::operator new(16);  // the counter works
   ::operator delete(probe);
