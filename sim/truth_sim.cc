@@ -40,8 +40,6 @@ std::string off_or_range(const char* key, double v, double off, const char* off_
          ", " + fmt(hi) + "] " + unit + " (got " + fmt(v) + ")";
 }
 
-double finite_or_zero(float v) { return std::isfinite(v) ? static_cast<double>(v) : 0.0; }
-
 }  // namespace
 
 TruthSimConfig TruthSimConfig::ideal() {
@@ -185,6 +183,9 @@ void TruthSim::reset(std::uint64_t seed, const State& initial) {
   x_ = initial;
   t_s_ = 0.0;
   thrust_n_ = mass_kg_ * static_cast<double>(params_.gravity_m_s2);
+  for (int i = 0; i < kControlDim; ++i) last_cmd_[i] = 0.0;
+  last_cmd_[kThrust] = thrust_n_;
+  nonfinite_commands_ = 0;
   contact_ = ContactEvent{};
   reset_done_ = true;
   check_contact();
@@ -252,14 +253,20 @@ void TruthSim::step(const Control& cmd, double dt_s) noexcept {
   const int n = std::max(1, static_cast<int>(std::ceil(dt_s / cfg_.max_substep_s - 1e-9)));
   const double h = dt_s / n;
 
-  double rate_sat[3] = {finite_or_zero(cmd[kCmdP]), finite_or_zero(cmd[kCmdQ]),
-                        finite_or_zero(cmd[kCmdR])};
+  bool finite = true;
+  for (int i = 0; i < kControlDim; ++i) finite = finite && std::isfinite(cmd[i]);
+  if (finite) {
+    for (int i = 0; i < kControlDim; ++i) last_cmd_[i] = static_cast<double>(cmd[i]);
+  } else {
+    ++nonfinite_commands_;
+  }
+  double rate_sat[3] = {last_cmd_[kCmdP], last_cmd_[kCmdQ], last_cmd_[kCmdR]};
   const double rp = cfg_.rate_loop.max_rate_rp_rad_s, ry = cfg_.rate_loop.max_rate_yaw_rad_s;
   rate_sat[0] = std::clamp(rate_sat[0], -rp, rp);  // an infinite limit: unchanged
   rate_sat[1] = std::clamp(rate_sat[1], -rp, rp);
   rate_sat[2] = std::clamp(rate_sat[2], -ry, ry);
   Held in{};
-  in.thrust_cmd_n = std::clamp(finite_or_zero(cmd[kThrust]), cfg_.thrust_limit.min_thrust_n,
+  in.thrust_cmd_n = std::clamp(last_cmd_[kThrust], cfg_.thrust_limit.min_thrust_n,
                                cfg_.thrust_limit.max_thrust_n);
 
   const double ou_decay = std::exp(-h / cfg_.wind.gust_time_constant_s);

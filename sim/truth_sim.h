@@ -157,8 +157,11 @@ class TruthSim {
   void reset(std::uint64_t seed, const State& initial);
 
   // Advances by dt_s > 0 under cmd (held). Once in contact the vehicle stays where it stopped, with
-  // zero velocity and rates, and only time advances. Non-finite command entries count as 0.
-  // Does nothing before configure() and reset(), or for dt_s <= 0.
+  // zero velocity and rates, and only time advances. A command with any non-finite entry is
+  // ignored as a whole and counted: the last valid command stays in effect (as the firmware keeps
+  // its last setpoint, crazyflie-protocol.md §5.5), and before the first valid one that is zero
+  // rates at the true mass's hover thrust (what reset() assumes). Does nothing before configure()
+  // and reset(), or for dt_s <= 0.
   void step(const Control& cmd, double dt_s) noexcept;
 
   const State& state() const { return x_; }
@@ -174,6 +177,8 @@ class TruthSim {
   const double* gyro_bias_rad_s() const { return bias_; }
   const double* rate_disturbance_rad_s() const { return dist_; }
   double true_mass_kg() const { return mass_kg_; }
+  // step() calls since reset() whose command had a NaN or infinite entry.
+  std::uint64_t nonfinite_commands() const { return nonfinite_commands_; }
   const TruthSimConfig& config() const { return cfg_; }
 
  private:
@@ -202,6 +207,8 @@ class TruthSim {
   State x_;
   double thrust_n_ = 0.0;
   double t_s_ = 0.0;
+  double last_cmd_[kControlDim] = {};  // the last finite command, as applied
+  std::uint64_t nonfinite_commands_ = 0;
   double gain0_ = 1.0;
   double bias_[3] = {};
   double wind_n_[3] = {};

@@ -3,6 +3,7 @@
 #include <bit>
 #include <cmath>
 #include <cstdint>
+#include <limits>
 
 #include <doctest/doctest.h>
 
@@ -448,6 +449,40 @@ TEST_CASE("contacts are reported with their kind, time and place, and the vehicl
     for (int k = 0; k < 50; ++k) sim.step(cmd(0, 0, 0, kHover), 0.02);
     CHECK(sim.contact() == Contact::kNone);
   }
+}
+
+// A command with a NaN or infinite entry is what a broken controller sends. The vehicle keeps the
+// last valid command (as the firmware keeps its last setpoint when no new one arrives,
+// crazyflie-protocol.md §5.5) and the simulator counts it; no NaN reaches the state.
+TEST_CASE("a non-finite command holds the last valid command, and is counted") {
+  const double nan = std::nan(""), inf = std::numeric_limits<double>::infinity();
+  const Control good = cmd(0.4, -0.3, 0.2, kHover * 1.05);
+  const Control bad[] = {
+      cmd(nan, -0.3, 0.2, kHover), cmd(0.4, inf, 0.2, kHover), cmd(0.4, -0.3, -inf, kHover),
+      cmd(0, 0, 0, inf),           cmd(0, 0, 0, nan),          cmd(nan, nan, nan, nan)};
+  // The realistic vehicle: noise, disturbance and lag all running, so the draws must line up too.
+  TruthSim held = make(TruthSimConfig{}, at_height(1.0), 5, open_sky());
+  TruthSim clean = make(TruthSimConfig{}, at_height(1.0), 5, open_sky());
+  held.step(good, 0.1);
+  clean.step(good, 0.1);
+  for (const Control& u : bad) {
+    held.step(u, 0.02);
+    clean.step(good, 0.02);
+  }
+  CHECK(bit_identical(held.state(), clean.state()));
+  for (int i = 0; i < kStateDim; ++i) CHECK(std::isfinite(held.state()[i]));
+  CHECK(held.nonfinite_commands() == 6);
+  CHECK(clean.nonfinite_commands() == 0);
+
+  // Before any valid command the held one is what reset() assumes: zero rates and the true mass's
+  // hover thrust. The ideal vehicle then hovers (to double rounding: m g / m - g ~ 1e-15).
+  TruthSim fresh = make(TruthSimConfig::ideal(), at_height(1.0), 5, open_sky());
+  for (int k = 0; k < 50; ++k) fresh.step(cmd(nan, nan, nan, nan), 0.02);
+  CHECK(std::abs(fresh.state()[kPz] - 1.0) < 1e-12);
+  for (int i = kVx; i <= kRateR; ++i) CHECK(std::abs(fresh.state()[i]) < 1e-12);
+  CHECK(fresh.nonfinite_commands() == 50);
+  fresh.reset(5, at_height(1.0));
+  CHECK(fresh.nonfinite_commands() == 0);
 }
 
 TEST_CASE("contact agrees with core/arena.h on sweeps through poles, floor, ceiling and walls") {
