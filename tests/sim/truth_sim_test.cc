@@ -184,21 +184,11 @@ TEST_CASE("motor lag delays the thrust response by about tau") {
   CHECK(t_down == rel(c.motor_lag.tau_down_s, 0.05));
 }
 
+// The draws' statistics: tests/sim/truth_sim_noise_test.cc.
 TEST_CASE("thrust gain: drawn per flight from the seed, scales the thrust") {
   TruthSimConfig c = TruthSimConfig::ideal();
   c.thrust_gain = TruthThrustGain{};
   c.thrust_gain.sigma = 0.1;
-  double sum = 0, sum2 = 0;
-  const int n = 400;
-  for (int s = 0; s < n; ++s) {
-    const double g0 = make(c, at_height(1.0), static_cast<std::uint64_t>(s)).thrust_gain_draw();
-    sum += g0;
-    sum2 += g0 * g0;
-  }
-  const double mean = sum / n, sd = std::sqrt(sum2 / n - mean * mean);
-  CHECK(std::abs(mean - 1.0) < 3 * 0.1 / std::sqrt(n));  // 3 standard errors
-  CHECK(sd == rel(0.1, 0.12));  // ~4 standard errors of a sample std (n = 400)
-
   TruthSim sim = make(c, at_height(1.0), 7);
   const double g0 = sim.thrust_gain_draw();
   CHECK(g0 != 1.0);
@@ -349,25 +339,13 @@ TEST_CASE("thrust limit, true mass and wind") {
     sim.step(cmd(0, 0, 0, kHover), 0.1);
     CHECK(sim.state()[kVz] / 0.1 == rel(f32(kHover) / c.mass.mass_kg - kG, 1e-9));
   }
-  SUBCASE("mean wind pushes; gusts have the configured spread") {
+  SUBCASE("mean wind pushes (gust statistics: truth_sim_noise_test.cc)") {
     TruthSimConfig c = TruthSimConfig::ideal();
     c.wind.mean_force_n[0] = 0.01;
     c.wind.gust_sigma_n = 0.0;
     TruthSim steady = make(c, at_height(1.0), 1, open_sky());
     steady.step(cmd(0, 0, 0, kHover), 0.1);
     CHECK(steady.state()[kVx] / 0.1 == rel(0.01 / kM, 1e-9));
-
-    c.wind.mean_force_n[0] = 0.0;
-    c.wind.gust_sigma_n = 0.005;
-    TruthSim gusty = make(c, at_height(1.0), 3, open_sky());
-    double s2 = 0.0;
-    const int n = 20000;  // 200 s at 10 ms: ~200 correlation times of 0.5 s
-    for (int k = 0; k < n; ++k) {
-      gusty.step(cmd(0, 0, 0, kHover), 0.01);
-      s2 += gusty.wind_force_n()[1] * gusty.wind_force_n()[1];
-    }
-    // ~200 independent samples: the std estimate is within ~15 % (3 standard errors).
-    CHECK(std::sqrt(s2 / n) == rel(0.005, 0.15));
   }
 }
 
