@@ -1,5 +1,6 @@
 #include "estimation/mocap_estimator.h"
 
+#include <algorithm>
 #include <cmath>
 
 #include <doctest/doctest.h>
@@ -309,6 +310,149 @@ TEST_CASE("command history: out-of-order commands are rejected") {
   CHECK(est.commands_rejected() == 1);
 }
 
+// The model the latency compensation integrates (mocap_estimator.h), written out here on its own:
+// p' = v, m v' = R e3 F - m g e3, Z-Y-X Euler kinematics, w' = k (w_cmd - w).
+void model_derivative(const double x[kStateDim], const Control& u, double d[kStateDim]) {
+  const double m = kParams.mass_kg, g = kParams.gravity_m_s2, k = kParams.rate_gain_per_s;
+  const double f = u[kThrust];
+  const double sf = std::sin(x[kRoll]), cf = std::cos(x[kRoll]);
+  const double st = std::sin(x[kPitch]), ct = std::cos(x[kPitch]);
+  const double ss = std::sin(x[kYaw]), cs = std::cos(x[kYaw]);
+  const double p = x[kRateP], q = x[kRateQ], r = x[kRateR];
+  for (int i = 0; i < 3; ++i) d[kPx + i] = x[kVx + i];
+  d[kVx] = f / m * (cs * st * cf + ss * sf);
+  d[kVy] = f / m * (ss * st * cf - cs * sf);
+  d[kVz] = f / m * ct * cf - g;
+  d[kRoll] = p + (q * sf + r * cf) * st / ct;
+  d[kPitch] = q * cf - r * sf;
+  d[kYaw] = (q * sf + r * cf) / ct;
+  for (int i = 0; i < 3; ++i) d[kRateP + i] = k * (u[i] - x[kRateP + i]);
+}
+
+// Classic RK4 with steps of at most 1 us over [0, duration_s] under a held command: its own
+// truncation error (~(k h)^5 per step) is below double rounding.
+void integrate_fine(State* x, const Control& u, double duration_s) {
+  const int n = static_cast<int>(std::ceil(duration_s / 1e-6));
+  const double h = duration_s / n;
+  for (int s = 0; s < n; ++s) {
+    double k1[kStateDim], k2[kStateDim], k3[kStateDim], k4[kStateDim], t[kStateDim];
+    model_derivative(x->v, u, k1);
+    for (int i = 0; i < kStateDim; ++i) t[i] = x->v[i] + 0.5 * h * k1[i];
+    model_derivative(t, u, k2);
+    for (int i = 0; i < kStateDim; ++i) t[i] = x->v[i] + 0.5 * h * k2[i];
+    model_derivative(t, u, k3);
+    for (int i = 0; i < kStateDim; ++i) t[i] = x->v[i] + h * k3[i];
+    model_derivative(t, u, k4);
+    for (int i = 0; i < kStateDim; ++i) x->v[i] += h / 6 * (k1[i] + 2 * k2[i] + 2 * k3[i] + k4[i]);
+  }
+}
+
+Control command(double p, double q, double r, double f) {
+  Control u;
+  u[kCmdP] = static_cast<float>(p);
+  u[kCmdQ] = static_cast<float>(q);
+  u[kCmdR] = static_cast<float>(r);
+  u[kThrust] = static_cast<float>(f);
+  return u;
+}
+
+TEST_CASE("latency compensation across several command changes matches exact integration") {
+  // A vehicle at rest seen by 11 identical frames 10 ms apart: the filters then hold exactly the
+  // measured pose with zero rates (every innovation is 0), so the prediction's start is known.
+  const double p0[3] = {0.3, -0.2, 1.1}, a0[3] = {0.1, -0.05, 0.3};
+  const TimeNs t0 = 100 * kNsPerMs;  // the last frame
+  auto feed = [&](MocapEstimator& est) {
+    MocapFrame f;
+    for (int i = 0; i < 3; ++i) {
+      f.position_m[i] = p0[i];
+      f.attitude_rad[i] = a0[i];
+    }
+    for (TimeNs t = 0; t <= t0; t += 10 * kNsPerMs) {
+      f.measured_ns = t;
+      f.arrival_ns = t;
+      est.on_frame(f);
+    }
+  };
+  // Commands (rad/s, N), each held from its time until the next: one older than the last frame
+  // (it holds at the start), three changes inside the 45 ms prediction, one sub-millisecond
+  // boundary, and one after `now` that must not matter.
+  const Control u_old = command(3.0, 3.0, 3.0, 0.2);
+  const Control u[4] = {command(0.8, -0.5, 0.3, 0.30), command(-1.2, 0.9, -0.4, 0.26),
+                        command(0.5, 1.5, 0.8, 0.33), command(2.0, -1.0, 0.0, 0.28)};
+  const TimeNs at[4] = {t0 - 5 * kNsPerMs, t0 + 7 * kNsPerMs, t0 + 19'500'000, t0 + 33 * kNsPerMs};
+  const TimeNs now = t0 + 45 * kNsPerMs;
+
+  State start;
+  for (int i = 0; i < 3; ++i) {
+    start[kPx + i] = p0[i];
+    start[kRoll + i] = a0[i];
+  }
+  auto expected = [&](int first, TimeNs from) {
+    State x = start;
+    for (int s = first; s < 4; ++s) {
+      const TimeNs seg_start = std::max(from, at[s]);
+      const TimeNs seg_end = s + 1 < 4 ? at[s + 1] : now;
+      integrate_fine(&x, u[s], ns_to_s(seg_end - seg_start));
+    }
+    return x;
+  };
+  // The rates have a closed form: w(t) = w_cmd + (w0 - w_cmd) exp(-k (t - t_s)) per segment.
+  auto closed_form_rates = [&](int first, TimeNs from, double out[3]) {
+    const double k = kParams.rate_gain_per_s;
+    for (int a = 0; a < 3; ++a) {
+      double w = 0.0;
+      for (int s = first; s < 4; ++s) {
+        const TimeNs seg_end = s + 1 < 4 ? at[s + 1] : now;
+        const double dt = ns_to_s(seg_end - std::max(from, at[s]));
+        w = u[s][a] + (w - u[s][a]) * std::exp(-k * dt);
+      }
+      out[a] = w;
+    }
+  };
+
+  // The estimator's RK4 at 1 ms: k h = 0.025 on the 25 /s rate pole, a relative error ~(k h)^5/120
+  // ~ 1e-10 per step, ~1e-9 over 45 steps; 1e-8 leaves a factor 10 and is 1e5 below the effect of
+  // one command applied 1 ms off (~k 1 ms x 1 rad/s on the rates).
+  const double tol = 1e-8;
+  SUBCASE("a command already in effect at the last frame") {
+    MocapEstimator est;
+    REQUIRE(est.configure({}, kParams) == Status::kOk);
+    est.on_command(20 * kNsPerMs, u_old);
+    for (int s = 0; s < 4; ++s) est.on_command(at[s], u[s]);
+    est.on_command(now + 5 * kNsPerMs, u_old);
+    feed(est);
+    State e;
+    REQUIRE(est.estimate(now, &e));
+    const State x = expected(0, t0);
+    double w[3];
+    closed_form_rates(0, t0, w);
+    for (int i = 0; i < kStateDim; ++i) {
+      CAPTURE(i);
+      CHECK(std::abs(e[i] - x[i]) < tol);
+    }
+    for (int a = 0; a < 3; ++a) CHECK(std::abs(e[kRateP + a] - w[a]) < tol);
+    // The manoeuvre is not trivial: it moved the attitude and the rates by a lot more than tol.
+    CHECK(std::abs(e[kRoll] - a0[0]) > 1e-3);
+    CHECK(std::abs(e[kRateQ]) > 0.1);
+  }
+  SUBCASE("no command before the first change: the pose holds until then") {
+    MocapEstimator est;
+    REQUIRE(est.configure({}, kParams) == Status::kOk);
+    feed(est);
+    for (int s = 1; s < 4; ++s) est.on_command(at[s], u[s]);
+    State e;
+    REQUIRE(est.estimate(now, &e));
+    const State x = expected(1, t0);
+    double w[3];
+    closed_form_rates(1, t0, w);
+    for (int i = 0; i < kStateDim; ++i) {
+      CAPTURE(i);
+      CHECK(std::abs(e[i] - x[i]) < tol);
+    }
+    for (int a = 0; a < 3; ++a) CHECK(std::abs(e[kRateP + a] - w[a]) < tol);
+  }
+}
+
 TEST_CASE("config validation") {
   CHECK(MocapEstimatorConfig{}.validate().empty());
   MocapEstimatorConfig c;
@@ -337,7 +481,8 @@ TEST_CASE("every config value is range-checked, and the message names the key") 
       {"attitude_jerk_psd", [](MocapEstimatorConfig& c) { c.attitude_jerk_psd = -1.0; }},
       {"min_frames", [](MocapEstimatorConfig& c) { c.min_frames = 100000; }},
       {"min_frames", [](MocapEstimatorConfig& c) { c.min_frames = 0; }},
-      {"stale_timeout_ms", [](MocapEstimatorConfig& c) {
+      {"stale_timeout_ms",
+       [](MocapEstimatorConfig& c) {
          c.stale_timeout_ms = 5000.0;
          c.restart_gap_ms = 8000.0;
        }},
