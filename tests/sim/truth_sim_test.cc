@@ -3,10 +3,12 @@
 #include <bit>
 #include <cmath>
 #include <cstdint>
+#include <limits>
 
 #include <doctest/doctest.h>
 
 #include "models/analytic_model.h"
+#include "tests/core/arena_sweep.h"
 #include "tests/sim/alloc_counter.h"
 
 namespace pi2rh {
@@ -129,10 +131,11 @@ TEST_CASE("hover with the right thrust stays put") {
   }
   SUBCASE("deterministic effects that vanish at hover: motor lag, drag, limits, bandwidth") {
     TruthSimConfig c;
-    c.thrust_gain.enabled = false;
-    c.battery_sag.enabled = false;
-    c.rate_loop.gyro_noise_enabled = false;
-    c.rate_loop.disturbance_enabled = false;
+    c.thrust_gain.sigma = 0.0;
+    c.battery_sag.rate_per_s = 0.0;
+    c.rate_loop.gyro_noise_rad_s = 0.0;
+    c.rate_loop.gyro_bias_sigma_rad_s = 0.0;
+    c.rate_loop.disturbance_rad_s = 0.0;
     c.drag.linear_n_s_m[2] = 0.0;  // the residual sink above would meet vertical drag
     c.drag.quadratic_n_s2_m2[2] = 0.0;
     TruthSim sim = make(c, at_height(1.0));
@@ -153,7 +156,7 @@ double crossing_time(TruthSim& sim, const Control& u, double level, bool up, F f
 
 TEST_CASE("motor lag delays the thrust response by about tau") {
   TruthSimConfig c = TruthSimConfig::ideal();
-  c.motor_lag.enabled = true;
+  c.motor_lag = TruthMotorLag{};
   const double df = 0.1;
   TruthSim sim = make(c, at_height(1.0));
   CHECK(sim.actual_thrust_n() == rel(kHover, 1e-9));
@@ -181,21 +184,11 @@ TEST_CASE("motor lag delays the thrust response by about tau") {
   CHECK(t_down == rel(c.motor_lag.tau_down_s, 0.05));
 }
 
+// The draws' statistics: tests/sim/truth_sim_noise_test.cc.
 TEST_CASE("thrust gain: drawn per flight from the seed, scales the thrust") {
   TruthSimConfig c = TruthSimConfig::ideal();
-  c.thrust_gain.enabled = true;
+  c.thrust_gain = TruthThrustGain{};
   c.thrust_gain.sigma = 0.1;
-  double sum = 0, sum2 = 0;
-  const int n = 400;
-  for (int s = 0; s < n; ++s) {
-    const double g0 = make(c, at_height(1.0), static_cast<std::uint64_t>(s)).thrust_gain_draw();
-    sum += g0;
-    sum2 += g0 * g0;
-  }
-  const double mean = sum / n, sd = std::sqrt(sum2 / n - mean * mean);
-  CHECK(std::abs(mean - 1.0) < 3 * 0.1 / std::sqrt(n));  // 3 standard errors
-  CHECK(sd == rel(0.1, 0.12));  // ~4 standard errors of a sample std (n = 400)
-
   TruthSim sim = make(c, at_height(1.0), 7);
   const double g0 = sim.thrust_gain_draw();
   CHECK(g0 != 1.0);
@@ -206,7 +199,7 @@ TEST_CASE("thrust gain: drawn per flight from the seed, scales the thrust") {
 
 TEST_CASE("battery sag lowers the thrust over time") {
   TruthSimConfig c = TruthSimConfig::ideal();
-  c.battery_sag.enabled = true;
+  c.battery_sag = TruthBatterySag{};
   c.battery_sag.rate_per_s = 0.01;
   c.battery_sag.floor = 0.5;
   TruthSim sim = make(c, at_height(2.0), 1, open_sky());
@@ -217,15 +210,15 @@ TEST_CASE("battery sag lowers the thrust over time") {
   CHECK(sim.state()[kVz] == rel((fm - kG) * 2.0 - 0.01 * fm * 2.0 * 2.0 / 2.0, 1e-9));
   CHECK(sim.actual_thrust_n() == rel(0.98 * f32(kHover), 1e-12));
 
-  c.battery_sag.rate_per_s = 0.1;
+  c.battery_sag.rate_per_s = 0.05;
   c.battery_sag.floor = 0.85;
   TruthSim floored = make(c, at_height(2.0), 1, open_sky());
-  for (int k = 0; k < 150; ++k) floored.step(cmd(0, 0, 0, kHover), 0.02);
+  for (int k = 0; k < 200; ++k) floored.step(cmd(0, 0, 0, kHover), 0.02);  // 1 - 0.05 t < 0.85
   CHECK(floored.thrust_gain() == rel(0.85, 1e-9));
 
   c.battery_sag.shape = SagShape::kExponential;
   c.battery_sag.floor = 0.8;
-  c.battery_sag.time_constant_s = 5.0;
+  c.battery_sag.rate_per_s = 0.04;  // time constant (1 - floor) / rate = 5 s
   TruthSim expo = make(c, at_height(2.0), 1, open_sky());
   for (int k = 0; k < 250; ++k) expo.step(cmd(0, 0, 0, kHover), 0.02);
   CHECK(expo.thrust_gain() == rel(0.8 + 0.2 * std::exp(-1.0), 1e-9));
@@ -233,7 +226,7 @@ TEST_CASE("battery sag lowers the thrust over time") {
 
 TEST_CASE("drag acts in the body frame against the velocity") {
   TruthSimConfig c = TruthSimConfig::ideal();
-  c.drag.enabled = true;
+  c.drag = TruthDrag{};
   const TruthDrag& d = c.drag;
 
   SUBCASE("a moving level vehicle slows down, drag antiparallel to velocity") {
@@ -295,13 +288,14 @@ TEST_CASE("rate loop bandwidth sets the rate rise time") {
   };
   TruthSimConfig c = TruthSimConfig::ideal();
   CHECK(rise(c) == rel(1.0 / kParams.rate_gain_per_s, 0.03));
-  c.rate_loop.bandwidth_enabled = true;
+  c.rate_loop.bandwidth_per_s = TruthRateLoop{}.bandwidth_per_s;
   CHECK(rise(c) == rel(1.0 / c.rate_loop.bandwidth_per_s, 0.02));
 }
 
 TEST_CASE("rate saturation caps the rates") {
   TruthSimConfig c = TruthSimConfig::ideal();
-  c.rate_loop.saturation_enabled = true;
+  c.rate_loop.max_rate_rp_rad_s = TruthRateLoop{}.max_rate_rp_rad_s;
+  c.rate_loop.max_rate_yaw_rad_s = TruthRateLoop{}.max_rate_yaw_rad_s;
   TruthSim sim = make(c, at_height(1.5));
   double max_p = 0, max_r = 0;
   for (int k = 0; k < 300; ++k) {
@@ -317,7 +311,8 @@ TEST_CASE("rate saturation caps the rates") {
 
 TEST_CASE("angular acceleration limit") {
   TruthSimConfig c = TruthSimConfig::ideal();
-  c.rate_loop.accel_limit_enabled = true;
+  c.rate_loop.max_accel_rp_rad_s2 = TruthRateLoop{}.max_accel_rp_rad_s2;
+  c.rate_loop.max_accel_yaw_rad_s2 = TruthRateLoop{}.max_accel_yaw_rad_s2;
   TruthSim sim = make(c, at_height(1.5));
   // Unlimited: 25 * 20 = 500 > 380 rad/s^2 (roll) and 25 * 3 = 75 > 45 (yaw) throughout 10 ms.
   sim.step(cmd(20.0, 0.0, 3.0, kHover), 0.01);
@@ -328,7 +323,7 @@ TEST_CASE("angular acceleration limit") {
 TEST_CASE("thrust limit, true mass and wind") {
   SUBCASE("thrust is clamped to [0, max_thrust_n]") {
     TruthSimConfig c = TruthSimConfig::ideal();
-    c.thrust_limit.enabled = true;
+    c.thrust_limit = TruthThrustLimit{};
     TruthSim sim = make(c, at_height(1.0));
     sim.step(cmd(0, 0, 0, 1.0), 0.1);
     CHECK(sim.state()[kVz] / 0.1 == rel(c.thrust_limit.max_thrust_n / kM - kG, 1e-9));
@@ -338,32 +333,19 @@ TEST_CASE("thrust limit, true mass and wind") {
   }
   SUBCASE("a heavier true vehicle sinks under the model's hover thrust") {
     TruthSimConfig c = TruthSimConfig::ideal();
-    c.mass.enabled = true;
+    c.mass.mass_kg = 0.032;
     TruthSim sim = make(c, at_height(1.0));
     CHECK(sim.true_mass_kg() == c.mass.mass_kg);
     sim.step(cmd(0, 0, 0, kHover), 0.1);
     CHECK(sim.state()[kVz] / 0.1 == rel(f32(kHover) / c.mass.mass_kg - kG, 1e-9));
   }
-  SUBCASE("mean wind pushes; gusts have the configured spread") {
+  SUBCASE("mean wind pushes (gust statistics: truth_sim_noise_test.cc)") {
     TruthSimConfig c = TruthSimConfig::ideal();
-    c.wind.enabled = true;
     c.wind.mean_force_n[0] = 0.01;
     c.wind.gust_sigma_n = 0.0;
     TruthSim steady = make(c, at_height(1.0), 1, open_sky());
     steady.step(cmd(0, 0, 0, kHover), 0.1);
     CHECK(steady.state()[kVx] / 0.1 == rel(0.01 / kM, 1e-9));
-
-    c.wind.mean_force_n[0] = 0.0;
-    c.wind.gust_sigma_n = 0.005;
-    TruthSim gusty = make(c, at_height(1.0), 3, open_sky());
-    double s2 = 0.0;
-    const int n = 20000;  // 200 s at 10 ms: ~200 correlation times of 0.5 s
-    for (int k = 0; k < n; ++k) {
-      gusty.step(cmd(0, 0, 0, kHover), 0.01);
-      s2 += gusty.wind_force_n()[1] * gusty.wind_force_n()[1];
-    }
-    // ~200 independent samples: the std estimate is within ~15 % (3 standard errors).
-    CHECK(std::sqrt(s2 / n) == rel(0.005, 0.15));
   }
 }
 
@@ -380,7 +362,7 @@ TEST_CASE("noise: same seed bit-identical, different seeds differ") {
   CHECK(!bit_identical(a, c));
 
   TruthSimConfig gyro_only = TruthSimConfig::ideal();
-  gyro_only.rate_loop.gyro_noise_enabled = true;
+  gyro_only.rate_loop.gyro_noise_rad_s = TruthRateLoop{}.gyro_noise_rad_s;
   const State g1 = run(gyro_only, 1), g2 = run(gyro_only, 2);
   CHECK(std::abs(g1[kRoll] - g2[kRoll]) > 1e-6);
 
@@ -447,6 +429,71 @@ TEST_CASE("contacts are reported with their kind, time and place, and the vehicl
   }
 }
 
+// A command with a NaN or infinite entry is what a broken controller sends. The vehicle keeps the
+// last valid command (as the firmware keeps its last setpoint when no new one arrives,
+// crazyflie-protocol.md §5.5) and the simulator counts it; no NaN reaches the state.
+TEST_CASE("a non-finite command holds the last valid command, and is counted") {
+  const double nan = std::nan(""), inf = std::numeric_limits<double>::infinity();
+  const Control good = cmd(0.4, -0.3, 0.2, kHover * 1.05);
+  const Control bad[] = {
+      cmd(nan, -0.3, 0.2, kHover), cmd(0.4, inf, 0.2, kHover), cmd(0.4, -0.3, -inf, kHover),
+      cmd(0, 0, 0, inf),           cmd(0, 0, 0, nan),          cmd(nan, nan, nan, nan)};
+  // The realistic vehicle: noise, disturbance and lag all running, so the draws must line up too.
+  TruthSim held = make(TruthSimConfig{}, at_height(1.0), 5, open_sky());
+  TruthSim clean = make(TruthSimConfig{}, at_height(1.0), 5, open_sky());
+  held.step(good, 0.1);
+  clean.step(good, 0.1);
+  for (const Control& u : bad) {
+    held.step(u, 0.02);
+    clean.step(good, 0.02);
+  }
+  CHECK(bit_identical(held.state(), clean.state()));
+  for (int i = 0; i < kStateDim; ++i) CHECK(std::isfinite(held.state()[i]));
+  CHECK(held.nonfinite_commands() == 6);
+  CHECK(clean.nonfinite_commands() == 0);
+
+  // Before any valid command the held one is what reset() assumes: zero rates and the true mass's
+  // hover thrust. The ideal vehicle then hovers (to double rounding: m g / m - g ~ 1e-15).
+  TruthSim fresh = make(TruthSimConfig::ideal(), at_height(1.0), 5, open_sky());
+  for (int k = 0; k < 50; ++k) fresh.step(cmd(nan, nan, nan, nan), 0.02);
+  CHECK(std::abs(fresh.state()[kPz] - 1.0) < 1e-12);
+  for (int i = kVx; i <= kRateR; ++i) CHECK(std::abs(fresh.state()[i]) < 1e-12);
+  CHECK(fresh.nonfinite_commands() == 50);
+  fresh.reset(5, at_height(1.0));
+  CHECK(fresh.nonfinite_commands() == 0);
+}
+
+TEST_CASE("contact agrees with core/arena.h on sweeps through poles, floor, ceiling and walls") {
+  // The simulator reports a contact of the initial state at reset(); at every sweep point that is
+  // the hand-derived kind (tests/core/arena_sweep.h), and the rollouts' float crash indicator
+  // (arena_hit, used by the cost) agrees away from the boundaries.
+  const Arena a = test::sweep_arena();
+  TruthSim sim;
+  REQUIRE(sim.configure(TruthSimConfig::ideal(), kParams, a) == Status::kOk);
+  int seen[4] = {};
+  for (const test::SweepLine& l : test::sweep_lines()) {
+    CAPTURE(l.name);
+    for (double s = l.s_min; s <= l.s_max + 1e-12; s += 0.002) {
+      double margin;
+      const Contact want = test::sweep_expected(l, s, &margin);
+      State x;
+      for (int i = 0; i < 3; ++i) x[kPx + i] = l.p0[i] + s * l.dir[i];
+      sim.reset(1, x);
+      CAPTURE(s);
+      if (margin > 1e-9) {  // exactly at an interval end the answer depends on rounding
+        CHECK(sim.contact() == want);
+        ++seen[static_cast<int>(sim.contact())];
+      }
+      CHECK(sim.contact() == arena_contact<double>(a, x[kPx], x[kPy], x[kPz]));
+      if (margin > 1e-5) {  // float positions round at ~1e-7 m
+        CHECK(arena_hit<float>(a, static_cast<float>(x[kPx]), static_cast<float>(x[kPy]),
+                               static_cast<float>(x[kPz])) == (sim.contact() != Contact::kNone));
+      }
+    }
+  }
+  for (int k = 0; k < 4; ++k) CHECK(seen[k] > 50);
+}
+
 TEST_CASE("config validation and lifecycle") {
   CHECK(TruthSimConfig{}.validate().empty());
   CHECK(TruthSimConfig::ideal().validate().empty());
@@ -457,26 +504,180 @@ TEST_CASE("config validation and lifecycle") {
   CHECK(sim.configure(c, kParams, Arena{}) == Status::kInvalidArgument);
   sim.step(cmd(0, 0, 0, 1.0), 0.02);  // not configured: no effect
   CHECK(sim.time_s() == 0.0);
-  c = TruthSimConfig{};
-  c.motor_lag.tau_up_s = 0.0;
-  CHECK(!c.validate().empty());
-  c = TruthSimConfig{};
-  c.battery_sag.floor = 1.5;
-  CHECK(!c.validate().empty());
-  c = TruthSimConfig{};
-  c.drag.linear_n_s_m[2] = -1.0;
-  CHECK(!c.validate().empty());
-  c = TruthSimConfig{};
-  c.rate_loop.disturbance_time_constant_s = 0.0;
-  CHECK(!c.validate().empty());
-  c = TruthSimConfig{};
-  c.thrust_gain.min_gain = 1.1;
-  CHECK(!c.validate().empty());
+}
+
+// One representative out-of-range value per key (the ranges and their reasons are in
+// TruthSimConfig::validate()); each must be rejected with a message naming the key.
+TEST_CASE("every config value is range-checked, and the message names the key") {
+  struct Bad {
+    const char* key;
+    void (*set)(TruthSimConfig&);
+  };
+  const Bad bad[] = {
+      {"max_substep_s", [](TruthSimConfig& c) { c.max_substep_s = 1e-9; }},
+      {"max_substep_s", [](TruthSimConfig& c) { c.max_substep_s = std::nan(""); }},
+      {"motor_lag.tau_up_s", [](TruthSimConfig& c) { c.motor_lag.tau_up_s = 5.0; }},
+      {"motor_lag.tau_down_s", [](TruthSimConfig& c) { c.motor_lag.tau_down_s = 1e-5; }},
+      {"thrust_gain.sigma", [](TruthSimConfig& c) { c.thrust_gain.sigma = 2.0; }},
+      {"thrust_gain.sigma", [](TruthSimConfig& c) { c.thrust_gain.sigma = -0.1; }},
+      {"thrust_gain.min_gain", [](TruthSimConfig& c) { c.thrust_gain.min_gain = 0.01; }},
+      {"thrust_gain.max_gain", [](TruthSimConfig& c) { c.thrust_gain.max_gain = 50.0; }},
+      {"battery_sag.rate_per_s", [](TruthSimConfig& c) { c.battery_sag.rate_per_s = 0.5; }},
+      {"battery_sag.floor", [](TruthSimConfig& c) { c.battery_sag.floor = 0.1; }},
+      {"battery_sag.shape",
+       [](TruthSimConfig& c) { c.battery_sag.shape = static_cast<SagShape>(7); }},
+      {"drag.linear_n_s_m", [](TruthSimConfig& c) { c.drag.linear_n_s_m[1] = 5.0; }},
+      {"drag.quadratic_n_s2_m2", [](TruthSimConfig& c) { c.drag.quadratic_n_s2_m2[2] = 3.0; }},
+      {"rate_loop.bandwidth_per_s", [](TruthSimConfig& c) { c.rate_loop.bandwidth_per_s = 1e5; }},
+      {"rate_loop.max_rate_rp_rad_s",
+       [](TruthSimConfig& c) { c.rate_loop.max_rate_rp_rad_s = 500.0; }},
+      {"rate_loop.max_rate_yaw_rad_s",
+       [](TruthSimConfig& c) { c.rate_loop.max_rate_yaw_rad_s = 0.001; }},
+      {"rate_loop.max_accel_rp_rad_s2",
+       [](TruthSimConfig& c) { c.rate_loop.max_accel_rp_rad_s2 = 1e7; }},
+      {"rate_loop.max_accel_yaw_rad_s2",
+       [](TruthSimConfig& c) { c.rate_loop.max_accel_yaw_rad_s2 = 0.01; }},
+      {"rate_loop.gyro_noise_rad_s",
+       [](TruthSimConfig& c) { c.rate_loop.gyro_noise_rad_s = 30.0; }},
+      {"rate_loop.gyro_bias_sigma_rad_s",
+       [](TruthSimConfig& c) { c.rate_loop.gyro_bias_sigma_rad_s = 10.0; }},
+      {"rate_loop.disturbance_rad_s",
+       [](TruthSimConfig& c) { c.rate_loop.disturbance_rad_s = 40.0; }},
+      {"rate_loop.disturbance_time_constant_s",
+       [](TruthSimConfig& c) { c.rate_loop.disturbance_time_constant_s = 1e-6; }},
+      {"thrust_limit.max_thrust_n", [](TruthSimConfig& c) { c.thrust_limit.max_thrust_n = 100.0; }},
+      {"thrust_limit.max_thrust_n", [](TruthSimConfig& c) { c.thrust_limit.max_thrust_n = 0.01; }},
+      {"wind.mean_force_n", [](TruthSimConfig& c) { c.wind.mean_force_n[0] = 3.0; }},
+      {"wind.gust_sigma_n", [](TruthSimConfig& c) { c.wind.gust_sigma_n = 2.0; }},
+      {"wind.gust_time_constant_s", [](TruthSimConfig& c) { c.wind.gust_time_constant_s = 1e-6; }},
+      {"mass.mass_kg", [](TruthSimConfig& c) { c.mass.mass_kg = 2.0; }},
+      {"mass.mass_kg", [](TruthSimConfig& c) { c.mass.mass_kg = 0.001; }},
+  };
+  for (const Bad& b : bad) {
+    const std::string key = b.key;
+    CAPTURE(key);
+    for (const TruthSimConfig& base : {TruthSimConfig{}, TruthSimConfig::ideal()}) {
+      TruthSimConfig c = base;
+      b.set(c);
+      const std::string why = c.validate();
+      CAPTURE(why);
+      CHECK(why.find(b.key) != std::string::npos);
+      TruthSim sim;
+      CHECK(sim.configure(c, kParams, Arena{}) == Status::kInvalidArgument);
+    }
+  }
+}
+
+TEST_CASE("range edges are accepted") {
+  TruthSimConfig c;
+  c.max_substep_s = 0.002;
+  c.motor_lag.tau_up_s = 0.002;
+  c.motor_lag.tau_down_s = 0.2;
+  c.thrust_gain.sigma = 0.3;
+  c.battery_sag.rate_per_s = 0.05;
+  c.battery_sag.floor = 0.5;
+  c.drag.linear_n_s_m[0] = 0.1;
+  c.drag.quadratic_n_s2_m2[0] = 0.05;
+  c.rate_loop.bandwidth_per_s = 200.0;
+  c.rate_loop.max_rate_rp_rad_s = 20.0;
+  c.rate_loop.max_accel_rp_rad_s2 = 4000.0;
+  c.rate_loop.gyro_noise_rad_s = 1.0;
+  c.rate_loop.disturbance_time_constant_s = 10.0;
+  c.thrust_limit.max_thrust_n = 2.0;
+  c.wind.mean_force_n[2] = -0.2;
+  c.wind.gust_sigma_n = 0.1;
+  c.mass.mass_kg = 0.058;
+  CHECK(c.validate() == "");
+}
+
+// The sim-config loader applies `ideal: true` and then the file's values; each value must act on
+// its own, with no separate switch to forget (issue 8: such keys were silently ignored).
+TEST_CASE("a value set on top of ideal() takes effect") {
+  const TruthSimConfig ideal = TruthSimConfig::ideal();
+  auto one_step = [](const TruthSimConfig& c, const Control& u, double dt, std::uint64_t seed = 7,
+                     const State& x0 = at_height(1.0)) {
+    TruthSim sim = make(c, x0, seed, open_sky());
+    sim.step(u, dt);
+    return sim;
+  };
+  SUBCASE("thrust_gain.sigma") {
+    TruthSimConfig c = ideal;
+    c.thrust_gain.sigma = 0.1;
+    CHECK(make(c, at_height(1.0), 7).thrust_gain_draw() != 1.0);
+  }
+  SUBCASE("battery_sag.rate_per_s") {
+    TruthSimConfig c = ideal;
+    c.battery_sag.rate_per_s = 0.01;
+    CHECK(one_step(c, cmd(0, 0, 0, kHover), 1.0).thrust_gain() == rel(0.99, 1e-12));
+  }
+  SUBCASE("motor_lag") {
+    TruthSimConfig c = ideal;
+    c.motor_lag.tau_up_s = 0.0125;
+    c.motor_lag.tau_down_s = 0.025;
+    // 1 ms into a 0.1 N step: 1 - exp(-1 / 12.5) = 7.7 % of it.
+    CHECK(one_step(c, cmd(0, 0, 0, kHover + 0.1), 0.001).actual_thrust_n() < kHover + 0.01);
+  }
+  SUBCASE("drag") {
+    TruthSimConfig c = ideal;
+    c.drag.linear_n_s_m[0] = 0.01;
+    State x0 = at_height(1.0);
+    x0[kVx] = 1.0;
+    CHECK(one_step(c, cmd(0, 0, 0, kHover), 0.1, 7, x0).state()[kVx] < 1.0 - 0.01);
+  }
+  SUBCASE("rate_loop.bandwidth_per_s") {
+    TruthSimConfig c = ideal;
+    c.rate_loop.bandwidth_per_s = 15.0;
+    // p(10 ms) = 1 - exp(-k 0.01): 0.139 at 15 /s, 0.221 at the model's 25 /s.
+    CHECK(one_step(c, cmd(1, 0, 0, kHover), 0.01).state()[kRateP] ==
+          rel(1.0 - std::exp(-0.15), 1e-6));
+  }
+  SUBCASE("rate_loop.max_rate_rp_rad_s and max_rate_yaw_rad_s") {
+    TruthSimConfig c = ideal;
+    c.rate_loop.max_rate_rp_rad_s = 2.0;
+    c.rate_loop.max_rate_yaw_rad_s = 1.0;
+    const TruthSim sim = one_step(c, cmd(10, 0, -10, kHover), 1.0);
+    CHECK(sim.state()[kRateP] == rel(2.0, 1e-6));
+    CHECK(sim.state()[kRateR] == rel(-1.0, 1e-6));
+  }
+  SUBCASE("rate_loop.max_accel_rp_rad_s2") {
+    TruthSimConfig c = ideal;
+    c.rate_loop.max_accel_rp_rad_s2 = 100.0;
+    CHECK(one_step(c, cmd(20, 0, 0, kHover), 0.01).state()[kRateP] == rel(1.0, 1e-9));
+  }
+  SUBCASE("rate_loop.gyro_noise_rad_s, gyro_bias_sigma_rad_s, disturbance_rad_s") {
+    TruthSimConfig c = ideal;
+    c.rate_loop.gyro_noise_rad_s = 0.05;
+    CHECK(one_step(c, cmd(0, 0, 0, kHover), 0.1).state()[kRateP] != 0.0);
+    c = ideal;
+    c.rate_loop.gyro_bias_sigma_rad_s = 0.02;
+    CHECK(make(c, at_height(1.0), 7).gyro_bias_rad_s()[0] != 0.0);
+    c = ideal;
+    c.rate_loop.disturbance_rad_s = 0.25;
+    CHECK(make(c, at_height(1.0), 7).rate_disturbance_rad_s()[0] != 0.0);
+  }
+  SUBCASE("thrust_limit.max_thrust_n") {
+    TruthSimConfig c = ideal;
+    c.thrust_limit.max_thrust_n = 0.4;
+    CHECK(one_step(c, cmd(0, 0, 0, 1.0), 0.1).state()[kVz] / 0.1 == rel(0.4 / kM - kG, 1e-9));
+  }
+  SUBCASE("wind.mean_force_n and gust_sigma_n") {
+    TruthSimConfig c = ideal;
+    c.wind.mean_force_n[0] = 0.01;
+    CHECK(one_step(c, cmd(0, 0, 0, kHover), 0.1).state()[kVx] / 0.1 == rel(0.01 / kM, 1e-9));
+    c = ideal;
+    c.wind.gust_sigma_n = 0.005;
+    CHECK(one_step(c, cmd(0, 0, 0, kHover), 0.1).wind_force_n()[1] != 0.0);
+  }
+  SUBCASE("mass.mass_kg") {
+    TruthSimConfig c = ideal;
+    c.mass.mass_kg = 0.032;
+    CHECK(make(c, at_height(1.0)).true_mass_kg() == 0.032);
+  }
 }
 
 TEST_CASE("step() does not allocate") {
   TruthSimConfig c;
-  c.wind.enabled = true;
+  c.wind.gust_sigma_n = 0.005;
   TruthSim sim = make(c, at_height(1.0));
   void* probe = ::operator new(16);  // the counter works
   ::operator delete(probe);
