@@ -57,6 +57,9 @@ float float_in(const std::string& path, const YAML::Node& n, const std::string& 
 // Any number a float holds; the cores' validate() applies the physical ranges.
 constexpr double kFloatMax = 3.0e38;
 
+// `wind: true` without a gust std: 5 mN gusts, the truth simulator's former default.
+constexpr double kDefaultGustSigmaN = 0.005;
+
 void check_keys(const std::string& path, const YAML::Node& n, const std::set<std::string>& allowed,
                 const std::string& where) {
   if (!n.IsMap())
@@ -186,63 +189,45 @@ void read_optimizer_config(const std::string& path, const YAML::Node& root, Opti
   if (std::string e = cfg->validate(); !e.empty()) fail(path, e);
 }
 
-// The truth section. Every key that sets a value of an effect also switches that effect on, so
-// that under `ideal: true` (every effect off) a value given is never silently ignored.
+// The truth section. TruthSimConfig has no enable switches: a value acts on its own (neutral values
+// switch an effect off, which is what `ideal: true` sets), so a value given here always takes
+// effect. A key that would still have no effect is rejected.
 void read_truth(const std::string& path, const YAML::Node& t, TruthSimConfig* truth) {
   check_keys(path, t,
-             {"thrust_gain_sigma", "battery_sag_per_s", "motor_lag", "drag", "rate_bandwidth_per_s",
-              "gyro_noise_rad_s", "wind", "wind_gust_sigma_n", "rate_disturbance_rad_s",
-              "rate_disturbance_time_constant_s", "max_rate_rp_rad_s", "max_rate_yaw_rad_s",
-              "true_mass_kg"},
+             {"thrust_gain_sigma", "battery_sag_per_s", "motor_lag", "drag",
+              "rate_bandwidth_per_s", "gyro_noise_rad_s", "wind", "wind_gust_sigma_n",
+              "rate_disturbance_rad_s", "rate_disturbance_time_constant_s", "max_rate_rp_rad_s",
+              "max_rate_yaw_rad_s", "true_mass_kg"},
              "truth");
-  auto num = [&](const char* k) { return get<double>(path, t[k], k); };
+  auto num = [&](const char* k, double* v) {
+    if (t[k]) *v = get<double>(path, t[k], k);
+  };
   auto flag = [&](const char* k) { return get<bool>(path, t[k], k); };
   TruthRateLoop& rl = truth->rate_loop;
-  if (t["thrust_gain_sigma"]) {
-    truth->thrust_gain.sigma = num("thrust_gain_sigma");
-    truth->thrust_gain.enabled = true;
+  num("thrust_gain_sigma", &truth->thrust_gain.sigma);
+  num("battery_sag_per_s", &truth->battery_sag.rate_per_s);
+  num("rate_bandwidth_per_s", &rl.bandwidth_per_s);
+  num("gyro_noise_rad_s", &rl.gyro_noise_rad_s);
+  num("rate_disturbance_rad_s", &rl.disturbance_rad_s);
+  num("rate_disturbance_time_constant_s", &rl.disturbance_time_constant_s);
+  num("max_rate_rp_rad_s", &rl.max_rate_rp_rad_s);
+  num("max_rate_yaw_rad_s", &rl.max_rate_yaw_rad_s);
+  num("true_mass_kg", &truth->mass.mass_kg);
+  // Switch keys set an effect's values: on, those of the realistic vehicle (TruthSimConfig{});
+  // off, the neutral ones.
+  if (t["motor_lag"]) truth->motor_lag = flag("motor_lag") ? TruthMotorLag{} : TruthMotorLag{0, 0};
+  if (t["drag"]) truth->drag = flag("drag") ? TruthDrag{} : TruthDrag{{0, 0, 0}, {0, 0, 0}};
+  if (t["wind"]) {
+    truth->wind = TruthWind{};  // no wind
+    if (flag("wind")) truth->wind.gust_sigma_n = kDefaultGustSigmaN;
   }
-  if (t["battery_sag_per_s"]) {
-    truth->battery_sag.rate_per_s = num("battery_sag_per_s");
-    truth->battery_sag.enabled = true;
-  }
-  if (t["motor_lag"]) truth->motor_lag.enabled = flag("motor_lag");
-  if (t["drag"]) truth->drag.enabled = flag("drag");
-  if (t["rate_bandwidth_per_s"]) {
-    rl.bandwidth_per_s = num("rate_bandwidth_per_s");
-    rl.bandwidth_enabled = true;
-  }
-  if (t["gyro_noise_rad_s"]) {
-    rl.gyro_noise_rad_s = num("gyro_noise_rad_s");
-    rl.gyro_noise_enabled = true;
-  }
-  if (t["rate_disturbance_rad_s"]) {
-    rl.disturbance_rad_s = num("rate_disturbance_rad_s");
-    rl.disturbance_enabled = rl.disturbance_rad_s > 0.0;
-  }
-  if (t["rate_disturbance_time_constant_s"]) {
-    rl.disturbance_time_constant_s = num("rate_disturbance_time_constant_s");
-    rl.disturbance_enabled = true;
-  }
-  if (t["max_rate_rp_rad_s"]) {
-    rl.max_rate_rp_rad_s = num("max_rate_rp_rad_s");
-    rl.saturation_enabled = true;
-  }
-  if (t["max_rate_yaw_rad_s"]) {
-    rl.max_rate_yaw_rad_s = num("max_rate_yaw_rad_s");
-    rl.saturation_enabled = true;
-  }
-  if (t["true_mass_kg"]) {
-    truth->mass.mass_kg = num("true_mass_kg");
-    truth->mass.enabled = true;
-  }
-  if (t["wind"]) truth->wind.enabled = flag("wind");
   if (t["wind_gust_sigma_n"]) {
-    if (t["wind"] && !truth->wind.enabled)
+    if (t["wind"] && !flag("wind"))
       fail(path, "truth.wind_gust_sigma_n is set but truth.wind is false");
-    truth->wind.gust_sigma_n = num("wind_gust_sigma_n");
-    truth->wind.enabled = true;
+    num("wind_gust_sigma_n", &truth->wind.gust_sigma_n);
   }
+  if (t["rate_disturbance_time_constant_s"] && !(rl.disturbance_rad_s > 0.0))
+    fail(path, "truth.rate_disturbance_time_constant_s is set but rate_disturbance_rad_s is 0");
 }
 
 void read_sim_config(const std::string& path, const YAML::Node& root, TruthSimConfig* truth,

@@ -86,7 +86,7 @@ TEST_CASE("controller and simulator files are validated") {
   MocapSimConfig m;
   MocapEstimatorConfig e;
   load_sim_config(write_tmp("s.yaml", "ideal: true\nmocap: {latency_ms: 12}\n"), &t, &m, &e);
-  CHECK_FALSE(t.drag.enabled);
+  CHECK(t.drag.linear_n_s_m[0] == 0.0);
   CHECK(m.latency_ms == doctest::Approx(12.0));
   CHECK_THROWS_AS(load_sim_config(write_tmp("s2.yaml", "mocap: {rate_hz: -1}\n"), &t, &m, &e),
                   ConfigError);
@@ -260,17 +260,17 @@ estimator: {compensate_latency: false, stale_timeout_ms: 70}
                   &t, &m, &e);
   CHECK(t.thrust_gain.sigma == 0.03);
   CHECK(t.battery_sag.rate_per_s == 0.001);
-  CHECK_FALSE(t.motor_lag.enabled);
-  CHECK_FALSE(t.drag.enabled);
+  CHECK(t.motor_lag.tau_up_s == 0.0);
+  CHECK(t.motor_lag.tau_down_s == 0.0);
+  CHECK(t.drag.linear_n_s_m[2] == 0.0);
+  CHECK(t.drag.quadratic_n_s2_m2[0] == 0.0);
   CHECK(t.rate_loop.bandwidth_per_s == 12.0);
   CHECK(t.rate_loop.gyro_noise_rad_s == 0.04);
-  CHECK(t.wind.enabled);
   CHECK(t.wind.gust_sigma_n == 0.007);
   CHECK(t.rate_loop.disturbance_rad_s == 0.2);
   CHECK(t.rate_loop.disturbance_time_constant_s == 0.4);
   CHECK(t.rate_loop.max_rate_rp_rad_s == 4.5);
   CHECK(t.rate_loop.max_rate_yaw_rad_s == 2.2);
-  CHECK(t.mass.enabled);
   CHECK(t.mass.mass_kg == 0.031);
   CHECK(m.rate_hz == 120.0);
   CHECK(m.position_noise_m == 0.0015);
@@ -282,7 +282,7 @@ estimator: {compensate_latency: false, stale_timeout_ms: 70}
   CHECK(e.stale_timeout_ms == 70.0);
 }
 
-TEST_CASE("under ideal: true, a key that sets an effect's value switches that effect on") {
+TEST_CASE("under ideal: true, a key that sets an effect's value makes the effect act") {
   auto ideal_with = [](const std::string& key_value) {
     TruthSimConfig t;
     MocapSimConfig m;
@@ -291,23 +291,29 @@ TEST_CASE("under ideal: true, a key that sets an effect's value switches that ef
                     &m, &e);
     return t;
   };
-  CHECK(ideal_with("thrust_gain_sigma: 0.05").thrust_gain.enabled);
-  CHECK(ideal_with("battery_sag_per_s: 0.002").battery_sag.enabled);
-  CHECK(ideal_with("rate_bandwidth_per_s: 15").rate_loop.bandwidth_enabled);
-  CHECK(ideal_with("gyro_noise_rad_s: 0.05").rate_loop.gyro_noise_enabled);
-  CHECK(ideal_with("max_rate_rp_rad_s: 4").rate_loop.saturation_enabled);
-  CHECK(ideal_with("max_rate_yaw_rad_s: 2").rate_loop.saturation_enabled);
-  CHECK(ideal_with("rate_disturbance_time_constant_s: 0.3").rate_loop.disturbance_enabled);
-  CHECK(ideal_with("wind_gust_sigma_n: 0.01").wind.enabled);
-  CHECK(ideal_with("true_mass_kg: 0.03").mass.enabled);
-  // The rest of the ideal vehicle stays off.
+  const TruthSimConfig ideal = TruthSimConfig::ideal();
+  CHECK(ideal.thrust_gain.sigma == 0.0);
+  CHECK(ideal_with("thrust_gain_sigma: 0.05").thrust_gain.sigma == 0.05);
+  CHECK(ideal_with("battery_sag_per_s: 0.002").battery_sag.rate_per_s == 0.002);
+  CHECK(ideal_with("rate_bandwidth_per_s: 15").rate_loop.bandwidth_per_s == 15.0);
+  CHECK(ideal_with("gyro_noise_rad_s: 0.05").rate_loop.gyro_noise_rad_s == 0.05);
+  CHECK(ideal_with("max_rate_rp_rad_s: 4").rate_loop.max_rate_rp_rad_s == 4.0);
+  CHECK(ideal_with("max_rate_yaw_rad_s: 2").rate_loop.max_rate_yaw_rad_s == 2.0);
+  CHECK(ideal_with("wind_gust_sigma_n: 0.01").wind.gust_sigma_n == 0.01);
+  CHECK(ideal_with("wind: true").wind.gust_sigma_n == 0.005);
+  CHECK(ideal_with("true_mass_kg: 0.03").mass.mass_kg == 0.03);
+  CHECK(ideal_with("motor_lag: true").motor_lag.tau_up_s == TruthMotorLag{}.tau_up_s);
+  CHECK(ideal_with("drag: true").drag.linear_n_s_m[0] == TruthDrag{}.linear_n_s_m[0]);
+  // The rest of the ideal vehicle stays neutral.
   const TruthSimConfig t = ideal_with("thrust_gain_sigma: 0.05");
-  CHECK_FALSE(t.battery_sag.enabled);
-  CHECK_FALSE(t.drag.enabled);
-  CHECK_FALSE(t.rate_loop.gyro_noise_enabled);
-  // A value for an effect switched off in the same section is a contradiction.
+  CHECK(t.battery_sag.rate_per_s == 0.0);
+  CHECK(t.drag.linear_n_s_m[0] == 0.0);
+  CHECK(t.rate_loop.gyro_noise_rad_s == 0.0);
+  // Keys that would still have no effect are rejected.
   CHECK(sim_error("truth: {wind: false, wind_gust_sigma_n: 0.01}\n").find("wind is false") !=
         std::string::npos);
+  CHECK(sim_error("ideal: true\ntruth: {rate_disturbance_time_constant_s: 0.3}\n")
+            .find("rate_disturbance_rad_s is 0") != std::string::npos);
 }
 
 }  // namespace
