@@ -7,7 +7,7 @@
 #include "sim/excitation_flight.h"
 #include "sim/mocap_sim.h"
 #include "sim/truth_sim.h"
-#include "tests/sim/alloc_counter.h"
+#include "tests/common/alloc_counter.h"
 
 namespace pi2rh {
 namespace {

@@ -1,3 +1,3 @@
-pi2rh_test(NAME sim_truth_test SOURCES truth_sim_test.cc alloc_counter.cc LIBS pi2rh_sim)
+pi2rh_test(NAME sim_truth_test SOURCES truth_sim_test.cc LIBS pi2rh_sim pi2rh_test_alloc_counter)
 pi2rh_test(NAME sim_mocap_test SOURCES mocap_sim_test.cc LIBS pi2rh_sim)
 pi2rh_test(NAME sim_propagation_error_test SOURCES propagation_error_test.cc LIBS pi2rh_sim)

@@ -7,7 +7,7 @@
 #include <doctest/doctest.h>
 
 #include "models/analytic_model.h"
-#include "tests/sim/alloc_counter.h"
+#include "tests/common/alloc_counter.h"
 
 namespace pi2rh {
 namespace {
