@@ -25,7 +25,11 @@ struct CostParams {
   float w_obstacle = 100.0f;         // peak of each obstacle's Gaussian bump
   float obstacle_sharpness = 10.0f;  // per m^2, exp(-k (dx^2 + dy^2))
   float w_crash = 10.0f;             // per step once crashed
-  // PI^2 control cost lambda * u^T Sigma^-1 eps, scaled by this factor; the paper drops it (0).
+  // Factor of PI^2's control-cost term, taken on the nominal control's deviation from hover:
+  // per rollout step, scale * lambda * sum_c (u_c - u_hover,c) eps_c / sigma_c^2 with
+  // u_hover = (0, 0, 0 rad/s, hover thrust N) and sigma the exploration noise std (channels with
+  // sigma 0 add nothing); zero at a hover nominal for any eps (control/sampling_optimizer.h).
+  // The paper drops the term (0).
   float control_cost_scale = 0.0f;
 };
 static_assert(std::is_trivially_copyable_v<CostParams>);

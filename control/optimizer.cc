@@ -1,45 +1,88 @@
 #include "control/optimizer.h"
 
+#include <cfloat>
 #include <cmath>
 #include <sstream>
 
 #include "core/fast_math.h"
 
 namespace pi2rh {
+namespace {
 
-std::string OptimizerConfig::validate() const {
+// The ranges validate() enforces, each with the reason it is the physical one.
+//
+// dt_s: rollouts integrate the rate loop r' = 25 (r_des - r) (the paper, QuadParams::
+// rate_gain_per_s) by explicit Euler, whose per-step factor 1 - 25 dt is stable only for
+// dt < 2/25 = 0.08 s; at most 0.05 s keeps it >= -0.25 (an error shrinks 4x a step instead of
+// ringing near the stability edge). At least 1 ms: the longest horizon (kMaxHorizon = 128 steps)
+// must span more than the rate loop's few time constants (1/25 s each) to plan anything.
+constexpr float kMinDtS = 1e-3f, kMaxDtS = 0.05f;
+// lambda, in units of the summed cost S: at least 1e-6, so 1/lambda <= 1e6 and
+// (S_k - S_min)/lambda stays finite for any cost spread below FLT_MAX/1e6; smaller values weight
+// by float rounding of S (ulp ~6e-8 S) and, below ~2.9e-39, make 1/lambda inf and every weight
+// NaN. At most 1e6: above it exp(-dS/lambda) rounds to 1 for every cost spread dS < 0.06, and the
+// update degenerates into an unweighted average of the noise.
+constexpr float kMinLambda = 1e-6f, kMaxLambda = 1e6f;
+// rollouts: 1e6 x 50 steps x 4 channels of float perturbations is 800 MB, the most a ground
+// station holds. iterations: 100 iterations of the smallest problem already exceed a 20 ms
+// control period. threads: far above any ground station's core count.
+constexpr int kMaxRollouts = 1'000'000, kMaxIterations = 100, kMaxThreads = 256;
+
+}  // namespace
+
+std::string OptimizerConfig::validate() const { return validate(QuadParams{}); }
+
+std::string OptimizerConfig::validate(const QuadParams& vehicle) const {
   std::ostringstream e;
-  if (rollouts < 1 || rollouts > 1'000'000)
-    e << "rollouts must be in [1, 1000000] (got " << rollouts << "); ";
+  if (rollouts < 1 || rollouts > kMaxRollouts)
+    e << "rollouts must be in [1, " << kMaxRollouts << "] (got " << rollouts << "); ";
+  // Plan holds at most kMaxHorizon controls (core/types.h).
   if (horizon < 1 || horizon > kMaxHorizon)
     e << "horizon must be in [1, " << kMaxHorizon << "] (got " << horizon << "); ";
-  if (!(dt_s > 0.f && dt_s <= 1.f)) e << "dt_s must be in (0, 1] (got " << dt_s << "); ";
-  if (iterations < 1 || iterations > 100)
-    e << "iterations must be in [1, 100] (got " << iterations << "); ";
-  if (!(lambda > 0.f) || !std::isfinite(lambda)) e << "lambda must be > 0 (got " << lambda << "); ";
+  if (!(dt_s >= kMinDtS && dt_s <= kMaxDtS))
+    e << "dt_s must be in [" << kMinDtS << ", " << kMaxDtS
+      << "] s (explicit Euler of the 25/s rate loop diverges above 0.08 s) (got " << dt_s << "); ";
+  if (iterations < 1 || iterations > kMaxIterations)
+    e << "iterations must be in [1, " << kMaxIterations << "] (got " << iterations << "); ";
+  if (!(lambda >= kMinLambda && lambda <= kMaxLambda))
+    e << "lambda must be in [" << kMinLambda << ", " << kMaxLambda << "] (got " << lambda << "); ";
+  // Noise std: at most the channel's command range. At the limit a third of the draws from a
+  // centred nominal already land on the clamp (P(|g| > 1) = 0.32); beyond it the clamped noise
+  // turns bang-bang and explores no more.
+  const float limit[kControlDim] = {vehicle.max_rate_rp_rad_s, vehicle.max_rate_rp_rad_s,
+                                    vehicle.max_rate_yaw_rad_s, vehicle.max_thrust_n()};
+  static const char* const kUnit[kControlDim] = {"rad/s", "rad/s", "rad/s", "N"};
   for (int c = 0; c < kControlDim; ++c) {
-    if (!(noise_std[c] >= 0.f) || !std::isfinite(noise_std[c]))
-      e << "noise_std[" << c << "] must be >= 0; ";
+    if (!(noise_std[c] >= 0.f && noise_std[c] <= limit[c]))
+      e << "noise_std[" << c << "] must be in [0, " << limit[c] << "] " << kUnit[c]
+        << ", the command range (got " << noise_std[c] << "); ";
   }
   if (noise_hold_steps < 1 || noise_hold_steps > horizon)
     e << "noise_hold_steps must be in [1, horizon] (got " << noise_hold_steps << "); ";
-  if (threads < 1 || threads > 256) e << "threads must be in [1, 256] (got " << threads << "); ";
+  if (threads < 1 || threads > kMaxThreads)
+    e << "threads must be in [1, " << kMaxThreads << "] (got " << threads << "); ";
   std::string s = e.str();
   if (!s.empty()) s.resize(s.size() - 2);
   return s;
 }
 
 float compute_weights(const float* costs, int n, float lambda, float* weights) noexcept {
-  float s_min = costs[0];
-  for (int k = 1; k < n; ++k) s_min = costs[k] < s_min ? costs[k] : s_min;
+  float s_min = INFINITY;
+  for (int k = 0; k < n; ++k)
+    s_min = std::isfinite(costs[k]) && costs[k] < s_min ? costs[k] : s_min;
   const float inv_lambda = 1.0f / lambda;
+  if (!std::isfinite(s_min) || !(lambda > 0.f) || !std::isfinite(inv_lambda)) {
+    for (int k = 0; k < n; ++k) weights[k] = 0.f;
+    return 0.f;
+  }
   double sum = 0.0;
   for (int k = 0; k < n; ++k) {
-    const float w = fast_exp(-(costs[k] - s_min) * inv_lambda);
+    // Finite costs give a finite argument <= 0 (inv_lambda finite): fast_exp saturates, never NaN.
+    const float w = std::isfinite(costs[k]) ? fast_exp(-(costs[k] - s_min) * inv_lambda) : 0.f;
     weights[k] = w;
     sum += w;
   }
-  // The best rollout has w = 1, so sum >= 1 whenever costs are finite.
+  // The best rollout has w = 1, so sum >= 1 here.
   const float inv_sum = static_cast<float>(1.0 / sum);
   double sum_sq = 0.0;
   for (int k = 0; k < n; ++k) {

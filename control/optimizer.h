@@ -10,6 +10,7 @@
 #include "control/task.h"
 #include "core/status.h"
 #include "core/types.h"
+#include "models/quad_params.h"
 
 namespace pi2rh {
 
@@ -26,15 +27,20 @@ struct OptimizerConfig {
   int noise_hold_steps = 5;
   int threads = 2;  // CPU worker threads, caller included
   std::uint64_t seed = 1;
+  // Empty when every value lies in its physical range (the ranges and their reasons are in
+  // optimizer.cc), else one message naming each bad key and its range. The noise bounds are the
+  // vehicle's command limits: the Crazyflie 2.1 defaults (models/quad_params.h) unless given.
   std::string validate() const;
+  std::string validate(const QuadParams& vehicle) const;
 };
 
 struct OptimizerStats {
-  std::uint64_t plans = 0;
-  float min_cost = 0.f;  // best rollout's S in the last iteration
-  float mean_cost = 0.f;
-  float effective_samples = 0.f;  // 1 / sum w^2 in the last iteration
-  int shift_steps = 0;            // warm-start shift applied at the last plan()
+  std::uint64_t plans = 0;         // successful plan() calls
+  std::uint64_t failed_plans = 0;  // plan() calls that returned kNonFinite after sampling
+  float min_cost = 0.f;            // best finite S in the last iteration (inf if none)
+  float mean_cost = 0.f;           // mean of the finite S (NaN if none)
+  float effective_samples = 0.f;   // 1 / sum w^2 in the last iteration
+  int shift_steps = 0;             // warm-start shift applied at the last plan()
 };
 
 class Optimizer {
@@ -44,6 +50,9 @@ class Optimizer {
   virtual void reset() noexcept = 0;
   // Plan from state (measured_ns = the instant it describes). out->value.t0_ns = measured_ns,
   // out->measured_ns = measured_ns; produced_ns is left for the caller (cores have no clock).
+  // kOk only for a finite plan; on any other status *out is left untouched. kNonFinite: a
+  // non-finite state (the warm start is kept), or no rollout with a finite cost or a non-finite
+  // plan (the warm start is reset to hover, so no NaN survives into the next call).
   [[nodiscard]] virtual Status plan(const Stamped<State>& state, const Goal& goal,
                                     Stamped<Plan>* out) noexcept = 0;
   virtual const OptimizerStats& stats() const noexcept = 0;
@@ -51,7 +60,10 @@ class Optimizer {
 };
 
 // Importance weights of PI^2: w_k = exp(-(S_k - S_min) / lambda), normalized to sum 1 (sum in
-// double). Returns 1 / sum w^2 (effective sample count). Pure; used by every backend's host side.
+// double), S_min the least finite cost. A non-finite S_k (NaN or inf) gets weight exactly 0.
+// Returns 1 / sum w^2 (the effective sample count, >= 1), or 0 with every weight 0 when no cost
+// is finite or lambda is not a positive float whose reciprocal is finite: the caller must not
+// apply an update then. Pure; used by every backend's host side.
 float compute_weights(const float* costs, int n, float lambda, float* weights) noexcept;
 
 }  // namespace pi2rh

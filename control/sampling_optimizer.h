@@ -5,18 +5,36 @@
 // Per iteration: K rollouts of T steps from the current state; rollout k applies
 // u_t + eps_t,k with eps ~ N(0, diag(noise_std^2)) (rollout 0 is noise-free), clamped to the
 // vehicle's limits inside the rollout, and the clamped perturbation is what gets averaged. S_k is
-// the summed running cost (terminal cost 0); weights exp(-(S_k - S_min)/lambda), normalized; the
-// update is u_t += sum_k w_k eps_t,k. Between plan() calls the plan is shifted by the number of
-// steps that actually elapsed (from the state stamps) and the tail is filled with hover.
+// the summed running cost (terminal cost 0) plus, when the cost's control_cost_scale is not 0,
+// PI^2's control-cost term on the nominal's deviation from hover,
+//   lambda * scale * sum_t sum_c (u_t,c - u_hover,c) eps_t,k,c / sigma_c^2,
+// with u_hover = (0, 0, 0 rad/s, hover thrust) (channels with sigma 0 contribute nothing): at a
+// hover nominal the term is 0 for every eps, so it pulls toward hover rather than biasing thrust
+// toward 0 as u^T Sigma^-1 eps on the absolute thrust would. Weights
+// exp(-(S_k - S_min)/lambda), normalized (a NaN/inf S_k weighs 0); the update is
+// u_t += sum_k w_k eps_t,k. Between plan() calls the plan is shifted by the number of steps that
+// actually elapsed (from the state stamps) and the tail is filled with hover.
+//
+// Noise (the contract a second backend and the tests reproduce): the n-th iteration since
+// construction uses stream = noise_stream(seed, n) (control/noise.h); rollout k at step t takes
+// i = k T + floor(t / noise_hold_steps) and draws (g0, g1) = gaussian_pair(stream, 2 i),
+// (g2, g3) = gaussian_pair(stream, 2 i + 1), so eps_t,k,c = clamp(u_t + sigma g) - u_t.
+//
+// Determinism: a plan is a pure function of (config, model, cost, state, goal, warm start,
+// iterations run so far), bit-identical for any thread count within one binary (other compiler
+// flags, e.g. -march=native against a portable build, may round differently). Rollouts are
+// simulated in tiles of 32; the update sums w_k eps_t,k within each tile in a fixed lane order,
+// then over tiles in tile order, so no sum depends on which worker ran which tiles (the weights,
+// S_min and the cost statistics are serial).
 //
 // Data layout: structure of arrays, float32, rollouts contiguous, so every per-step loop over
 // rollouts vectorizes; rollouts are split across a persistent WorkerPool. All buffers are sized
 // in configure(); plan() never allocates.
 //
 // The cost contract: a trivially copyable type C with
-//   void set_goal(const Goal&);  PI2RH_HD float running(const float* x, const float* u, int*
-//   crashed) const; PI2RH_HD float control_cost_scale() const;   // PI^2 control cost lambda*u^T
-//   Sigma^-1 eps, scaled
+//   void set_goal(const Goal&);
+//   PI2RH_HD float running(const float* x, const float* u, int* crashed) const;
+//   PI2RH_HD float control_cost_scale() const;  // the factor of the control-cost term above
 #pragma once
 
 #include <algorithm>
@@ -38,7 +56,7 @@ class SamplingOptimizer final : public Optimizer {
  public:
   // Allocates everything; returns a non-empty error message on a bad config.
   std::string configure(const OptimizerConfig& cfg, const Model& model, const Cost& cost) {
-    if (std::string e = cfg.validate(); !e.empty()) return e;
+    if (std::string e = cfg.validate(model.params()); !e.empty()) return e;
     cfg_ = cfg;
     model_ = model;
     cost_ = cost;
@@ -46,13 +64,11 @@ class SamplingOptimizer final : public Optimizer {
     const size_t t = static_cast<size_t>(cfg.horizon);
     // Rollout count padded to whole tiles; padding lanes are simulated but never weighted.
     stride_ = (k + kTile - 1) / kTile * kTile;
-    x_.assign(kStateDim * stride_, 0.f);
     eps_.assign(t * kControlDim * stride_, 0.f);
     cost_sum_.assign(stride_, 0.f);
     weights_.assign(stride_, 0.f);
-    crashed_.assign(stride_, 0);
     pool_.configure(std::min(cfg.threads, static_cast<int>(stride_ / kTile)));
-    partial_.assign(static_cast<size_t>(pool_.size()) * t * kControlDim, 0.f);
+    partial_.assign(stride_ / kTile * t * kControlDim, 0.f);
     configured_ = true;
     reset();
     return {};
@@ -77,7 +93,16 @@ class SamplingOptimizer final : public Optimizer {
     shift_warm_start(state.measured_ns, dt_ns);
     for (int i = 0; i < kStateDim; ++i) x0_[i] = static_cast<float>(state.value[i]);
     cost_.set_goal(goal);
-    for (int it = 0; it < cfg_.iterations; ++it) iterate();
+    bool ok = true;
+    for (int it = 0; it < cfg_.iterations && ok; ++it) ok = iterate();
+    for (int t = 0; t < cfg_.horizon && ok; ++t) {
+      for (int c = 0; c < kControlDim; ++c) ok &= std::isfinite(nominal_[t][c]);
+    }
+    if (!ok) {  // never hand out, nor warm-start from, a plan that is not finite
+      reset();
+      ++stats_.failed_plans;
+      return Status::kNonFinite;
+    }
     out->value.t0_ns = state.measured_ns;
     out->value.dt_ns = dt_ns;
     out->value.steps = cfg_.horizon;
@@ -97,6 +122,20 @@ class SamplingOptimizer final : public Optimizer {
   const float* costs() const noexcept { return cost_sum_.data(); }
   const Control& nominal(int t) const noexcept { return nominal_[t]; }
   void set_nominal(int t, const Control& u) noexcept { nominal_[t] = u; }
+  // Rollouts simulated per iteration: K rounded up to whole tiles (lanes >= K are padding).
+  int padded_rollouts() const noexcept { return static_cast<int>(stride_); }
+  // The clamped perturbation eps_t,k of channel c in the last iteration.
+  float perturbation(int t, int c, int k) const noexcept {
+    return eps_[(static_cast<size_t>(t) * kControlDim + static_cast<size_t>(c)) * stride_ +
+                static_cast<size_t>(k)];
+  }
+  // Whether rollouts step whole tiles through the model (learned models with a tile step).
+  bool uses_tile_path() const noexcept {
+    if constexpr (kTileModel) return model_.is_tile_capable();
+    return false;
+  }
+  // Sets lambda without validate(): lets tests reach plan()'s own check of its output.
+  void set_lambda_unchecked(float lambda) noexcept { cfg_.lambda = lambda; }
 
  private:
   static constexpr int kTile = 32;  // rollouts simulated together (two AVX-512 vectors)
@@ -108,12 +147,14 @@ class SamplingOptimizer final : public Optimizer {
     { m.is_tile_capable() } -> std::convertible_to<bool>;
   };
 
-  // The control u of rollout k at step t: nominal plus held Gaussian noise (none for rollout 0),
-  // clamped to the limits. Writes the clamped perturbation to eps[c][j] and returns the control
-  // cost's sum_c nom_c eps_c / sigma_c^2 (the caller scales it).
+  // The control u of rollout k at step t: nominal plus held Gaussian noise (none for rollout 0;
+  // indices as in the header comment), clamped to the limits. Writes the clamped perturbation to
+  // eps[c][j] and returns sum_c gain_c eps_c, gain_c = (nom_c - u_hover,c) / sigma_c^2 (the
+  // control-cost term before its lambda * scale factor).
   static float sample_control(std::uint32_t stream, int k, int t, int t_n, int hold,
-                              const Control& nom, const float* sd, const float* inv_var,
-                              const QuadParams& params, float* const* eps, int j, float* u) noexcept {
+                              const Control& nom, const float* sd, const float* gain,
+                              const QuadParams& params, float* const* eps, int j,
+                              float* u) noexcept {
     float g[kControlDim];
     const std::uint32_t idx = static_cast<std::uint32_t>(k) * static_cast<std::uint32_t>(t_n) +
                               static_cast<std::uint32_t>(t / hold);
@@ -128,7 +169,7 @@ class SamplingOptimizer final : public Optimizer {
     for (int c = 0; c < kControlDim; ++c) {
       const float d = u[c] - nom[c];
       eps[c][j] = d;
-      ctrl += nom[c] * d * inv_var[c];
+      ctrl += gain[c] * d;
     }
     return ctrl;
   }
@@ -171,49 +212,71 @@ class SamplingOptimizer final : public Optimizer {
     auto* self = static_cast<SamplingOptimizer*>(ctx);
     int begin, end;
     self->worker_range(worker, n_workers, &begin, &end);
-    self->accumulate_update(worker, begin, end);
+    self->accumulate_update(begin, end);
   }
 
-  void iterate() noexcept {
+  // One iteration; false (and no update) when no rollout has a finite cost or the weights are
+  // otherwise unusable (compute_weights returned 0).
+  bool iterate() noexcept {
     stream_ = noise_stream(cfg_.seed, iteration_counter_++);
     pool_.run(&rollout_job, this);
     // Costs of padding lanes never count: only the first K take part in the weights.
-    float mean = 0.f;
-    for (int k = 0; k < cfg_.rollouts; ++k) {
-      if (!(cost_sum_[k] < 1e30f)) cost_sum_[k] = 1e30f;  // NaN/Inf rollouts get zero weight
-      mean += cost_sum_[k];
-    }
-    stats_.effective_samples =
+    const float ess =
         compute_weights(cost_sum_.data(), cfg_.rollouts, cfg_.lambda, weights_.data());
-    stats_.min_cost = *std::min_element(cost_sum_.begin(), cost_sum_.begin() + cfg_.rollouts);
-    stats_.mean_cost = mean / static_cast<float>(cfg_.rollouts);
+    stats_.effective_samples = ess;
+    float sum = 0.f, s_min = INFINITY;
+    int finite = 0;
+    for (int k = 0; k < cfg_.rollouts; ++k) {
+      const float s = cost_sum_[static_cast<size_t>(k)];
+      if (!std::isfinite(s)) continue;  // such rollouts weigh 0 (compute_weights)
+      sum += s;
+      s_min = std::min(s_min, s);
+      ++finite;
+    }
+    stats_.min_cost = s_min;
+    stats_.mean_cost = finite > 0 ? sum / static_cast<float>(finite) : NAN;
+    if (!(ess > 0.f)) return false;
     for (size_t k = static_cast<size_t>(cfg_.rollouts); k < stride_; ++k) weights_[k] = 0.f;
     pool_.run(&update_job, this);
+    // Sum the tiles' partial sums in tile order (vectorized across the (t, c) entries).
     const int t_n = cfg_.horizon;
+    const size_t n_tc = static_cast<size_t>(t_n) * kControlDim;
+    float d[kMaxHorizon * kControlDim];
+    for (size_t i = 0; i < n_tc; ++i) d[i] = 0.f;
+    const size_t tiles = stride_ / kTile;
+    for (size_t tile = 0; tile < tiles; ++tile) {
+      const float* part = &partial_[tile * n_tc];
+      for (size_t i = 0; i < n_tc; ++i) d[i] += part[i];
+    }
     const QuadParams& p = model_.params();
     for (int t = 0; t < t_n; ++t) {
-      for (int c = 0; c < kControlDim; ++c) {
-        float d = 0.f;
-        for (int w = 0; w < pool_.size(); ++w)
-          d += partial_[(static_cast<size_t>(w) * t_n + t) * kControlDim + c];
-        nominal_[t][c] += d;
-      }
+      for (int c = 0; c < kControlDim; ++c) nominal_[t][c] += d[t * kControlDim + c];
       clamp_control(p, nominal_[t].v);
     }
+    return true;
   }
 
-  // This worker's share of sum_k w_k eps_t,k over its rollouts [begin, end).
-  void accumulate_update(int worker, int begin, int end) noexcept {
+  // For each tile in [begin, end): partial_[tile][t][c] = sum over its 32 lanes of w_k eps_t,k,c,
+  // in a fixed order (8 interleaved partial sums, then a fixed tree). Written out rather than
+  // left to an omp simd reduction, whose order could change with the code path or alignment;
+  // without -ffast-math the compiler keeps the order as written.
+  void accumulate_update(int begin, int end) noexcept {
     const int t_n = cfg_.horizon;
-    float* part = &partial_[static_cast<size_t>(worker) * t_n * kControlDim];
     const float* w = weights_.data();
-    for (int t = 0; t < t_n; ++t) {
-      for (int c = 0; c < kControlDim; ++c) {
-        const float* e = &eps_[(static_cast<size_t>(t) * kControlDim + c) * stride_];
-        float s = 0.f;
-#pragma omp simd reduction(+ : s)
-        for (int k = begin; k < end; ++k) s += w[k] * e[k];
-        part[t * kControlDim + c] = s;
+    for (int k0 = begin; k0 < end; k0 += kTile) {
+      float* part = &partial_[static_cast<size_t>(k0 / kTile) * t_n * kControlDim];
+      const float* wt = w + k0;
+      for (int t = 0; t < t_n; ++t) {
+        for (int c = 0; c < kControlDim; ++c) {
+          const float* e = &eps_[(static_cast<size_t>(t) * kControlDim + c) * stride_ + k0];
+          float acc[8] = {};
+          for (int j = 0; j < kTile; j += 8) {
+            PI2RH_UNROLL
+            for (int l = 0; l < 8; ++l) acc[l] += wt[j + l] * e[j + l];
+          }
+          part[t * kControlDim + c] =
+              ((acc[0] + acc[1]) + (acc[2] + acc[3])) + ((acc[4] + acc[5]) + (acc[6] + acc[7]));
+        }
       }
     }
   }
@@ -234,6 +297,7 @@ class SamplingOptimizer final : public Optimizer {
     const float lam_ctrl = cfg_.lambda * cost.control_cost_scale();
     float inv_var[kControlDim];
     for (int c = 0; c < kControlDim; ++c) inv_var[c] = sd[c] > 0.f ? 1.f / (sd[c] * sd[c]) : 0.f;
+    const float hover[kControlDim] = {0.f, 0.f, 0.f, model.params().hover_thrust_n()};
     const float x0[kStateDim] = {x0_[0], x0_[1], x0_[2], x0_[3], x0_[4],  x0_[5],
                                  x0_[6], x0_[7], x0_[8], x0_[9], x0_[10], x0_[11]};
     bool use_tile = false;
@@ -251,18 +315,20 @@ class SamplingOptimizer final : public Optimizer {
       }
       for (int t = 0; t < t_n; ++t) {
         const Control nom = nominal_[t];
-        float* const e[kControlDim] = {
-            &eps_[(static_cast<size_t>(t) * kControlDim + 0) * st + k0],
-            &eps_[(static_cast<size_t>(t) * kControlDim + 1) * st + k0],
-            &eps_[(static_cast<size_t>(t) * kControlDim + 2) * st + k0],
-            &eps_[(static_cast<size_t>(t) * kControlDim + 3) * st + k0]};
+        float gain[kControlDim];  // the control-cost term's (nom - u_hover) / sigma^2
+        PI2RH_UNROLL
+        for (int c = 0; c < kControlDim; ++c) gain[c] = (nom[c] - hover[c]) * inv_var[c];
+        float* const e[kControlDim] = {&eps_[(static_cast<size_t>(t) * kControlDim + 0) * st + k0],
+                                       &eps_[(static_cast<size_t>(t) * kControlDim + 1) * st + k0],
+                                       &eps_[(static_cast<size_t>(t) * kControlDim + 2) * st + k0],
+                                       &eps_[(static_cast<size_t>(t) * kControlDim + 3) * st + k0]};
         if constexpr (kTileModel) {
           if (use_tile) {
             // Learned models: sample the tile's controls, step the tile at once, then cost it.
             alignas(64) float ut[kControlDim][kTile];
             for (int j = 0; j < kTile; ++j) {
               float u[kControlDim];
-              cst[j] += lam_ctrl * sample_control(stream, k0 + j, t, t_n, hold, nom, sd, inv_var,
+              cst[j] += lam_ctrl * sample_control(stream, k0 + j, t, t_n, hold, nom, sd, gain,
                                                   model.params(), e, j, u);
               PI2RH_UNROLL
               for (int c = 0; c < kControlDim; ++c) ut[c][j] = u[c];
@@ -283,8 +349,8 @@ class SamplingOptimizer final : public Optimizer {
         }
         for (int j = 0; j < kTile; ++j) {
           float u[kControlDim];
-          const float ctrl = sample_control(stream, k0 + j, t, t_n, hold, nom, sd, inv_var,
-                                            model.params(), e, j, u);
+          const float ctrl =
+              sample_control(stream, k0 + j, t, t_n, hold, nom, sd, gain, model.params(), e, j, u);
           float xs[kStateDim];
           PI2RH_UNROLL
           for (int i = 0; i < kStateDim; ++i) xs[i] = xt[i][j];
@@ -313,12 +379,10 @@ class SamplingOptimizer final : public Optimizer {
   size_t stride_ = 0;
   float x0_[kStateDim] = {};
   Control nominal_[kMaxHorizon] = {};
-  std::vector<float> x_;         // [kStateDim][stride_]
   std::vector<float> eps_;       // [horizon][kControlDim][stride_]
   std::vector<float> cost_sum_;  // [stride_]
   std::vector<float> weights_;   // [stride_]
-  std::vector<float> partial_;   // [workers][horizon][kControlDim]
-  std::vector<int> crashed_;     // [stride_] sticky crash flag per rollout
+  std::vector<float> partial_;   // [stride_ / kTile][horizon][kControlDim], per-tile update sums
   OptimizerStats stats_;
 };
 
