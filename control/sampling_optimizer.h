@@ -22,10 +22,10 @@
 //
 // Determinism: a plan is a pure function of (config, model, cost, state, goal, warm start,
 // iterations run so far), bit-identical for any thread count within one binary (other compiler
-// flags, e.g. -march=native against a portable build, may round differently). Rollouts are
-// simulated in tiles of 32; the update sums w_k eps_t,k within each tile in a fixed lane order,
-// then over tiles in tile order, so no sum depends on which worker ran which tiles (the weights,
-// S_min and the cost statistics are serial).
+// flags, e.g. -march=native against a portable build, may round differently). Each rollout's
+// cost depends on its own draws only; the update sums w_k eps_t,k in a fixed order (16 lane sums
+// within fixed blocks of 256 rollouts, blocks in order, then a fixed tree over the lanes), so no
+// sum depends on which worker did what; weights, S_min and the cost statistics are serial.
 //
 // Data layout: structure of arrays, float32, rollouts contiguous, so every per-step loop over
 // rollouts vectorizes; rollouts are split across a persistent WorkerPool. All buffers are sized
@@ -68,7 +68,9 @@ class SamplingOptimizer final : public Optimizer {
     cost_sum_.assign(stride_, 0.f);
     weights_.assign(stride_, 0.f);
     pool_.configure(std::min(cfg.threads, static_cast<int>(stride_ / kTile)));
-    partial_.assign(stride_ / kTile * t * kControlDim, 0.f);
+    blocks_ = (stride_ + kBlock - 1) / kBlock;
+    partial_.assign(blocks_ * t * kControlDim * kLanes, 0.f);
+    lane_sum_.assign(t * kControlDim * kLanes, 0.f);
     configured_ = true;
     reset();
     return {};
@@ -139,6 +141,9 @@ class SamplingOptimizer final : public Optimizer {
 
  private:
   static constexpr int kTile = 32;  // rollouts simulated together (two AVX-512 vectors)
+  // The update's fixed summation order: blocks of kBlock rollouts (from rollout 0, whatever the
+  // worker split), kLanes interleaved partial sums within a block.
+  static constexpr size_t kBlock = 256, kLanes = 16;
   // Models may step a whole tile at once (host only; learned models, whose per-step work is a
   // loop over receptive fields that would otherwise sit inside the rollout loop).
   static constexpr bool kTileModel =
@@ -210,9 +215,8 @@ class SamplingOptimizer final : public Optimizer {
 
   static void update_job(void* ctx, int worker, int n_workers) {
     auto* self = static_cast<SamplingOptimizer*>(ctx);
-    int begin, end;
-    self->worker_range(worker, n_workers, &begin, &end);
-    self->accumulate_update(begin, end);
+    const size_t n = static_cast<size_t>(n_workers), wk = static_cast<size_t>(worker);
+    self->accumulate_update(self->blocks_ * wk / n, self->blocks_ * (wk + 1) / n);
   }
 
   // One iteration; false (and no update) when no rollout has a finite cost or the weights are
@@ -238,45 +242,53 @@ class SamplingOptimizer final : public Optimizer {
     if (!(ess > 0.f)) return false;
     for (size_t k = static_cast<size_t>(cfg_.rollouts); k < stride_; ++k) weights_[k] = 0.f;
     pool_.run(&update_job, this);
-    // Sum the tiles' partial sums in tile order (vectorized across the (t, c) entries).
+    // Sum the blocks' lane sums in block order (vectorized across (t, c, lane)), then each
+    // (t, c)'s lanes by a fixed tree.
     const int t_n = cfg_.horizon;
-    const size_t n_tc = static_cast<size_t>(t_n) * kControlDim;
-    float d[kMaxHorizon * kControlDim];
-    for (size_t i = 0; i < n_tc; ++i) d[i] = 0.f;
-    const size_t tiles = stride_ / kTile;
-    for (size_t tile = 0; tile < tiles; ++tile) {
-      const float* part = &partial_[tile * n_tc];
-      for (size_t i = 0; i < n_tc; ++i) d[i] += part[i];
+    const size_t n = static_cast<size_t>(t_n) * kControlDim * kLanes;
+    float* lanes = lane_sum_.data();
+    for (size_t i = 0; i < n; ++i) lanes[i] = 0.f;
+    for (size_t b = 0; b < blocks_; ++b) {
+      const float* part = &partial_[b * n];
+      for (size_t i = 0; i < n; ++i) lanes[i] += part[i];
     }
     const QuadParams& p = model_.params();
     for (int t = 0; t < t_n; ++t) {
-      for (int c = 0; c < kControlDim; ++c) nominal_[t][c] += d[t * kControlDim + c];
+      for (int c = 0; c < kControlDim; ++c)
+        nominal_[t][c] += tree_sum(&lanes[(static_cast<size_t>(t) * kControlDim + c) * kLanes]);
       clamp_control(p, nominal_[t].v);
     }
     return true;
   }
 
-  // For each tile in [begin, end): partial_[tile][t][c] = sum over its 32 lanes of w_k eps_t,k,c,
-  // in a fixed order (8 interleaved partial sums, then a fixed tree). Written out rather than
-  // left to an omp simd reduction, whose order could change with the code path or alignment;
-  // without -ffast-math the compiler keeps the order as written.
-  void accumulate_update(int begin, int end) noexcept {
-    const int t_n = cfg_.horizon;
+  // a[0] + ... + a[kLanes - 1] in a fixed pairwise order.
+  static float tree_sum(const float* a) noexcept {
+    float s[kLanes / 2];
+    for (size_t l = 0; l < kLanes / 2; ++l) s[l] = a[l] + a[l + kLanes / 2];
+    for (size_t h = kLanes / 4; h >= 1; h /= 2)
+      for (size_t l = 0; l < h; ++l) s[l] += s[l + h];
+    return s[0];
+  }
+
+  // For each block in [block_begin, block_end) and each (t, c): lane l of
+  // partial_[block][t][c][l] = sum of w_k eps_t,k,c over the block's rollouts k = l mod kLanes,
+  // in rollout order. Written out rather than left to an omp simd reduction, whose order could
+  // change with the code path or alignment; without -ffast-math the compiler keeps this order
+  // (and vectorizes across the lanes).
+  void accumulate_update(size_t block_begin, size_t block_end) noexcept {
+    const size_t n_tc = static_cast<size_t>(cfg_.horizon) * kControlDim;
     const float* w = weights_.data();
-    for (int k0 = begin; k0 < end; k0 += kTile) {
-      float* part = &partial_[static_cast<size_t>(k0 / kTile) * t_n * kControlDim];
-      const float* wt = w + k0;
-      for (int t = 0; t < t_n; ++t) {
-        for (int c = 0; c < kControlDim; ++c) {
-          const float* e = &eps_[(static_cast<size_t>(t) * kControlDim + c) * stride_ + k0];
-          float acc[8] = {};
-          for (int j = 0; j < kTile; j += 8) {
-            PI2RH_UNROLL
-            for (int l = 0; l < 8; ++l) acc[l] += wt[j + l] * e[j + l];
-          }
-          part[t * kControlDim + c] =
-              ((acc[0] + acc[1]) + (acc[2] + acc[3])) + ((acc[4] + acc[5]) + (acc[6] + acc[7]));
+    for (size_t r = 0; r < n_tc; ++r) {  // r = t * kControlDim + c: the row of eps_
+      const float* e = &eps_[r * stride_];
+      for (size_t b = block_begin; b < block_end; ++b) {
+        float acc[kLanes] = {};
+        const size_t k_end = std::min(stride_, (b + 1) * kBlock);
+        for (size_t k = b * kBlock; k < k_end; k += kLanes) {
+          PI2RH_UNROLL
+          for (size_t l = 0; l < kLanes; ++l) acc[l] += w[k + l] * e[k + l];
         }
+        float* out = &partial_[(b * n_tc + r) * kLanes];
+        for (size_t l = 0; l < kLanes; ++l) out[l] = acc[l];
       }
     }
   }
@@ -382,7 +394,9 @@ class SamplingOptimizer final : public Optimizer {
   std::vector<float> eps_;       // [horizon][kControlDim][stride_]
   std::vector<float> cost_sum_;  // [stride_]
   std::vector<float> weights_;   // [stride_]
-  std::vector<float> partial_;   // [stride_ / kTile][horizon][kControlDim], per-tile update sums
+  size_t blocks_ = 0;            // update blocks of kBlock rollouts
+  std::vector<float> partial_;   // [blocks_][horizon][kControlDim][kLanes] update lane sums
+  std::vector<float> lane_sum_;  // [horizon][kControlDim][kLanes] over all blocks
   OptimizerStats stats_;
 };
 

@@ -189,7 +189,7 @@ TEST_CASE("LWPR tile path: plans bit-identical for 1, 2 and 3 threads") {
   const LwprRolloutModel r = make_lwpr_rollout_model(small_lwpr(), QuadParams{});
   REQUIRE_FALSE(r.wide);
   REQUIRE(r.model4.is_tile_capable());
-  for (int k : {200, 224}) check_thread_independence(r.model4, k);
+  for (int k : {300, 320}) check_thread_independence(r.model4, k);  // 2 update blocks
 }
 
 TEST_CASE("another seed gives a different plan: most entries differ by far more than rounding") {
