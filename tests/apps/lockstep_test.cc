@@ -130,8 +130,8 @@ TEST_CASE("one lap of the paper task in lockstep, reproducible for a seed") {
   CHECK(gap01);
   CHECK(gap12);
 
-  // The flight log holds the same true states at the same control steps, the last one excepted.
-  REQUIRE(flight.x.size() + 1 == path.size());
+  // The flight log holds the same true states at the same control steps.
+  REQUIRE(flight.x.size() == path.size());
   for (std::size_t k = 0; k < flight.x.size(); ++k) {
     for (int ax = 0; ax < 3; ++ax) CHECK(std::abs(flight.x[k][ax] - path[k][ax]) < 1e-4);
   }

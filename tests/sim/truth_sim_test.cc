@@ -8,8 +8,8 @@
 #include <doctest/doctest.h>
 
 #include "models/analytic_model.h"
+#include "tests/common/alloc_counter.h"
 #include "tests/core/arena_sweep.h"
-#include "tests/sim/alloc_counter.h"
 
 namespace pi2rh {
 namespace {
