@@ -1,4 +1,7 @@
 # Shared compile settings for pi2rh's own targets (not applied to third-party code).
+if(PI2RH_SANITIZE AND PI2RH_TSAN)
+  message(FATAL_ERROR "PI2RH_SANITIZE (ASan) and PI2RH_TSAN cannot be combined; use two build dirs")
+endif()
 function(pi2rh_warnings target)
   get_target_property(type ${target} TYPE)
   if(type STREQUAL "INTERFACE_LIBRARY")
@@ -10,6 +13,11 @@ function(pi2rh_warnings target)
     target_compile_options(${target} PRIVATE
       $<$<COMPILE_LANGUAGE:CXX>:-fsanitize=address,undefined -fno-omit-frame-pointer -fno-sanitize-recover=all>)
     target_link_options(${target} PRIVATE -fsanitize=address,undefined)
+  endif()
+  if(PI2RH_TSAN)
+    target_compile_options(${target} PRIVATE
+      $<$<COMPILE_LANGUAGE:CXX>:-fsanitize=thread -fno-omit-frame-pointer>)
+    target_link_options(${target} PRIVATE -fsanitize=thread)
   endif()
 endfunction()
 

@@ -1,0 +1,199 @@
+// Issue 6, "what this issue must show" 2: no allocation and no page faults in the real-time
+// operations after set-up. Its own executable because it replaces the global operator new and
+// because apply_process_memory() locks the whole process's memory.
+#include <pwd.h>
+#include <sys/resource.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <atomic>
+#include <cerrno>
+#include <cstdint>
+#include <cstdlib>
+#include <memory>
+#include <new>
+#include <vector>
+
+#include <doctest/doctest.h>
+
+#include "rt/deadline.h"
+#include "rt/latency_histogram.h"
+#include "rt/latest.h"
+#include "rt/periodic_timer.h"
+#include "rt/spsc_ring.h"
+#include "rt/thread_setup.h"
+
+// A minimal counting global operator new (this executable only).
+namespace {
+std::atomic<long> g_news{0};
+}  // namespace
+void* operator new(std::size_t n) {
+  g_news.fetch_add(1, std::memory_order_relaxed);
+  if (void* p = std::malloc(n == 0 ? 1 : n)) return p;
+  throw std::bad_alloc();
+}
+void* operator new[](std::size_t n) { return operator new(n); }
+void operator delete(void* p) noexcept { std::free(p); }
+void operator delete[](void* p) noexcept { std::free(p); }
+void operator delete(void* p, std::size_t) noexcept { std::free(p); }
+void operator delete[](void* p, std::size_t) noexcept { std::free(p); }
+
+using namespace pi2rh::rt;
+using pi2rh::TimeNs;
+
+namespace {
+
+long news() { return g_news.load(std::memory_order_relaxed); }
+
+long thread_faults() {
+  rusage u{};
+  getrusage(RUSAGE_THREAD, &u);
+  return u.ru_minflt + u.ru_majflt;
+}
+
+struct Frame {
+  std::uint64_t seq;
+  double pose[7];
+};
+struct Plan {
+  PlanStamp stamp;
+  float u[50][4];
+};
+
+// Everything a real-time thread touches, built (and allocated) once.
+struct Channels {
+  SpscRing<Frame, 512> ring;
+  Latest<Plan> plan;
+  LatencyHistogram hist;
+  DeadlineMonitor stages;
+  PlanDeadline plan_deadline{PlanBudget{20'000'000, 40'000'000}};
+};
+
+// One pass of real-time operations. Its values sweep every histogram bucket and fill and drain
+// the ring (with drops), so a first pass touches all the memory later passes use.
+void rt_pass(Channels& c, std::uint64_t pass) {
+  Frame f{};
+  for (std::uint64_t i = 0; i < 600; ++i) {  // 600 > 512: the last 88 pushes are counted drops
+    f.seq = pass * 1000 + i;
+    c.ring.push(f);
+  }
+  Frame out{};
+  while (c.ring.pop(out)) {
+  }
+  for (std::size_t b = 0; b < hist::kBuckets; ++b) c.hist.record(hist::lowest_in(b));
+  c.hist.record(-1);
+  c.hist.record(hist::kHighestNs + 1);
+  Plan p{};
+  p.stamp = PlanStamp{static_cast<TimeNs>(pass) * 100, static_cast<TimeNs>(pass) * 100 + 10};
+  c.plan.publish(p);
+  bool fresh = false;
+  const Plan& got = c.plan.read(&fresh);
+  c.plan_deadline.on_plan(got.stamp);
+  c.plan_deadline.check(got.stamp.produced_ns + 5);
+  c.stages.record(0, 0, static_cast<TimeNs>(pass % 3) * 600);
+}
+
+bool sanitized() {
+#if defined(__SANITIZE_ADDRESS__) || defined(__SANITIZE_THREAD__)
+  return true;
+#elif defined(__has_feature)
+#if __has_feature(address_sanitizer) || __has_feature(thread_sanitizer)
+  return true;
+#else
+  return false;
+#endif
+#else
+  return false;
+#endif
+}
+
+}  // namespace
+
+TEST_CASE("the allocation counter sees an allocation (so zero below means zero)") {
+  const long before = news();
+  void* p = ::operator new(64);  // a direct call: not elidable like a new-expression
+  ::operator delete(p);
+  CHECK(news() == before + 1);
+}
+
+TEST_CASE("push, pop, publish, read, record, deadlines and periodic wait do not allocate") {
+  auto c = std::make_unique<Channels>();
+  const StageBudget stages[] = {{"estimate", 1000}};
+  REQUIRE(c->stages.configure(stages) == pi2rh::Status::kOk);
+  PeriodicTimer timer(100'000);  // 100 us
+  rt_pass(*c, 0);                // warm-up
+  timer.wait();
+  const long before = news();
+  for (std::uint64_t pass = 1; pass <= 20; ++pass) {
+    rt_pass(*c, pass);
+    timer.wait();
+  }
+  CHECK(news() - before == 0);
+  CHECK(c->ring.dropped() == 21 * 88);  // the drops really happened (600 - 512 per pass)
+}
+
+TEST_CASE("no page faults in the real-time operations after prefault, lock and warm-up") {
+  RtConfig cfg;
+  cfg.lock_memory = !sanitized();
+  cfg.prefault_heap_bytes = 16 << 20;
+  RtReport report;
+  apply_process_memory(cfg, report);
+  for (const RtCheck& k : report.checks) MESSAGE(to_string(k.item) << ": " << k.message);
+  if (!cfg.lock_memory) MESSAGE("sanitizer build: memory lock skipped; warm-up only");
+  for (const RtCheck& k : report.checks) {
+    if (k.item == RtItem::kMemoryLock && k.outcome == RtOutcome::kNoPermission) {
+      MESSAGE("mlockall not permitted here (" << k.message << "); warm-up only");
+    }
+  }
+  auto c = std::make_unique<Channels>();
+  const StageBudget stages[] = {{"estimate", 1000}};
+  REQUIRE(c->stages.configure(stages) == pi2rh::Status::kOk);
+  rt_pass(*c, 0);  // warm-up pass over all the memory the loop uses
+  const long before = thread_faults();
+  for (std::uint64_t pass = 1; pass <= 200; ++pass) rt_pass(*c, pass);
+  const long faults = thread_faults() - before;
+  CHECK(faults == 0);
+}
+
+// Lacking permission is reported, not fatal: in a child that gave up its privileges (uid nobody
+// when run as root, RLIMIT_RTPRIO and RLIMIT_MEMLOCK 0) both requests come back kNoPermission
+// and the hardware policy refuses to start while the simulated one carries on.
+TEST_CASE("without privileges: EPERM reported per item, hardware flight refused") {
+  const pid_t pid = fork();
+  REQUIRE(pid >= 0);
+  if (pid == 0) {
+    const rlimit zero{0, 0};
+    setrlimit(RLIMIT_RTPRIO, &zero);
+    setrlimit(RLIMIT_MEMLOCK, &zero);
+    if (getuid() == 0) {
+      const passwd* nobody = getpwnam("nobody");
+      const uid_t uid = nobody != nullptr ? nobody->pw_uid : 65534;
+      if (setgid(uid) != 0 || setuid(uid) != 0) _exit(10);
+    }
+    RtConfig cfg;
+    cfg.lock_memory = true;
+    cfg.prefault_heap_bytes = 0;
+    cfg.fifo_priority = 10;
+    RtReport r;
+    apply_process_memory(cfg, r);
+    apply_thread(cfg, r);
+    int code = 0;
+    for (const RtCheck& k : r.checks) {
+      if (k.item == RtItem::kScheduling && k.outcome != RtOutcome::kNoPermission) code |= 1;
+      if (k.item == RtItem::kMemoryLock && !sanitized() && k.outcome != RtOutcome::kNoPermission) {
+        code |= 2;
+      }
+    }
+    if (realtime_ok(r)) code |= 4;
+    if (decide_start(r, FlightKind::kHardware, false).start) code |= 8;
+    if (!decide_start(r, FlightKind::kSimulated, false).start) code |= 16;
+    if (!decide_start(r, FlightKind::kHardware, true).start) code |= 32;
+    _exit(code);
+  }
+  int status = 0;
+  REQUIRE(waitpid(pid, &status, 0) == pid);
+  REQUIRE(WIFEXITED(status));
+  // Bits: 1 scheduling, 2 memory lock not kNoPermission, 4 realtime_ok, 8 hardware started,
+  // 16 simulated refused, 32 --allow-non-rt refused; 10 could not drop privileges.
+  CHECK(WEXITSTATUS(status) == 0);
+}
