@@ -2,7 +2,8 @@
 # Installs the Debian 12 packages pi2rh builds and plots with, when any is missing.
 set -euo pipefail
 pkgs=(build-essential cmake ninja-build pkg-config libeigen3-dev libboost-dev doctest-dev
-      libyaml-cpp-dev libcli11-dev libusb-1.0-0-dev python3-matplotlib python3-numpy)
+      libyaml-cpp-dev libcli11-dev libusb-1.0-0-dev python3-matplotlib python3-numpy
+      clang-16 libclang-rt-16-dev)
 missing=()
 for p in "${pkgs[@]}"; do
   dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" || missing+=("$p")

@@ -4,6 +4,7 @@
 #include <atomic>
 #include <cmath>
 #include <cstdint>
+#include <memory>
 #include <random>
 #include <thread>
 #include <vector>
@@ -153,18 +154,20 @@ TEST_CASE("JSON export, written out by hand") {
 // grow from one snapshot to the next, and what a snapshot counts lies within its [min, max].
 TEST_CASE("histogram stress: snapshots while the writer records") {
   constexpr int kRecords = 1'000'000;
-  LatencyHistogram h;
+  // On the heap: ThreadSanitizer can miss races on a stack object captured by reference.
+  auto owner = std::make_unique<LatencyHistogram>();
+  LatencyHistogram& h = *owner;
   std::atomic<bool> done{false};
   int shrank = 0;
   int outside = 0;
-  int snapshots = 0;
+  std::atomic<int> snapshots{0};  // relaxed: paces the writer (see latest_test.cc)
   std::thread reader([&] {
     HistogramSnapshot prev;
     HistogramSnapshot s;
     for (;;) {
       const bool finished = done.load(std::memory_order_acquire);
       h.snapshot(s);
-      ++snapshots;
+      snapshots.store(snapshots.load(std::memory_order_relaxed) + 1, std::memory_order_relaxed);
       if (s.count < prev.count) ++shrank;
       for (std::size_t i = 0; i < hist::kBuckets; ++i) {
         if (s.counts[i] < prev.counts[i]) ++shrank;
@@ -175,11 +178,17 @@ TEST_CASE("histogram stress: snapshots while the writer records") {
       std::this_thread::yield();
     }
   });
-  for (TimeNs i = 0; i < kRecords; ++i) h.record(1 + (i * 7919) % 5'000'000);
+  for (TimeNs i = 0; i < kRecords; ++i) {
+    h.record(1 + (i * 7919) % 5'000'000);
+    if (i % 10'000 == 0) {  // >= 100 snapshots overlap the recording
+      const auto want = static_cast<int>(i / 10'000);
+      while (snapshots.load(std::memory_order_relaxed) < want) std::this_thread::yield();
+    }
+  }
   done.store(true, std::memory_order_release);
   reader.join();
   CHECK(shrank == 0);
   CHECK(outside == 0);
-  CHECK(snapshots >= 1);
+  CHECK(snapshots.load() >= kRecords / 10'000);
   CHECK(h.snapshot().count == static_cast<std::uint64_t>(kRecords));
 }

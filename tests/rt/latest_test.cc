@@ -2,6 +2,7 @@
 
 #include <atomic>
 #include <cstdint>
+#include <memory>
 #include <thread>
 
 #include <doctest/doctest.h>
@@ -55,12 +56,17 @@ struct Payload {
 
 TEST_CASE("Latest stress: no torn reads, sequence monotonic, newest seen at the end") {
   constexpr std::uint64_t kPublishes = 1'000'000;
-  Latest<Payload> slot;
+  // On the heap, as channels are in flight: ThreadSanitizer at -O1 and up can miss races on a
+  // stack object captured by reference (its instrumentation skips some local allocas).
+  auto owner = std::make_unique<Latest<Payload>>();
+  Latest<Payload>& slot = *owner;
   std::atomic<bool> done{false};
   std::uint64_t torn = 0;
   std::uint64_t went_back = 0;
   std::uint64_t repeated_as_new = 0;
-  std::uint64_t fresh_reads = 0;
+  // Relaxed on purpose: the pacing below must not add happens-before edges that would hide a
+  // missing acquire/release in Latest from ThreadSanitizer.
+  std::atomic<std::uint64_t> fresh_reads{0};
   std::uint64_t final_seq = 0;
   std::thread reader([&] {
     std::uint64_t last = 0;
@@ -74,7 +80,8 @@ TEST_CASE("Latest stress: no torn reads, sequence monotonic, newest seen at the 
       }
       if (seq < last) ++went_back;
       if (is_new) {
-        ++fresh_reads;
+        fresh_reads.store(fresh_reads.load(std::memory_order_relaxed) + 1,
+                          std::memory_order_relaxed);
         if (seq == last) ++repeated_as_new;  // a "new" value must be a later publish
       }
       last = seq;
@@ -87,12 +94,17 @@ TEST_CASE("Latest stress: no torn reads, sequence monotonic, newest seen at the 
   for (std::uint64_t s = 1; s <= kPublishes; ++s) {
     for (std::uint64_t& x : p.w) x = s;
     slot.publish(p);
+    // Every 100 publishes, wait for the reader to take at least one more: the two threads really
+    // overlap (>= 10^4 fresh reads) even when a loaded machine starves one of them.
+    if (s % 100 == 0) {
+      while (fresh_reads.load(std::memory_order_relaxed) < s / 100) std::this_thread::yield();
+    }
   }
   done.store(true, std::memory_order_release);
   reader.join();
   CHECK(torn == 0);
   CHECK(went_back == 0);
   CHECK(repeated_as_new == 0);
-  CHECK(fresh_reads >= 1);
+  CHECK(fresh_reads.load() >= kPublishes / 100);
   CHECK(final_seq == kPublishes);
 }

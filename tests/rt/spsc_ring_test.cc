@@ -2,6 +2,7 @@
 
 #include <atomic>
 #include <cstdint>
+#include <memory>
 #include <thread>
 
 #include <doctest/doctest.h>
@@ -53,9 +54,13 @@ TEST_CASE("SpscRing: order survives many wrap-arounds") {
 // arrives untorn and in order or is counted as dropped.
 TEST_CASE("SpscRing stress: lossy producer, every item arrives in order or is counted dropped") {
   constexpr std::uint64_t kAttempts = 1'000'000;
-  SpscRing<Item, 256> ring;
+  // On the heap, as channels are in flight: ThreadSanitizer at -O1 and up can miss races on a
+  // stack object captured by reference (its instrumentation skips some local allocas).
+  auto owner = std::make_unique<SpscRing<Item, 256>>();
+  auto& ring = *owner;
   std::atomic<bool> done{false};
-  std::uint64_t popped = 0;
+  // Relaxed: it paces the producer without adding happens-before edges (see latest_test.cc).
+  std::atomic<std::uint64_t> popped{0};
   std::uint64_t torn = 0;
   std::uint64_t out_of_order = 0;
   std::uint64_t counter_went_back = 0;
@@ -75,27 +80,38 @@ TEST_CASE("SpscRing stress: lossy producer, every item arrives in order or is co
         std::this_thread::yield();
         continue;
       }
-      ++popped;
+      popped.store(popped.load(std::memory_order_relaxed) + 1, std::memory_order_relaxed);
       if (it.check != mix(it.seq)) ++torn;
       if (it.seq <= last) ++out_of_order;  // sequence numbers start at 1
       last = it.seq;
     }
   });
-  for (std::uint64_t s = 1; s <= kAttempts; ++s) ring.push(Item{s, mix(s)});
+  std::uint64_t seen = 0;
+  for (std::uint64_t s = 1; s <= kAttempts; ++s) {
+    ring.push(Item{s, mix(s)});
+    // Every 1024 attempts, wait until the consumer has taken something since the last wait, so
+    // that the threads overlap however the machine schedules them (drops still happen).
+    if (s % 1024 == 0) {
+      while (popped.load(std::memory_order_relaxed) == seen) std::this_thread::yield();
+      seen = popped.load(std::memory_order_relaxed);
+    }
+  }
   done.store(true, std::memory_order_release);
   consumer.join();
   CHECK(torn == 0);
   CHECK(out_of_order == 0);
   CHECK(counter_went_back == 0);
   CHECK(ring.pushed() + ring.dropped() == kAttempts);
-  CHECK(popped == ring.pushed());
+  CHECK(popped.load() == ring.pushed());
+  CHECK(popped.load() >= kAttempts / 1024);
 }
 
 // Stress: the producer retries until each push succeeds, so nothing may be lost: the consumer
 // must see exactly 1, 2, ..., N.
 TEST_CASE("SpscRing stress: lossless producer, consumer sees every sequence number once") {
   constexpr std::uint64_t kItems = 300'000;
-  SpscRing<Item, 64> ring;
+  auto owner = std::make_unique<SpscRing<Item, 64>>();  // heap: see above
+  auto& ring = *owner;
   std::uint64_t gaps = 0;
   std::uint64_t torn = 0;
   std::uint64_t received = 0;
