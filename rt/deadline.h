@@ -37,7 +37,7 @@
 
 #include "core/status.h"
 #include "core/time.h"
-#include "rt/spsc_ring.h"
+#include "rt/cache_line.h"
 
 namespace pi2rh::rt {
 

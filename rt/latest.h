@@ -20,7 +20,7 @@
 #include <cstdint>
 #include <type_traits>
 
-#include "rt/spsc_ring.h"
+#include "rt/cache_line.h"
 
 namespace pi2rh::rt {
 

@@ -80,8 +80,9 @@ class PeriodicTimer {
     TimeNs deadline_ns;  // the grid deadline slept until
     TimeNs woke_ns;      // CLOCK_MONOTONIC after waking; woke - deadline = wake-up latency
   };
-  // Sleeps until the next deadline of PeriodicSchedule's policy (at once if it has just passed).
-  // EINTR is retried with the same absolute deadline.
+  // Sleeps until the deadline PeriodicSchedule::next_wake() picks for the current time: the
+  // pending one, or after an overrun the first grid deadline after now. EINTR is retried with
+  // the same absolute deadline.
   Wake wait() noexcept;
 
   const PeriodicSchedule& schedule() const noexcept { return schedule_; }

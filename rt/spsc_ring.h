@@ -23,11 +23,9 @@
 
 #include <boost/lockfree/spsc_queue.hpp>
 
-namespace pi2rh::rt {
+#include "rt/cache_line.h"
 
-// Destructive-interference size; std::hardware_destructive_interference_size is 64 on x86-64 but
-// warns under GCC when used in headers (-Winterference-size), so it is spelled out.
-inline constexpr std::size_t kCacheLine = 64;
+namespace pi2rh::rt {
 
 template <typename T, std::size_t Capacity>
 class SpscRing {

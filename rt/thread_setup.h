@@ -21,6 +21,8 @@
 //
 // glibc gives threads other than the main one their own malloc arenas, which the heap pool does
 // not cover; real-time threads must therefore not allocate after start-up at all (they do not).
+// With MCL_FUTURE every thread created later has its whole stack (8 MiB by default) locked and
+// resident: give real-time threads a smaller stack where there are many (realtime.md §1.2).
 //
 // Real-time contract: none of this is real-time code. It allocates (messages), reads /proc and
 // may take milliseconds (prefaulting); call it during start-up only. Not async-signal-safe.

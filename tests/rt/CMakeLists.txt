@@ -4,4 +4,4 @@ pi2rh_test(NAME rt_test
           deadline_test.cc thread_setup_test.cc
   LIBS pi2rh_rt LABELS rt)
 # Allocation counting and page faults; locks the process memory, so kept out of rt_test.
-pi2rh_test(NAME rt_realtime_test SOURCES realtime_test.cc LIBS pi2rh_rt LABELS rt)
+pi2rh_test(NAME rt_realtime_test SOURCES realtime_test.cc alloc_hook.cc LIBS pi2rh_rt LABELS rt)

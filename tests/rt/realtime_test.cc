@@ -1,18 +1,14 @@
 // Issue 6, "what this issue must show" 2: no allocation and no page faults in the real-time
-// operations after set-up. Its own executable because it replaces the global operator new and
-// because apply_process_memory() locks the whole process's memory.
+// operations after set-up. Its own executable because it replaces the global operator new
+// (alloc_hook.cc) and because apply_process_memory() locks the whole process's memory.
 #include <pwd.h>
 #include <sys/resource.h>
 #include <sys/wait.h>
 #include <unistd.h>
 
-#include <atomic>
-#include <cerrno>
 #include <cstdint>
-#include <cstdlib>
 #include <memory>
 #include <new>
-#include <vector>
 
 #include <doctest/doctest.h>
 
@@ -22,28 +18,14 @@
 #include "rt/periodic_timer.h"
 #include "rt/spsc_ring.h"
 #include "rt/thread_setup.h"
-
-// A minimal counting global operator new (this executable only).
-namespace {
-std::atomic<long> g_news{0};
-}  // namespace
-void* operator new(std::size_t n) {
-  g_news.fetch_add(1, std::memory_order_relaxed);
-  if (void* p = std::malloc(n == 0 ? 1 : n)) return p;
-  throw std::bad_alloc();
-}
-void* operator new[](std::size_t n) { return operator new(n); }
-void operator delete(void* p) noexcept { std::free(p); }
-void operator delete[](void* p) noexcept { std::free(p); }
-void operator delete(void* p, std::size_t) noexcept { std::free(p); }
-void operator delete[](void* p, std::size_t) noexcept { std::free(p); }
+#include "tests/rt/alloc_hook.h"
 
 using namespace pi2rh::rt;
 using pi2rh::TimeNs;
 
 namespace {
 
-long news() { return g_news.load(std::memory_order_relaxed); }
+long news() { return test::global_news(); }
 
 long thread_faults() {
   rusage u{};
@@ -111,9 +93,11 @@ bool sanitized() {
 
 TEST_CASE("the allocation counter sees an allocation (so zero below means zero)") {
   const long before = news();
-  void* p = ::operator new(64);  // a direct call: not elidable like a new-expression
+  void* p = ::operator new(64);  // direct calls: not elidable like a new-expression
   ::operator delete(p);
-  CHECK(news() == before + 1);
+  void* q = ::operator new (64, std::align_val_t{64});
+  ::operator delete (q, std::align_val_t{64});
+  CHECK(news() == before + 2);
 }
 
 TEST_CASE("push, pop, publish, read, record, deadlines and periodic wait do not allocate") {
@@ -145,7 +129,10 @@ TEST_CASE("no page faults in the real-time operations after prefault, lock and w
       MESSAGE("mlockall not permitted here (" << k.message << "); warm-up only");
     }
   }
-  auto c = std::make_unique<Channels>();
+  // Default-initialized (new T, not make_unique's value-initialization, which zeroes every
+  // byte): the ring's storage stays untouched until used, so only prefault, lock or warm-up
+  // keep its first use from faulting.
+  std::unique_ptr<Channels> c(new Channels);
   const StageBudget stages[] = {{"estimate", 1000}};
   REQUIRE(c->stages.configure(stages) == pi2rh::Status::kOk);
   rt_pass(*c, 0);  // warm-up pass over all the memory the loop uses
