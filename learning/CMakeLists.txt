@@ -3,7 +3,8 @@
 add_library(pi2rh_learning_device INTERFACE)
 target_link_libraries(pi2rh_learning_device INTERFACE pi2rh_core)
 
-add_library(pi2rh_learning STATIC lwpr.cc lwpr_io.cc lwpr_bench.cc)
+add_library(pi2rh_learning STATIC lwpr.cc lwpr_update.cc lwpr_distance_metric.cc lwpr_predict.cc
+  lwpr_io.cc lwpr_bench.cc)
 target_link_libraries(pi2rh_learning PUBLIC pi2rh_core pi2rh_learning_device PRIVATE Threads::Threads)
 pi2rh_warnings(pi2rh_learning)
 pi2rh_hot_loops(pi2rh_learning)
