@@ -1,4 +1,7 @@
-add_library(pi2rh_app STATIC config_io.cc lockstep.cc experiment.cc train.cc)
+add_library(pi2rh_app STATIC config_io.cc lockstep.cc experiment.cc train.cc bench_lwpr.cc)
+# bench_lwpr.cc instantiates the flat LWPR predictor: time it compiled as the rollouts are.
+set_source_files_properties(bench_lwpr.cc PROPERTIES COMPILE_OPTIONS
+  "-O3;-fno-math-errno;-fno-trapping-math;-fopenmp-simd;$<$<BOOL:${PI2RH_NATIVE}>:-march=native>")
 target_link_libraries(pi2rh_app PUBLIC pi2rh_control pi2rh_sim pi2rh_estimation pi2rh_models_lwpr yaml-cpp)
 pi2rh_warnings(pi2rh_app)
 

@@ -8,11 +8,11 @@
 
 #include <CLI/CLI.hpp>
 
+#include "apps/bench_lwpr.h"
 #include "apps/config_io.h"
 #include "apps/experiment.h"
 #include "apps/train.h"
 #include "control/cpu_optimizer.h"
-#include "learning/lwpr_bench.h"
 #include "models/lwpr_dynamics_file.h"
 
 namespace {

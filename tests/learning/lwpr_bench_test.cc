@@ -1,4 +1,4 @@
-#include "learning/lwpr_bench.h"
+#include "apps/bench_lwpr.h"
 
 #include <filesystem>
 #include <fstream>

@@ -1,5 +1,6 @@
 #include "learning/lwpr.h"
 
+#include <algorithm>
 #include <atomic>
 #include <bit>
 #include <cmath>
@@ -17,7 +18,6 @@
 
 #include <doctest/doctest.h>
 
-#include "learning/lwpr_bench.h"
 #include "learning/lwpr_flat.h"
 #include "learning/lwpr_flat_export.h"
 #include "learning/lwpr_internal.h"
@@ -63,6 +63,13 @@ Lwpr make_model(const LwprConfig& c) {
   return m;
 }
 
+// The cross function of the reference examples (lwpr.md §7):
+// f(x1, x2) = max(exp(-10 x1^2), exp(-50 x2^2), 1.25 exp(-5 (x1^2 + x2^2))).
+double cross_function(double x1, double x2) {
+  return std::max({std::exp(-10.0 * x1 * x1), std::exp(-50.0 * x2 * x2),
+                   1.25 * std::exp(-5.0 * (x1 * x1 + x2 * x2))});
+}
+
 LwprConfig cross_config() {
   LwprConfig c;
   c.n_in = 2;
@@ -79,7 +86,7 @@ void train_cross(Lwpr& m, int n, std::uint64_t seed) {
   std::vector<double> y(static_cast<std::size_t>(m.n_out()));
   for (int i = 0; i < n; ++i) {
     const double x[2] = {u(g), u(g)};
-    const double f = lwpr_cross_function(x[0], x[1]) + 0.05 * u(g);
+    const double f = cross_function(x[0], x[1]) + 0.05 * u(g);
     for (std::size_t k = 0; k < y.size(); ++k) y[k] = f + 10.0 * static_cast<double>(k);
     REQUIRE(m.update(x, y) == Status::kOk);
   }
@@ -326,7 +333,7 @@ TEST_CASE("overlapping RFs are pruned, the narrower of the two (w_prune < 1)") {
   int checked = 0;
   for (int i = 0; i < 6000; ++i) {
     const double x[2] = {u(g), u(g)};
-    const double y = lwpr_cross_function(x[0], x[1]) + 0.05 * u(g);
+    const double y = cross_function(x[0], x[1]) + 0.05 * u(g);
     // Activations of all RFs before the update, to identify the two most active ones.
     const int n_before = m.num_rfs(0);
     std::vector<LwprRfInfo> info;

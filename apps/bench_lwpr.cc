@@ -1,4 +1,4 @@
-#include "learning/lwpr_bench.h"
+#include "apps/bench_lwpr.h"
 
 #include <algorithm>
 #include <array>
@@ -350,7 +350,7 @@ int run_lwpr_cross_benchmark(std::ostream& out, const std::string& json_path, st
   t << "(c) 1-D heteroscedastic, 500 pts x 20 epochs: #RFs " << c.n_rf << ", nMSE "
     << std::setprecision(4) << c.nmse << '\n';
   t << "    mean conf   x in [0,5): " << c.conf_low << "   [5,10]: " << c.conf_high
-    << "   (x<2 is under-resolved, see lwpr_bench.h)\n";
+    << "   (x<2 is under-resolved, see bench_lwpr.h)\n";
   t << "    mean conf   x in [2,6): " << c.conf_resolved_low
     << "   [6,10]: " << c.conf_resolved_high << '\n';
   t << "    mean var    x in [2,6): " << c.var_resolved_low << "   [6,10]: " << c.var_resolved_high

@@ -1,4 +1,5 @@
-// LWPR benchmarks, called by the CLI (`pi2rh lwpr-cross`, `pi2rh bench lwpr`) and by tests.
+// LWPR benchmarks, called by the CLI (`pi2rh bench lwpr-cross`, `pi2rh bench lwpr`) and by
+// tests/learning/lwpr_bench_test.cc.
 // They print a table to `out`, progress to stderr, and write JSON to json_path unless it is empty.
 // Deterministic for a seed (own RNG, no std:: distributions).
 #pragma once
