@@ -1,11 +1,11 @@
-#include "apps/bench_lwpr.h"
-
 #include <filesystem>
 #include <fstream>
 #include <sstream>
 #include <string>
 
 #include <doctest/doctest.h>
+
+#include "apps/bench_lwpr.h"
 
 namespace pi2rh {
 namespace {

@@ -1,15 +1,12 @@
 #include "learning/lwpr.h"
 
 #include <algorithm>
-#include <atomic>
 #include <bit>
 #include <cmath>
-#include <cstdlib>
 #include <cstring>
 #include <filesystem>
 #include <fstream>
 #include <memory>
-#include <new>
 #include <random>
 #include <sstream>
 #include <string>
@@ -21,137 +18,13 @@
 #include "learning/lwpr_flat.h"
 #include "learning/lwpr_flat_export.h"
 #include "learning/lwpr_internal.h"
-
-// Counting global allocator: predictions must not change the count. GCC 12 flags free() inside a
-// replaced operator delete once both are inlined (-Wmismatched-new-delete); the pairing is
-// correct here because every replaced operator new uses malloc.
-#pragma GCC diagnostic ignored "-Wmismatched-new-delete"
-namespace {
-std::atomic<long> g_allocs{0};
-}  // namespace
-
-void* operator new(std::size_t n) {
-  g_allocs.fetch_add(1, std::memory_order_relaxed);
-  if (void* p = std::malloc(n == 0 ? 1 : n)) return p;
-  throw std::bad_alloc();
-}
-void* operator new[](std::size_t n) {
-  g_allocs.fetch_add(1, std::memory_order_relaxed);
-  if (void* p = std::malloc(n == 0 ? 1 : n)) return p;
-  throw std::bad_alloc();
-}
-void* operator new(std::size_t n, const std::nothrow_t&) noexcept {
-  g_allocs.fetch_add(1, std::memory_order_relaxed);
-  return std::malloc(n == 0 ? 1 : n);
-}
-void* operator new[](std::size_t n, const std::nothrow_t&) noexcept {
-  g_allocs.fetch_add(1, std::memory_order_relaxed);
-  return std::malloc(n == 0 ? 1 : n);
-}
-void operator delete(void* p) noexcept { std::free(p); }
-void operator delete[](void* p) noexcept { std::free(p); }
-void operator delete(void* p, std::size_t) noexcept { std::free(p); }
-void operator delete[](void* p, std::size_t) noexcept { std::free(p); }
+#include "tests/learning/alloc_probe.h"
+#include "tests/learning/lwpr_test_util.h"
 
 namespace pi2rh {
 namespace {
 
-Lwpr make_model(const LwprConfig& c) {
-  Lwpr m;
-  std::string err;
-  REQUIRE_MESSAGE(m.configure(c, &err) == Status::kOk, err);
-  return m;
-}
-
-// The cross function of the reference examples (lwpr.md §7):
-// f(x1, x2) = max(exp(-10 x1^2), exp(-50 x2^2), 1.25 exp(-5 (x1^2 + x2^2))).
-double cross_function(double x1, double x2) {
-  return std::max({std::exp(-10.0 * x1 * x1), std::exp(-50.0 * x2 * x2),
-                   1.25 * std::exp(-5.0 * (x1 * x1 + x2 * x2))});
-}
-
-LwprConfig cross_config() {
-  LwprConfig c;
-  c.n_in = 2;
-  c.init_D_spherical = 50.0;
-  c.init_alpha = 250.0;
-  c.w_gen = 0.2;
-  return c;
-}
-
-// Trains on the cross function with uniform noise; n_out outputs y_k = f + 10 k.
-void train_cross(Lwpr& m, int n, std::uint64_t seed) {
-  std::mt19937_64 g(seed);
-  std::uniform_real_distribution<double> u(-1.0, 1.0);
-  std::vector<double> y(static_cast<std::size_t>(m.n_out()));
-  for (int i = 0; i < n; ++i) {
-    const double x[2] = {u(g), u(g)};
-    const double f = cross_function(x[0], x[1]) + 0.05 * u(g);
-    for (std::size_t k = 0; k < y.size(); ++k) y[k] = f + 10.0 * static_cast<double>(k);
-    REQUIRE(m.update(x, y) == Status::kOk);
-  }
-}
-
-std::vector<std::vector<double>> random_points(int n, int dim, double lo, double hi,
-                                               std::uint64_t seed) {
-  std::mt19937_64 g(seed);
-  std::uniform_real_distribution<double> u(lo, hi);
-  std::vector<std::vector<double>> pts(static_cast<std::size_t>(n),
-                                       std::vector<double>(static_cast<std::size_t>(dim)));
-  for (auto& p : pts) {
-    for (double& v : p) v = u(g);
-  }
-  return pts;
-}
-
-bool same_bits(double a, double b) {
-  return std::bit_cast<std::uint64_t>(a) == std::bit_cast<std::uint64_t>(b);
-}
-
-// Quadrotor-like data (as the speed benchmark): roll, pitch, yaw, thrust -> accelerations.
-void train_quad(Lwpr& m, int n, std::uint64_t seed) {
-  std::mt19937_64 g(seed);
-  std::uniform_real_distribution<double> ua(-0.5, 0.5), uf(0.15, 0.55);
-  for (int i = 0; i < n; ++i) {
-    const double phi = ua(g), th = ua(g), psi = ua(g), f = uf(g);
-    const double x[4] = {phi, th, psi, f};
-    const double a = f / 0.033;
-    const double y[3] = {
-        a * (std::cos(phi) * std::sin(th) * std::cos(psi) + std::sin(phi) * std::sin(psi)),
-        a * (std::cos(phi) * std::sin(th) * std::sin(psi) - std::sin(phi) * std::cos(psi)),
-        a * std::cos(phi) * std::cos(th) - 9.81};
-    REQUIRE(m.update(x, y) == Status::kOk);
-  }
-}
-
-LwprConfig quad_config() {
-  LwprConfig c;
-  c.n_in = 4;
-  c.n_out = 3;
-  c.norm_in = {0.5, 0.5, 0.5, 0.2};
-  c.norm_out = {5.0, 5.0, 2.0};
-  c.init_D_spherical = 1.0;
-  c.penalty = 0.02;
-  c.w_gen = 0.1;
-  return c;
-}
-
-std::filesystem::path temp_path(const std::string& name) {
-  return std::filesystem::temp_directory_path() /
-         ("pi2rh_lwpr_test_" + std::to_string(::getpid()) + "_" + name);
-}
-
-template <class F>
-std::string error_of(F&& f) {
-  try {
-    f();
-  } catch (const LwprFileError& e) {
-    return e.what();
-  }
-  return "";
-}
-
-// ---------------------------------------------------------------------------------------------
+using namespace pi2rh::test;  // NOLINT(google-build-using-namespace): test helpers
 
 TEST_CASE("configure rejects bad parameters with a readable message") {
   Lwpr m;
@@ -456,180 +329,6 @@ TEST_CASE("the Jacobian matches finite differences") {
 }
 
 // ---------------------------------------------------------------------------------------------
-// Model files
-
-struct FileCase {
-  const char* name;
-  LwprConfig cfg;
-};
-
-std::vector<FileCase> file_cases() {
-  std::vector<FileCase> v;
-  LwprConfig a = cross_config();
-  a.n_out = 2;
-  a.norm_out = {1.0, 4.0};
-  v.push_back({"diag gaussian 2 outputs", a});
-  LwprConfig b = cross_config();
-  b.diag_only = false;
-  b.meta = true;
-  b.init_D_full = {30.0, 5.0, 5.0, 20.0};
-  b.norm_in = {0.5, 2.0};
-  v.push_back({"full D meta", b});
-  LwprConfig c = cross_config();
-  c.kernel = LwprKernel::kBisquare;
-  c.w_prune = 0.8;
-  v.push_back({"bisquare with pruning", c});
-  return v;
-}
-
-void check_same_predictions(const Lwpr& a, const Lwpr& b) {
-  std::vector<LwprPrediction> pa(static_cast<std::size_t>(a.n_out())), pb(pa.size());
-  for (const auto& x : random_points(300, 2, -1.2, 1.2, 21)) {
-    REQUIRE(a.predict(x, pa) == Status::kOk);
-    REQUIRE(b.predict(x, pb) == Status::kOk);
-    for (std::size_t o = 0; o < pa.size(); ++o) {
-      CHECK(same_bits(pa[o].mean, pb[o].mean));
-      CHECK(same_bits(pa[o].conf, pb[o].conf));
-      CHECK(same_bits(pa[o].variance, pb[o].variance));
-    }
-  }
-}
-
-TEST_CASE("binary and text files round-trip exactly") {
-  for (const FileCase& fc : file_cases()) {
-    CAPTURE(fc.name);
-    Lwpr m = make_model(fc.cfg);
-    train_cross(m, 3000, 2);
-    REQUIRE(m.num_rfs_total() > 3);
-
-    const auto bin = temp_path("roundtrip.bin");
-    m.save_binary(bin.string());
-    Lwpr b = Lwpr::load_binary(bin.string());
-    CHECK(b.same_state(m));
-    check_same_predictions(m, b);
-    std::filesystem::remove(bin);
-
-    const auto txt = temp_path("roundtrip.txt");
-    m.save_text(txt.string());
-    Lwpr t = Lwpr::load_text(txt.string());
-    CHECK(t.same_state(m));
-    check_same_predictions(m, t);
-    std::filesystem::remove(txt);
-
-    CHECK(b.config().w_prune == fc.cfg.w_prune);
-    CHECK(b.config().kernel == fc.cfg.kernel);
-    CHECK(b.n_data() == m.n_data());
-
-    // Training continues identically from a loaded model: nothing was lost or left stale.
-    train_cross(m, 500, 3);
-    train_cross(b, 500, 3);
-    train_cross(t, 500, 3);
-    CHECK(b.same_state(m));
-    CHECK(t.same_state(m));
-  }
-}
-
-TEST_CASE("binary format is little-endian with the documented header") {
-  Lwpr m = make_model(cross_config());
-  train_cross(m, 100, 1);
-  const std::vector<std::uint8_t> bytes = m.to_bytes();
-  REQUIRE(bytes.size() > 28);
-  CHECK(std::memcmp(bytes.data(), "PI2RHLWP", 8) == 0);
-  CHECK(bytes[8] == 1);  // version 1, least significant byte first
-  CHECK(bytes[9] == 0);
-  CHECK(bytes[24] == 2);  // first payload field: n_in = 2 as a little-endian u32
-  CHECK(bytes[25] == 0);
-  std::uint64_t payload = 0;
-  for (int i = 0; i < 8; ++i)
-    payload |= static_cast<std::uint64_t>(bytes[16 + static_cast<std::size_t>(i)]) << (8 * i);
-  CHECK(payload + 28 == bytes.size());
-}
-
-TEST_CASE("corrupt, truncated, foreign and newer files are rejected with a message") {
-  Lwpr m = make_model(cross_config());
-  train_cross(m, 1000, 1);
-  const std::vector<std::uint8_t> good = m.to_bytes();
-  REQUIRE_NOTHROW((void)Lwpr::from_bytes(good));
-
-  auto rejects = [](std::vector<std::uint8_t> bytes, const char* needle) {
-    const std::string e = error_of([&] { (void)Lwpr::from_bytes(bytes); });
-    CAPTURE(e);
-    CHECK_FALSE(e.empty());
-    CHECK(e.find(needle) != std::string::npos);
-  };
-  SUBCASE("truncated") {
-    rejects(std::vector<std::uint8_t>(good.begin(), good.end() - 100), "truncated");
-    rejects(std::vector<std::uint8_t>(good.begin(), good.begin() + 20), "truncated");
-    rejects(std::vector<std::uint8_t>(good.begin(), good.begin() + 3), "truncated");
-    rejects({}, "truncated");
-  }
-  SUBCASE("trailing data") {
-    std::vector<std::uint8_t> b = good;
-    b.push_back(0);
-    rejects(b, "trailing");
-  }
-  SUBCASE("one flipped bit anywhere in the payload") {
-    for (std::size_t pos : {std::size_t{30}, good.size() / 2, good.size() - 10}) {
-      std::vector<std::uint8_t> b = good;
-      b[pos] ^= 0x10;
-      rejects(b, "checksum");
-    }
-  }
-  SUBCASE("wrong magic") {
-    std::vector<std::uint8_t> b = good;
-    b[0] = 'X';
-    rejects(b, "magic");
-  }
-  SUBCASE("newer version") {
-    std::vector<std::uint8_t> b = good;
-    b[8] = 2;
-    rejects(b, "newer");
-  }
-  SUBCASE("consistent checksum but impossible contents") {
-    // n_in = 99 with a recomputed CRC: the semantic checks catch it.
-    std::vector<std::uint8_t> b(good.begin(), good.end() - 4);
-    b[24] = 99;
-    std::uint32_t c = 0xFFFFFFFFu;
-    for (std::uint8_t byte : b) {
-      c ^= byte;
-      for (int k = 0; k < 8; ++k) c = (c & 1u) ? (0xEDB88320u ^ (c >> 1)) : (c >> 1);
-    }
-    c ^= 0xFFFFFFFFu;
-    for (int i = 0; i < 4; ++i) b.push_back(static_cast<std::uint8_t>(c >> (8 * i)));
-    rejects(b, "n_in");
-  }
-  SUBCASE("missing file") {
-    const std::string e = error_of([] { (void)Lwpr::load_binary("/nonexistent/dir/model.bin"); });
-    CHECK(e.find("cannot open") != std::string::npos);
-  }
-  SUBCASE("text: truncated, newer, garbled") {
-    std::ostringstream os;
-    m.write_text(os);
-    const std::string text = os.str();
-    auto text_rejects = [](const std::string& t, const char* needle) {
-      std::istringstream is(t);
-      const std::string e = error_of([&] { (void)Lwpr::read_text(is); });
-      CAPTURE(e);
-      CHECK_FALSE(e.empty());
-      CHECK(e.find(needle) != std::string::npos);
-    };
-    {
-      std::istringstream is(text);
-      CHECK(Lwpr::read_text(is).same_state(m));
-    }
-    text_rejects(text.substr(0, text.size() / 2), "line");
-    text_rejects(text.substr(0, text.size() - 4), "end");
-    std::string newer = text;
-    newer.replace(newer.find(" 1\n"), 3, " 7\n");
-    text_rejects(newer, "newer");
-    std::string garbled = text;
-    garbled.replace(garbled.find("w_gen 0.2"), 9, "w_gen 0.2x");
-    text_rejects(garbled, "bad number");
-    text_rejects("hello\n", "not a pi2rh");
-  }
-}
-
-// ---------------------------------------------------------------------------------------------
 // Real-time properties
 
 TEST_CASE("predictions do not allocate") {
@@ -642,7 +341,7 @@ TEST_CASE("predictions do not allocate") {
   std::vector<double> y(3), jac(12);
   float fm[3], fv[3];
   double sink = 0.0;
-  const long before = g_allocs.load();
+  const long before = alloc_stats().calls;
   for (const auto& x : pts) {
     REQUIRE(m.predict(x, p) == Status::kOk);
     REQUIRE(m.predict_mean(x, y) == Status::kOk);
@@ -653,15 +352,15 @@ TEST_CASE("predictions do not allocate") {
     lwpr_flat_predict(*flat, xf, fm, fv);
     sink += fm[0] + fv[2];
   }
-  const long after = g_allocs.load();
+  const long after = alloc_stats().calls;
   CHECK(after == before);
   CHECK(std::isfinite(sink));
   // The counter works: an update that adds an RF allocates.
   Lwpr fresh = make_model(quad_config());
   const double x[4] = {0, 0, 0, 0.3}, yy[3] = {0, 0, 0};
-  const long b2 = g_allocs.load();
+  const long b2 = alloc_stats().calls;
   REQUIRE(fresh.update(x, yy) == Status::kOk);
-  CHECK(g_allocs.load() > b2);
+  CHECK(alloc_stats().calls > b2);
 }
 
 TEST_CASE("concurrent predictions give the single-threaded answers") {

@@ -1,0 +1,193 @@
+// LWPR model files (binary and text): exact round trips, the documented layout, and refusal of
+// damaged, foreign, newer or crafted files (with bounded allocation).
+#include <cstdint>
+#include <cstring>
+#include <filesystem>
+#include <sstream>
+#include <string>
+#include <vector>
+
+#include <doctest/doctest.h>
+
+#include "learning/lwpr.h"
+#include "tests/learning/alloc_probe.h"
+#include "tests/learning/lwpr_test_util.h"
+
+namespace pi2rh {
+namespace {
+
+using namespace pi2rh::test;  // NOLINT(google-build-using-namespace): test helpers
+
+struct FileCase {
+  const char* name;
+  LwprConfig cfg;
+};
+
+std::vector<FileCase> file_cases() {
+  std::vector<FileCase> v;
+  LwprConfig a = cross_config();
+  a.n_out = 2;
+  a.norm_out = {1.0, 4.0};
+  v.push_back({"diag gaussian 2 outputs", a});
+  LwprConfig b = cross_config();
+  b.diag_only = false;
+  b.meta = true;
+  b.init_D_full = {30.0, 5.0, 5.0, 20.0};
+  b.norm_in = {0.5, 2.0};
+  v.push_back({"full D meta", b});
+  LwprConfig c = cross_config();
+  c.kernel = LwprKernel::kBisquare;
+  c.w_prune = 0.8;
+  v.push_back({"bisquare with pruning", c});
+  return v;
+}
+
+void check_same_predictions(const Lwpr& a, const Lwpr& b) {
+  std::vector<LwprPrediction> pa(static_cast<std::size_t>(a.n_out())), pb(pa.size());
+  for (const auto& x : random_points(300, 2, -1.2, 1.2, 21)) {
+    REQUIRE(a.predict(x, pa) == Status::kOk);
+    REQUIRE(b.predict(x, pb) == Status::kOk);
+    for (std::size_t o = 0; o < pa.size(); ++o) {
+      CHECK(same_bits(pa[o].mean, pb[o].mean));
+      CHECK(same_bits(pa[o].conf, pb[o].conf));
+      CHECK(same_bits(pa[o].variance, pb[o].variance));
+    }
+  }
+}
+
+TEST_CASE("binary and text files round-trip exactly") {
+  for (const FileCase& fc : file_cases()) {
+    CAPTURE(fc.name);
+    Lwpr m = make_model(fc.cfg);
+    train_cross(m, 3000, 2);
+    REQUIRE(m.num_rfs_total() > 3);
+
+    const auto bin = temp_path("roundtrip.bin");
+    m.save_binary(bin.string());
+    Lwpr b = Lwpr::load_binary(bin.string());
+    CHECK(b.same_state(m));
+    check_same_predictions(m, b);
+    std::filesystem::remove(bin);
+
+    const auto txt = temp_path("roundtrip.txt");
+    m.save_text(txt.string());
+    Lwpr t = Lwpr::load_text(txt.string());
+    CHECK(t.same_state(m));
+    check_same_predictions(m, t);
+    std::filesystem::remove(txt);
+
+    CHECK(b.config().w_prune == fc.cfg.w_prune);
+    CHECK(b.config().kernel == fc.cfg.kernel);
+    CHECK(b.n_data() == m.n_data());
+
+    // Training continues identically from a loaded model: nothing was lost or left stale.
+    train_cross(m, 500, 3);
+    train_cross(b, 500, 3);
+    train_cross(t, 500, 3);
+    CHECK(b.same_state(m));
+    CHECK(t.same_state(m));
+  }
+}
+
+TEST_CASE("binary format is little-endian with the documented header") {
+  Lwpr m = make_model(cross_config());
+  train_cross(m, 100, 1);
+  const std::vector<std::uint8_t> bytes = m.to_bytes();
+  REQUIRE(bytes.size() > 28);
+  CHECK(std::memcmp(bytes.data(), "PI2RHLWP", 8) == 0);
+  CHECK(bytes[8] == 1);  // version 1, least significant byte first
+  CHECK(bytes[9] == 0);
+  CHECK(bytes[24] == 2);  // first payload field: n_in = 2 as a little-endian u32
+  CHECK(bytes[25] == 0);
+  std::uint64_t payload = 0;
+  for (int i = 0; i < 8; ++i)
+    payload |= static_cast<std::uint64_t>(bytes[16 + static_cast<std::size_t>(i)]) << (8 * i);
+  CHECK(payload + 28 == bytes.size());
+}
+
+TEST_CASE("corrupt, truncated, foreign and newer files are rejected with a message") {
+  Lwpr m = make_model(cross_config());
+  train_cross(m, 1000, 1);
+  const std::vector<std::uint8_t> good = m.to_bytes();
+  REQUIRE_NOTHROW((void)Lwpr::from_bytes(good));
+
+  auto rejects = [](std::vector<std::uint8_t> bytes, const char* needle) {
+    const std::string e = error_of([&] { (void)Lwpr::from_bytes(bytes); });
+    CAPTURE(e);
+    CHECK_FALSE(e.empty());
+    CHECK(e.find(needle) != std::string::npos);
+  };
+  SUBCASE("truncated") {
+    rejects(std::vector<std::uint8_t>(good.begin(), good.end() - 100), "truncated");
+    rejects(std::vector<std::uint8_t>(good.begin(), good.begin() + 20), "truncated");
+    rejects(std::vector<std::uint8_t>(good.begin(), good.begin() + 3), "truncated");
+    rejects({}, "truncated");
+  }
+  SUBCASE("trailing data") {
+    std::vector<std::uint8_t> b = good;
+    b.push_back(0);
+    rejects(b, "trailing");
+  }
+  SUBCASE("one flipped bit anywhere in the payload") {
+    for (std::size_t pos : {std::size_t{30}, good.size() / 2, good.size() - 10}) {
+      std::vector<std::uint8_t> b = good;
+      b[pos] ^= 0x10;
+      rejects(b, "checksum");
+    }
+  }
+  SUBCASE("wrong magic") {
+    std::vector<std::uint8_t> b = good;
+    b[0] = 'X';
+    rejects(b, "magic");
+  }
+  SUBCASE("newer version") {
+    std::vector<std::uint8_t> b = good;
+    b[8] = 2;
+    rejects(b, "newer");
+  }
+  SUBCASE("consistent checksum but impossible contents") {
+    // n_in = 99 with a recomputed CRC: the semantic checks catch it.
+    std::vector<std::uint8_t> b(good.begin(), good.end() - 4);
+    b[24] = 99;
+    std::uint32_t c = 0xFFFFFFFFu;
+    for (std::uint8_t byte : b) {
+      c ^= byte;
+      for (int k = 0; k < 8; ++k) c = (c & 1u) ? (0xEDB88320u ^ (c >> 1)) : (c >> 1);
+    }
+    c ^= 0xFFFFFFFFu;
+    for (int i = 0; i < 4; ++i) b.push_back(static_cast<std::uint8_t>(c >> (8 * i)));
+    rejects(b, "n_in");
+  }
+  SUBCASE("missing file") {
+    const std::string e = error_of([] { (void)Lwpr::load_binary("/nonexistent/dir/model.bin"); });
+    CHECK(e.find("cannot open") != std::string::npos);
+  }
+  SUBCASE("text: truncated, newer, garbled") {
+    std::ostringstream os;
+    m.write_text(os);
+    const std::string text = os.str();
+    auto text_rejects = [](const std::string& t, const char* needle) {
+      std::istringstream is(t);
+      const std::string e = error_of([&] { (void)Lwpr::read_text(is); });
+      CAPTURE(e);
+      CHECK_FALSE(e.empty());
+      CHECK(e.find(needle) != std::string::npos);
+    };
+    {
+      std::istringstream is(text);
+      CHECK(Lwpr::read_text(is).same_state(m));
+    }
+    text_rejects(text.substr(0, text.size() / 2), "line");
+    text_rejects(text.substr(0, text.size() - 4), "end");
+    std::string newer = text;
+    newer.replace(newer.find(" 1\n"), 3, " 7\n");
+    text_rejects(newer, "newer");
+    std::string garbled = text;
+    garbled.replace(garbled.find("w_gen 0.2"), 9, "w_gen 0.2x");
+    text_rejects(garbled, "bad number");
+    text_rejects("hello\n", "not a pi2rh");
+  }
+}
+
+}  // namespace
+}  // namespace pi2rh
