@@ -97,6 +97,9 @@ struct BinReader {
     for (std::size_t i = 0; i < count; ++i) v[i] = std::bit_cast<double>(get(8, name));
   }
   void label(const char*, std::uint32_t) {}
+  // Bytes left in the payload; -1 when unknown.
+  std::int64_t remaining() const { return static_cast<std::int64_t>(n - pos); }
+  static constexpr std::size_t kMinBytesPerDouble = 8;
 };
 
 // ---- text archive ---------------------------------------------------------------------------
@@ -129,6 +132,16 @@ struct TextReader {
   std::istream& is;
   int line_no = 0;
   std::vector<std::string> tok;
+  std::int64_t end_pos = -1;  // stream position of the end, -1 when the stream cannot seek
+
+  // Bytes left in the stream; -1 when unknown.
+  std::int64_t remaining() const {
+    if (end_pos < 0) return -1;
+    const std::int64_t here = static_cast<std::int64_t>(is.tellg());
+    return here < 0 ? -1 : end_pos - here;
+  }
+  // Every value takes at least a separator and one digit.
+  static constexpr std::size_t kMinBytesPerDouble = 2;
 
   [[noreturn]] void bad(const std::string& msg) const {
     fail("line " + std::to_string(line_no) + ": " + msg);
@@ -275,10 +288,24 @@ struct LwprIo {
       std::uint32_t n_rf = static_cast<std::uint32_t>(sub.rfs.size());
       a.u32("n_rf", n_rf);
       if constexpr (A::kReading) {
-        if (n_rf > kMaxRfsPerOutput) fail("implausible number of RFs " + std::to_string(n_rf));
-        sub.rfs.resize(n_rf);
+        // Bound the count before allocating anything for it: by a sanity maximum, and by the
+        // bytes left (each RF stores its block of doubles plus two u32 and four doubles, at least
+        // five doubles' worth).
+        if (n_rf > kMaxRfsPerOutput) {
+          fail("n_rf = " + std::to_string(n_rf) + " is more than the " +
+               std::to_string(kMaxRfsPerOutput) + " RFs per output this build reads");
+        }
+        const std::int64_t left = a.remaining();
+        const std::uint64_t min_rf_bytes = (rf_block_size(n) + 5) * A::kMinBytesPerDouble;
+        if (left >= 0 && n_rf > static_cast<std::uint64_t>(left) / min_rf_bytes) {
+          fail("n_rf = " + std::to_string(n_rf) + " RFs cannot fit in the " + std::to_string(left) +
+               " bytes left (truncated or corrupt file)");
+        }
+        sub.rfs.clear();
+        if (left >= 0) sub.rfs.reserve(n_rf);  // bounded by the file size just checked
       }
       for (std::uint32_t k = 0; k < n_rf; ++k) {
+        if constexpr (A::kReading) sub.rfs.emplace_back();
         LwprRf& rf = sub.rfs[k];
         const std::string where = "output " + std::to_string(o) + " RF " + std::to_string(k);
         a.label("rf", k);
@@ -432,6 +459,12 @@ Lwpr Lwpr::read_text(std::istream& is) {
   }
   if (version == 0) fail("text format version 0 is not valid");
   TextReader r{is, 1, {}};
+  if (const std::streampos here = is.tellg(); here != std::streampos(-1)) {
+    is.seekg(0, std::ios::end);
+    const std::streampos end = is.tellg();
+    is.seekg(here);
+    if (end != std::streampos(-1) && is) r.end_pos = static_cast<std::int64_t>(end);
+  }
   Lwpr m;
   LwprIo::visit(r, m);
   r.next("end", 0);

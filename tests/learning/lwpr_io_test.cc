@@ -2,6 +2,7 @@
 // damaged, foreign, newer or crafted files (with bounded allocation).
 #include <cstdint>
 #include <cstring>
+#include <new>
 #include <filesystem>
 #include <sstream>
 #include <string>
@@ -187,6 +188,79 @@ TEST_CASE("corrupt, truncated, foreign and newer files are rejected with a messa
     text_rejects(garbled, "bad number");
     text_rejects("hello\n", "not a pi2rh");
   }
+}
+
+// CRC-32 (IEEE 802.3, reflected 0xEDB88320), written out here so that the crafted files below
+// carry a valid checksum and reach the reader's count checks.
+std::uint32_t crc32_of(const std::vector<std::uint8_t>& b) {
+  std::uint32_t c = 0xFFFFFFFFu;
+  for (std::uint8_t byte : b) {
+    c ^= byte;
+    for (int k = 0; k < 8; ++k) c = (c & 1u) ? (0xEDB88320u ^ (c >> 1)) : (c >> 1);
+  }
+  return c ^ 0xFFFFFFFFu;
+}
+
+// An untrained one-output model's binary file ends with n_pruned (u64), n_rf (u32) and the CRC.
+// Returns that file with n_rf replaced and the CRC recomputed.
+std::vector<std::uint8_t> binary_with_rf_count(std::uint32_t n_rf) {
+  const Lwpr empty = make_model(cross_config());
+  std::vector<std::uint8_t> b = empty.to_bytes();
+  b.resize(b.size() - 4);
+  for (int i = 0; i < 4; ++i)
+    b[b.size() - 4 + static_cast<std::size_t>(i)] = static_cast<std::uint8_t>(n_rf >> (8 * i));
+  const std::uint32_t c = crc32_of(b);
+  for (int i = 0; i < 4; ++i) b.push_back(static_cast<std::uint8_t>(c >> (8 * i)));
+  return b;
+}
+
+TEST_CASE("a binary file announcing more RFs than its bytes hold is refused before allocating") {
+  // 2^20 - 1 RFs (below the reader's sanity bound) in a file of a few hundred bytes. Each RF
+  // takes at least 40 + 8 * 22 bytes in the file, so the payload holds none: a reader that checks
+  // the count against the remaining bytes allocates about what an empty model needs (the file
+  // size, the config vectors), far below one LwprRf per announced RF (64 MiB).
+  const std::vector<std::uint8_t> crafted = binary_with_rf_count((1u << 20) - 1);
+  REQUIRE_NOTHROW((void)Lwpr::from_bytes(binary_with_rf_count(0)));  // the layout is as assumed
+  const AllocStats before = alloc_stats();
+  std::string e;
+  try {
+    (void)Lwpr::from_bytes(crafted);
+  } catch (const LwprFileError& err) {
+    e = err.what();
+  } catch (const std::bad_alloc&) {
+    e = "bad_alloc";
+  }
+  const AllocStats used = alloc_since(before);
+  CAPTURE(e);
+  CAPTURE(used.bytes);
+  CAPTURE(used.largest);
+  CHECK(e.find("n_rf") != std::string::npos);
+  CHECK(used.bytes < 64 * 1024);  // an empty model's parse; a per-RF allocation would be 64 MiB
+}
+
+TEST_CASE("a text file announcing a huge RF count is refused before allocating") {
+  const Lwpr empty = make_model(cross_config());
+  std::ostringstream os;
+  empty.write_text(os);
+  std::string text = os.str();
+  const std::size_t at = text.find("n_rf 0\n");
+  REQUIRE(at != std::string::npos);
+  text.replace(at, 7, "n_rf 1000000\n");
+  const AllocStats before = alloc_stats();
+  std::string e;
+  try {
+    std::istringstream is(text);
+    (void)Lwpr::read_text(is);
+  } catch (const LwprFileError& err) {
+    e = err.what();
+  } catch (const std::bad_alloc&) {
+    e = "bad_alloc";
+  }
+  const AllocStats used = alloc_since(before);
+  CAPTURE(e);
+  CAPTURE(used.bytes);
+  CHECK(e.find("n_rf") != std::string::npos);
+  CHECK(used.bytes < 256 * 1024);  // line buffers and tokens; 10^6 LwprRf would be 64 MB
 }
 
 }  // namespace
