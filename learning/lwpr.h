@@ -126,6 +126,10 @@ class LwprFileError : public std::runtime_error {
   using std::runtime_error::runtime_error;
 };
 
+// CRC-32 (IEEE 802.3, reflected polynomial 0xEDB88320) as the model files use it. Chains: the CRC
+// of A followed by B is lwpr_crc32(B, lwpr_crc32(A)).
+std::uint32_t lwpr_crc32(std::span<const std::uint8_t> bytes, std::uint32_t crc = 0);
+
 // Per-RF state (§2). The numeric state lives in one block of doubles whose layout depends on n_in
 // only (see lwpr.cc); it is exposed read-only through Lwpr::rf_info(). Reference names (SSp).
 // NOLINTBEGIN(readability-identifier-naming)

@@ -50,9 +50,7 @@ constexpr std::array<std::uint32_t, 256> make_crc_table() {
 constexpr std::array<std::uint32_t, 256> kCrcTable = make_crc_table();
 
 std::uint32_t crc32(const std::uint8_t* data, std::size_t n) {
-  std::uint32_t c = 0xFFFFFFFFu;
-  for (std::size_t i = 0; i < n; ++i) c = kCrcTable[(c ^ data[i]) & 0xFFu] ^ (c >> 8);
-  return c ^ 0xFFFFFFFFu;
+  return lwpr_crc32(std::span<const std::uint8_t>(data, n));
 }
 
 [[noreturn]] void fail(const std::string& msg) { throw LwprFileError("LWPR model file: " + msg); }
@@ -215,6 +213,12 @@ void check_finite(const double* v, std::size_t n, const std::string& what) {
 }
 
 }  // namespace
+
+std::uint32_t lwpr_crc32(std::span<const std::uint8_t> bytes, std::uint32_t crc) {
+  std::uint32_t c = crc ^ 0xFFFFFFFFu;
+  for (std::uint8_t b : bytes) c = kCrcTable[(c ^ b) & 0xFFu] ^ (c >> 8);
+  return c ^ 0xFFFFFFFFu;
+}
 
 // Field list shared by all formats. When reading, sizes come from fields read before them, and
 // every value is checked before the model is returned.

@@ -1,7 +1,15 @@
 // Files of learned quadrotor dynamics (written by `pi2rh train`, read by `pi2rh experiment
-// --model lwpr:FILE`): a text header naming the format version and the input set, then the LWPR
-// model in its own checksummed, versioned binary form (learning/lwpr.h). Set-up code: throws
-// LwprFileError with the path and the reason for a missing, truncated, corrupt or newer file.
+// --model lwpr:FILE`). Version 2 layout, a text header then the model:
+//   pi2rh-lwpr-dynamics 2
+//   inputs roll,pitch,yaw,thrust        (the feature order of the model's inputs)
+//   outputs xdd,ydd,zdd
+//   lwpr_bytes N
+//   crc32 hhhhhhhh                      (8 hex digits)
+//   N bytes: the LWPR model in its own checksummed, versioned binary form (learning/lwpr.h)
+// The crc32 line holds lwpr_crc32 of every header byte before it followed by the N model bytes,
+// so a changed header (a reordered inputs line) is refused. Version 1 files (header outside any
+// checksum) are refused with a message asking to retrain. Set-up code: throws LwprFileError with
+// the path and the reason for a missing, truncated, corrupt, old or newer file.
 #pragma once
 
 #include <memory>
@@ -12,7 +20,7 @@
 
 namespace pi2rh {
 
-inline constexpr int kLwprDynamicsFileVersion = 1;
+inline constexpr int kLwprDynamicsFileVersion = 2;
 
 struct LwprDynamics {
   LwprInputSet inputs;

@@ -14,6 +14,7 @@
 
 #include "models/analytic_model.h"
 #include "models/lwpr_dynamics_file.h"
+#include "tests/learning/alloc_probe.h"
 
 namespace pi2rh {
 namespace {
@@ -45,6 +46,27 @@ LwprDynamics train_on_analytic(int samples) {
     REQUIRE(d.model.update(in, out) == Status::kOk);
   }
   return d;
+}
+
+std::string read_all(const std::string& path) {
+  std::ifstream in(path, std::ios::binary);
+  return std::string((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+}
+
+// The message of the LwprFileError that loading `content` throws; "" if it loads. Any other
+// exception type fails the test (std::bad_alloc included).
+std::string load_error(const std::string& content) {
+  const std::string q =
+      (std::filesystem::temp_directory_path() / "pi2rh_dyn_test_crafted.model").string();
+  std::ofstream(q, std::ios::binary | std::ios::trunc) << content;
+  std::string e;
+  try {
+    (void)load_lwpr_dynamics(q);
+  } catch (const LwprFileError& err) {
+    e = err.what();
+  }
+  std::filesystem::remove(q);
+  return e;
 }
 
 TEST_CASE("LWPR trained on analytic accelerations flies like the analytic model") {
@@ -174,13 +196,62 @@ TEST_CASE("dynamics files round-trip exactly and reject damage") {
   std::string flipped = bytes;
   flipped[flipped.size() - 100] ^= 0x5a;
   CHECK(rejects(flipped, "corrupt"));
+  const std::string first_line = "pi2rh-lwpr-dynamics " + std::to_string(kLwprDynamicsFileVersion);
+  REQUIRE(bytes.rfind(first_line + "\n", 0) == 0);
   std::string newer = bytes;
-  newer.replace(newer.find(" 1\n"), 3, " 9\n");
+  newer.replace(0, first_line.size(), "pi2rh-lwpr-dynamics 9");
   CHECK(rejects(newer, "newer version"));
+  std::string v1 = bytes;  // version 1 had no crc32 line and no header checksum
+  v1.replace(0, first_line.size(), "pi2rh-lwpr-dynamics 1");
+  v1.erase(v1.find("crc32 "), 15);
+  CHECK(load_error(v1).find("retrain") != std::string::npos);
   CHECK(rejects("hello", "not a model"));
   CHECK_THROWS_AS(parse_lwpr_inputs("roll,speed"), std::invalid_argument);
   CHECK_THROWS_AS(parse_lwpr_inputs("roll,roll"), std::invalid_argument);
   CHECK_THROWS_AS((void)load_lwpr_dynamics("/nonexistent.model"), LwprFileError);
+}
+
+TEST_CASE("a dynamics file whose inputs line was reordered is refused by the header checksum") {
+  const LwprDynamics d = train_on_analytic(1000);
+  const std::string p =
+      (std::filesystem::temp_directory_path() / "pi2rh_dyn_reorder.model").string();
+  save_lwpr_dynamics(p, d);
+  std::string bytes = read_all(p);
+  std::filesystem::remove(p);
+  REQUIRE(load_error(bytes).empty());
+  // Same length, same set of inputs, roll and pitch swapped: the features would be mis-mapped.
+  const std::size_t at = bytes.find("inputs roll,pitch,");
+  REQUIRE(at != std::string::npos);
+  bytes.replace(at, 18, "inputs pitch,roll,");
+  const std::string e = load_error(bytes);
+  CAPTURE(e);
+  CHECK_FALSE(e.empty());
+  CHECK(e.find("checksum") != std::string::npos);
+  CHECK(e.find("header") != std::string::npos);
+}
+
+TEST_CASE("a dynamics file announcing a huge model size is refused before allocating it") {
+  const LwprDynamics d = train_on_analytic(1000);
+  const std::string p = (std::filesystem::temp_directory_path() / "pi2rh_dyn_huge.model").string();
+  save_lwpr_dynamics(p, d);
+  std::string bytes = read_all(p);
+  std::filesystem::remove(p);
+  const std::size_t at = bytes.find("lwpr_bytes ");
+  REQUIRE(at != std::string::npos);
+  const std::size_t eol = bytes.find('\n', at);
+  // 2^30 - 1 bytes announced in a file of a few tens of kilobytes.
+  bytes.replace(at, eol - at, "lwpr_bytes 1073741823");
+  const test::AllocStats before = test::alloc_stats();
+  const std::string e = load_error(bytes);
+  const test::AllocStats used = test::alloc_since(before);
+  CAPTURE(e);
+  CAPTURE(used.bytes);
+  CAPTURE(used.largest);
+  CHECK_FALSE(e.empty());
+  CHECK(used.refused == 0);
+  // At most the file's own size a few times over (a buffer of it, strings), never the size the
+  // header announces.
+  CHECK(used.largest <= 2 * bytes.size() + 4096);
 }
 
 }  // namespace
