@@ -127,8 +127,12 @@ LwprConfig cross_fresh_config() {
   return c;
 }
 
-Lwpr train_cross_fresh(std::uint64_t seed, int n_samples, std::ostream* progress, double* seconds) {
-  Lwpr m = make_model(cross_fresh_config());
+Lwpr train_cross_fresh(std::uint64_t seed, int n_samples, std::ostream* progress, double* seconds,
+                       LwprPruneSetting prune = {}) {
+  LwprConfig cfg = cross_fresh_config();
+  cfg.w_prune = prune.w_prune;
+  cfg.prune_rule = prune.rule;
+  Lwpr m = make_model(cfg);
   Rng rng(seed);
   const auto t0 = std::chrono::steady_clock::now();
   double sse = 0.0;
@@ -192,16 +196,19 @@ double lwpr_cross_function(double x1, double x2) {
                    1.25 * std::exp(-5.0 * (x1 * x1 + x2 * x2))});
 }
 
-LwprCrossResult lwpr_cross_fresh(std::uint64_t seed, int n_samples, std::ostream* progress) {
+LwprCrossResult lwpr_cross_fresh(std::uint64_t seed, int n_samples, std::ostream* progress,
+                                 LwprPruneSetting prune) {
   LwprCrossResult r;
-  const Lwpr m = train_cross_fresh(seed, n_samples, progress, &r.train_seconds);
+  const Lwpr m = train_cross_fresh(seed, n_samples, progress, &r.train_seconds, prune);
   r.nmse = grid_nmse(m);
   r.n_rf = m.num_rfs(0);
   r.n_data = m.n_data();
+  r.n_pruned = m.n_pruned(0);
   return r;
 }
 
-LwprCrossResult lwpr_cross_epochs(std::uint64_t seed, int n_epochs, std::ostream* progress) {
+LwprCrossResult lwpr_cross_epochs(std::uint64_t seed, int n_epochs, std::ostream* progress,
+                                  LwprPruneSetting prune) {
   LwprConfig c;
   c.n_in = 2;
   c.n_out = 1;
@@ -211,6 +218,8 @@ LwprCrossResult lwpr_cross_epochs(std::uint64_t seed, int n_epochs, std::ostream
   c.diag_only = false;
   c.meta = true;
   c.meta_rate = 250.0;
+  c.w_prune = prune.w_prune;
+  c.prune_rule = prune.rule;
   Lwpr m = make_model(c);
   Rng rng(seed);
   constexpr int kN = 500;
@@ -249,6 +258,7 @@ LwprCrossResult lwpr_cross_epochs(std::uint64_t seed, int n_epochs, std::ostream
   r.nmse = grid_nmse(m);
   r.n_rf = m.num_rfs(0);
   r.n_data = m.n_data();
+  r.n_pruned = m.n_pruned(0);
   return r;
 }
 
@@ -332,6 +342,23 @@ int run_lwpr_cross_benchmark(std::ostream& out, const std::string& json_path, st
   const LwprCrossResult a = lwpr_cross_fresh(seed, 20000, &std::cerr);
   const LwprCrossResult b = lwpr_cross_epochs(seed, 20, &std::cerr);
   const LwprHeteroResult c = lwpr_hetero_1d(seed, 20, &std::cerr);
+  // (d) the two pruning rules (lwpr.md §3 step 4) on (a) and (b) with w_prune 0.5; at the default
+  // w_prune = 1 pruning never fires and the rows above hold for either rule.
+  struct PruneRow {
+    const char* name;
+    LwprCrossResult r;
+  };
+  constexpr double kPruneW = 0.5;
+  const PruneRow d[4] = {
+      {"  (a) w_prune 0.5, narrower removed",
+       lwpr_cross_fresh(seed, 20000, nullptr, {kPruneW, LwprPruneRule::kNarrower})},
+      {"  (a) w_prune 0.5, wider removed (C)",
+       lwpr_cross_fresh(seed, 20000, nullptr, {kPruneW, LwprPruneRule::kWider})},
+      {"  (b) w_prune 0.5, narrower removed",
+       lwpr_cross_epochs(seed, 20, nullptr, {kPruneW, LwprPruneRule::kNarrower})},
+      {"  (b) w_prune 0.5, wider removed (C)",
+       lwpr_cross_epochs(seed, 20, nullptr, {kPruneW, LwprPruneRule::kWider})},
+  };
   const bool pass_a = a.nmse <= kTargetNmse && a.n_rf <= kTargetRfs;
   const bool pass_c = c.band_widens();
 
@@ -355,6 +382,11 @@ int run_lwpr_cross_benchmark(std::ostream& out, const std::string& json_path, st
     << "   [6,10]: " << c.conf_resolved_high << '\n';
   t << "    mean var    x in [2,6): " << c.var_resolved_low << "   [6,10]: " << c.var_resolved_high
     << "   band widens: " << (pass_c ? "PASS" : "FAIL") << '\n';
+  t << "(d) pruning rules (default: "
+    << (LwprConfig{}.prune_rule == LwprPruneRule::kWider ? "wider" : "narrower") << " removed)\n";
+  for (const PruneRow& p : d) {
+    row(p.name, p.r, "pruned " + std::to_string(p.r.n_pruned));
+  }
   out << t.str();
 
   std::ostringstream j;
@@ -373,6 +405,13 @@ int run_lwpr_cross_benchmark(std::ostream& out, const std::string& json_path, st
     << ", \"var_resolved_low\": " << json_num(c.var_resolved_low)
     << ", \"var_resolved_high\": " << json_num(c.var_resolved_high)
     << ", \"pass\": " << (pass_c ? "true" : "false") << "},\n";
+  j << "  \"d_prune_rules\": [";
+  for (int i = 0; i < 4; ++i) {
+    j << (i ? ", " : "") << "{\"name\": \"" << d[i].name << "\", \"w_prune\": " << kPruneW
+      << ", \"n_rf\": " << d[i].r.n_rf << ", \"n_pruned\": " << d[i].r.n_pruned
+      << ", \"nmse\": " << json_num(d[i].r.nmse) << "}";
+  }
+  j << "],\n";
   j << "  \"pass\": " << (pass_a && pass_c ? "true" : "false") << "\n}\n";
   if (!write_file(json_path, j.str())) {
     std::cerr << "cannot write " << json_path << '\n';

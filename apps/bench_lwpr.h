@@ -8,24 +8,35 @@
 #include <iosfwd>
 #include <string>
 
+#include "learning/lwpr.h"
+
 namespace pi2rh {
 
 // f(x1, x2) = max(exp(-10 x1^2), exp(-50 x2^2), 1.25 exp(-5 (x1^2 + x2^2))) (lwpr.md §7).
 double lwpr_cross_function(double x1, double x2);
 
+// Pruning settings of a cross run (the defaults are LwprConfig's: w_prune 1 never prunes).
+struct LwprPruneSetting {
+  double w_prune = LwprConfig{}.w_prune;
+  LwprPruneRule rule = LwprConfig{}.prune_rule;
+};
+
 struct LwprCrossResult {
   double nmse = 0.0;  // MSE on the noise-free 41 x 41 grid of [-1, 1]^2 / variance of the targets
   int n_rf = 0;
   std::uint64_t n_data = 0;
+  std::uint64_t n_pruned = 0;
   double train_seconds = 0.0;
 };
 
 // (a) the reference example (example_c/cross.c): n_samples fresh samples, uniform noise +-0.05,
 // init_D 50 I, init_alpha 250, w_gen 0.2. progress: one line per 1000 samples, or null.
-LwprCrossResult lwpr_cross_fresh(std::uint64_t seed, int n_samples, std::ostream* progress);
+LwprCrossResult lwpr_cross_fresh(std::uint64_t seed, int n_samples, std::ostream* progress,
+                                 LwprPruneSetting prune = {});
 // (b) matlab/test_lwpr_2D.m: 500 points, Gaussian noise sigma 0.1, 20 epochs of random
 // permutations; init_D 25 I, init_alpha 250, w_gen 0.2, full D, meta 1, meta_rate 250.
-LwprCrossResult lwpr_cross_epochs(std::uint64_t seed, int n_epochs, std::ostream* progress);
+LwprCrossResult lwpr_cross_epochs(std::uint64_t seed, int n_epochs, std::ostream* progress,
+                                  LwprPruneSetting prune = {});
 
 struct LwprHeteroResult {
   // Mean LWPR confidence bound on the two halves x in [0, 5) and [5, 10] (noise sd 0.1 x). The

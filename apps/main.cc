@@ -141,6 +141,15 @@ int run(int argc, char** argv) {
   trn->add_option("--penalty", tr.penalty, "LWPR smoothness penalty")
       ->check(CLI::NonNegativeNumber)
       ->capture_default_str();
+  trn->add_option("--w-prune", tr.w_prune,
+                  "LWPR pruning threshold on the second-highest activation (>= 1: never prune)")
+      ->check(CLI::PositiveNumber)
+      ->capture_default_str();
+  std::string prune_rule = prune_rule_name(tr.prune_rule);
+  trn->add_option("--prune-rule", prune_rule,
+                  "which of two overlapping receptive fields pruning removes: narrower | wider")
+      ->check(CLI::IsMember({"narrower", "wider"}))
+      ->capture_default_str();
   trn->add_option("--seed", tr.seed, "shuffle seed")->capture_default_str();
   bool train_no_plots = false;
   trn->add_flag("--no-plots", train_no_plots, "do not draw the learning-curve PNG");
@@ -149,6 +158,7 @@ int run(int argc, char** argv) {
 
   if (trn->parsed()) {
     tr.plots = !train_no_plots;
+    tr.prune_rule = parse_prune_rule(prune_rule);
     train_lwpr_dynamics(tr, std::cout, std::cerr);
     return 0;
   }

@@ -110,6 +110,16 @@ void samples_of(const LoggedFlight& f, const LwprInputSet& in,
 
 }  // namespace
 
+LwprPruneRule parse_prune_rule(const std::string& name) {
+  if (name == "narrower") return LwprPruneRule::kNarrower;
+  if (name == "wider") return LwprPruneRule::kWider;
+  throw std::invalid_argument("unknown prune rule '" + name + "' (expected narrower or wider)");
+}
+
+const char* prune_rule_name(LwprPruneRule r) {
+  return r == LwprPruneRule::kNarrower ? "narrower" : "wider";
+}
+
 FlightLog LoggedFlight::as_truth_log() const {
   FlightLog l;
   l.t_s = t_s;
@@ -172,6 +182,8 @@ TrainReport train_lwpr_dynamics(const TrainOptions& opt, std::ostream& out,
   cfg.init_alpha = opt.init_alpha;
   cfg.w_gen = opt.w_gen;
   cfg.penalty = opt.penalty;
+  cfg.w_prune = opt.w_prune;
+  cfg.prune_rule = opt.prune_rule;
   cfg.diag_only = opt.diag_only;
   // Normalize each input by its range in the training data (the reference doc's advice, lwpr.md
   // §1), but never below a physical floor: an input that barely varies (yaw on the paper task)
@@ -264,9 +276,14 @@ TrainReport train_lwpr_dynamics(const TrainOptions& opt, std::ostream& out,
     for (int o = 0; o < 3; ++o) rep.holdout_nmse[o] = nm[o];
   }
   curve << "]}\n";
-  for (int o = 0; o < 3; ++o) rep.rfs[o] = dyn.model.num_rfs(o);
+  for (int o = 0; o < 3; ++o) {
+    rep.rfs[o] = dyn.model.num_rfs(o);
+    rep.pruned[o] = dyn.model.n_pruned(o);
+  }
   out << "receptive fields per output: x'' " << rep.rfs[0] << ", y'' " << rep.rfs[1] << ", z'' "
-      << rep.rfs[2] << " (the paper: 15, 15, 24)\n";
+      << rep.rfs[2] << " (the paper: 15, 15, 24); pruned " << rep.pruned[0] << "/" << rep.pruned[1]
+      << "/" << rep.pruned[2] << " (w_prune " << opt.w_prune << ", "
+      << prune_rule_name(opt.prune_rule) << " removed)\n";
 
   save_lwpr_dynamics(opt.out_path, dyn);
   out << "wrote " << opt.out_path << "\n";

@@ -27,6 +27,8 @@ struct TrainOptions {
   double init_alpha = 10.0;
   double w_gen = 0.2;
   double penalty = 1e-6;
+  double w_prune = 1.0;  // prune when the second-highest activation exceeds this; >= 1 never prunes
+  LwprPruneRule prune_rule = LwprConfig{}.prune_rule;  // which of two overlapping RFs goes
   bool diag_only = true;
   bool plots = true;
 };
@@ -50,10 +52,16 @@ struct TrainReport {
   int train_flights = 0, holdout_flights = 0;
   long train_samples = 0, holdout_samples = 0;
   int rfs[3] = {};
+  std::uint64_t pruned[3] = {};
   double holdout_nmse[3] = {};
   PropagationErrorTable table1;  // analytic and LWPR on the held-out flights
 };
 
 TrainReport train_lwpr_dynamics(const TrainOptions& opt, std::ostream& out, std::ostream& progress);
+
+// "narrower" | "wider" <-> LwprPruneRule (the --prune-rule names); parse throws
+// std::invalid_argument on another name.
+LwprPruneRule parse_prune_rule(const std::string& name);
+const char* prune_rule_name(LwprPruneRule r);
 
 }  // namespace pi2rh

@@ -94,6 +94,8 @@ std::string LwprConfig::validate() const {
   }
   if (!(w_gen > 0.0 && w_gen < 1.0)) return bad("w_gen must be in (0, 1)");
   if (!(w_prune > 0.0) || !std::isfinite(w_prune)) return bad("w_prune must be finite and > 0");
+  if (prune_rule != LwprPruneRule::kNarrower && prune_rule != LwprPruneRule::kWider)
+    return bad("unknown prune_rule");
   if (!(meta_rate >= 0.0) || !std::isfinite(meta_rate))
     return bad("meta_rate must be finite and >= 0");
   if (!(penalty >= 0.0) || !std::isfinite(penalty)) return bad("penalty must be finite and >= 0");
@@ -245,12 +247,13 @@ bool Lwpr::same_state(const Lwpr& o) const {
       !bits_equal(a.init_D_spherical, b.init_D_spherical) ||
       !bits_equal(a.init_D_full, b.init_D_full) || !bits_equal(a.init_alpha, b.init_alpha) ||
       !bits_equal(a.init_alpha_full, b.init_alpha_full) || !bits_equal(a.w_gen, b.w_gen) ||
-      !bits_equal(a.w_prune, b.w_prune) || a.diag_only != b.diag_only || a.meta != b.meta ||
-      !bits_equal(a.meta_rate, b.meta_rate) || !bits_equal(a.penalty, b.penalty) ||
-      !bits_equal(a.init_lambda, b.init_lambda) || !bits_equal(a.final_lambda, b.final_lambda) ||
-      !bits_equal(a.tau_lambda, b.tau_lambda) || !bits_equal(a.init_S2, b.init_S2) ||
-      !bits_equal(a.add_threshold, b.add_threshold) || !bits_equal(a.norm_in, b.norm_in) ||
-      !bits_equal(a.norm_out, b.norm_out) || a.update_D != b.update_D || a.kernel != b.kernel) {
+      !bits_equal(a.w_prune, b.w_prune) || a.prune_rule != b.prune_rule ||
+      a.diag_only != b.diag_only || a.meta != b.meta || !bits_equal(a.meta_rate, b.meta_rate) ||
+      !bits_equal(a.penalty, b.penalty) || !bits_equal(a.init_lambda, b.init_lambda) ||
+      !bits_equal(a.final_lambda, b.final_lambda) || !bits_equal(a.tau_lambda, b.tau_lambda) ||
+      !bits_equal(a.init_S2, b.init_S2) || !bits_equal(a.add_threshold, b.add_threshold) ||
+      !bits_equal(a.norm_in, b.norm_in) || !bits_equal(a.norm_out, b.norm_out) ||
+      a.update_D != b.update_D || a.kernel != b.kernel) {
     return false;
   }
   if (!bits_equal(init_d_, o.init_d_) || !bits_equal(init_m_, o.init_m_) ||

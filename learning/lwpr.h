@@ -15,7 +15,9 @@
 //  * configure() returns a status; the file functions throw LwprFileError with a message.
 //
 // Where the C library and the Matlab code differ (§5) we chose:
-//  1. pruning removes the RF with the larger trace(D), the narrower one (Matlab and the doc);
+//  1. pruning: both rules are offered (LwprConfig::prune_rule): remove the RF with the larger
+//     trace(D), the narrower one (Matlab and the doc), or the one with the smaller trace, the
+//     wider one (C);
 //  2. a template RF passes on its number of PLS directions (C);
 //  3. derivOk uses lambda[0] for every direction, E and e_cv fall back to direction R-1 while the
 //     newest is not trusted (C);
@@ -53,6 +55,13 @@ enum class LwprKernel : int {
   kBisquare = 1,  // w = (1 - q/4)^2 for q < 4, else 0
 };
 
+// Which of the two most active RFs pruning removes (lwpr.md §3 step 4); compared by trace(D)
+// after the step's metric updates, ties remove the second most active.
+enum class LwprPruneRule : int {
+  kNarrower = 0,  // the larger trace(D): Matlab lwpr_x_update_one.m and the documentation
+  kWider = 1,     // the smaller trace(D): the C library, lwpr_aux.c ("TODO ... CHECK")
+};
+
 // Model parameters (§1); defaults are those of lwpr_init_model() in the reference library.
 // Names keep the reference's spelling (init_D, init_S2, update_D, ...) so that configs and the
 // model files map one to one onto lwpr.md; the lower_case naming check is silenced for them.
@@ -68,8 +77,11 @@ struct LwprConfig {
   // row-major, > 0; only the upper triangle is used) overrides when not empty.
   double init_alpha = 50.0;
   std::vector<double> init_alpha_full;
-  double w_gen = 0.1;     // add an RF when no activation exceeds this
-  double w_prune = 1.0;   // prune when the second-highest activation exceeds this; >= 1 disables
+  double w_gen = 0.1;    // add an RF when no activation exceeds this
+  double w_prune = 1.0;  // prune when the second-highest activation exceeds this; >= 1 disables
+  // The C library's rule: on the cross benchmark with w_prune 0.5 it keeps nMSE 0.023 (55 RFs,
+  // seeds 1-10) where narrower removal degrades to 0.059 (44 RFs); see README.
+  LwprPruneRule prune_rule = LwprPruneRule::kWider;
   bool diag_only = true;  // diagonal D
   bool meta = false;      // IDBD learning-rate adaptation (Sutton 1992)
   double meta_rate = 250.0;
@@ -212,8 +224,8 @@ class Lwpr {
   // also exact (no checksum: the text form is meant to be read and diffed). Readers throw
   // LwprFileError on a truncated, corrupt, foreign or newer-version file and never return a
   // partly read model.
-  static constexpr std::uint32_t kBinaryVersion = 1;
-  static constexpr std::uint32_t kTextVersion = 1;
+  static constexpr std::uint32_t kBinaryVersion = 2;  // 2 adds prune_rule; 1 still reads
+  static constexpr std::uint32_t kTextVersion = 2;    // likewise
   std::vector<std::uint8_t> to_bytes() const;
   static Lwpr from_bytes(std::span<const std::uint8_t> bytes);
   void save_binary(const std::string& path) const;

@@ -7,6 +7,8 @@
 // Doubles are stored as their IEEE-754 binary64 bit patterns, so the round trip is exact.
 // Text layout: one "name value..." line per field, numbers in shortest round-trip form
 // (std::to_chars), first line "pi2rh-lwpr-text <version>", last line "end".
+// Versions: 2 adds prune_rule after update_D; version-1 files (without it) still read, with the
+// narrower-removal rule they were trained with.
 #include <array>
 #include <bit>
 #include <cerrno>
@@ -59,6 +61,7 @@ std::uint32_t crc32(const std::uint8_t* data, std::size_t n) {
 
 struct BinWriter {
   static constexpr bool kReading = false;
+  static constexpr std::uint32_t version = Lwpr::kBinaryVersion;
   std::vector<std::uint8_t> buf;
   void put(std::uint64_t v, int bytes) {
     for (int i = 0; i < bytes; ++i) buf.push_back(static_cast<std::uint8_t>(v >> (8 * i)));
@@ -76,6 +79,7 @@ struct BinReader {
   static constexpr bool kReading = true;
   const std::uint8_t* p = nullptr;
   std::size_t n = 0;
+  std::uint32_t version = 0;  // of the file being read
   std::size_t pos = 0;
   std::uint64_t get(int bytes, const char* name) {
     if (n - pos < static_cast<std::size_t>(bytes)) {
@@ -104,6 +108,7 @@ struct BinReader {
 
 struct TextWriter {
   static constexpr bool kReading = false;
+  static constexpr std::uint32_t version = Lwpr::kTextVersion;
   std::ostream& os;
   void num(double v) {
     char b[32];
@@ -128,6 +133,7 @@ struct TextWriter {
 struct TextReader {
   static constexpr bool kReading = true;
   std::istream& is;
+  std::uint32_t version = 0;  // of the file being read
   int line_no = 0;
   std::vector<std::string> tok;
   std::int64_t end_pos = -1;  // stream position of the end, -1 when the stream cannot seek
@@ -236,6 +242,13 @@ struct LwprIo {
     a.u32("diag_only", diag_only);
     a.u32("meta", meta);
     a.u32("update_D", update_d_flag);
+    // Version 1 files predate the choice and were trained with the narrower-removal rule.
+    std::uint32_t prune_rule = static_cast<std::uint32_t>(c.prune_rule);
+    if (a.version >= 2) {
+      a.u32("prune_rule", prune_rule);
+    } else {
+      prune_rule = static_cast<std::uint32_t>(LwprPruneRule::kNarrower);
+    }
     if constexpr (A::kReading) {
       if (n_in < 1 || n_in > static_cast<std::uint32_t>(kLwprMaxIn)) {
         fail("n_in = " + std::to_string(n_in) + " out of range");
@@ -243,6 +256,7 @@ struct LwprIo {
       if (n_out < 1 || n_out > 1024) fail("n_out = " + std::to_string(n_out) + " out of range");
       if (kernel > 1) fail("unknown kernel " + std::to_string(kernel));
       if (diag_only > 1 || meta > 1 || update_d_flag > 1) fail("a flag is neither 0 nor 1");
+      if (prune_rule > 1) fail("unknown prune_rule " + std::to_string(prune_rule));
       c = LwprConfig{};
       c.n_in = static_cast<int>(n_in);
       c.n_out = static_cast<int>(n_out);
@@ -250,6 +264,7 @@ struct LwprIo {
       c.diag_only = diag_only != 0;
       c.meta = meta != 0;
       c.update_D = update_d_flag != 0;
+      c.prune_rule = static_cast<LwprPruneRule>(prune_rule);
       c.init_D_full.resize(static_cast<std::size_t>(n_in) * n_in);
       c.init_alpha_full.resize(static_cast<std::size_t>(n_in) * n_in);
       c.norm_in.resize(n_in);
@@ -398,7 +413,8 @@ Lwpr Lwpr::from_bytes(std::span<const std::uint8_t> b) {
   const std::uint32_t stored = static_cast<std::uint32_t>(rd(body, 4));
   const std::uint32_t actual = crc32(b.data(), body);
   if (stored != actual) fail("checksum mismatch (file corrupt)");
-  BinReader r{b.data() + kHeaderBytes, static_cast<std::size_t>(payload)};
+  BinReader r{b.data() + kHeaderBytes, static_cast<std::size_t>(payload),
+              static_cast<std::uint32_t>(version)};
   Lwpr m;
   LwprIo::visit(r, m);
   if (r.pos != r.n) fail("corrupt payload: " + std::to_string(r.n - r.pos) + " unread bytes");
@@ -462,7 +478,7 @@ Lwpr Lwpr::read_text(std::istream& is) {
          std::to_string(kTextVersion) + ")");
   }
   if (version == 0) fail("text format version 0 is not valid");
-  TextReader r{is, 1, {}};
+  TextReader r{is, static_cast<std::uint32_t>(version), 1, {}};
   if (const std::streampos here = is.tellg(); here != std::streampos(-1)) {
     is.seekg(0, std::ios::end);
     const std::streampos end = is.tellg();

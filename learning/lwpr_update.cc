@@ -147,13 +147,14 @@ double Lwpr::update_output(int o, const double* xn, double yn) {
     sub.rfs.push_back(std::move(fresh));
     sync_cache<N>(sub, sub.rfs.size() - 1);
   } else if (w_sec > cfg_.w_prune && i_sec >= 0) {
-    // Step 4: prune one of the two most active RFs. We follow the Matlab code and the
-    // documentation: remove the one with the larger trace(D), i.e. the narrower RF (the C library
-    // removes the wider one, marked "TODO ... CHECK" there). As in C, pruning is skipped in a step
-    // that added an RF. The gap is filled by the last RF.
+    // Step 4: prune one of the two most active RFs, chosen by trace(D) (LwprPruneRule): the
+    // narrower (Matlab, the documentation) or the wider (the C library). As in C, pruning is
+    // skipped in a step that added an RF. The gap is filled by the last RF.
     const double tr_max = trace_of_D(sub.rfs[static_cast<std::size_t>(i_max)], n);
     const double tr_sec = trace_of_D(sub.rfs[static_cast<std::size_t>(i_sec)], n);
-    const int victim = tr_max > tr_sec ? i_max : i_sec;
+    const bool remove_max =
+        cfg_.prune_rule == LwprPruneRule::kNarrower ? tr_max > tr_sec : tr_max < tr_sec;
+    const int victim = remove_max ? i_max : i_sec;
     if (victim != static_cast<int>(sub.rfs.size()) - 1) {
       sub.rfs[static_cast<std::size_t>(victim)] = std::move(sub.rfs.back());
     }

@@ -2,8 +2,8 @@
 // damaged, foreign, newer or crafted files (with bounded allocation).
 #include <cstdint>
 #include <cstring>
-#include <new>
 #include <filesystem>
+#include <new>
 #include <sstream>
 #include <string>
 #include <vector>
@@ -39,7 +39,8 @@ std::vector<FileCase> file_cases() {
   LwprConfig c = cross_config();
   c.kernel = LwprKernel::kBisquare;
   c.w_prune = 0.8;
-  v.push_back({"bisquare with pruning", c});
+  c.prune_rule = LwprPruneRule::kWider;
+  v.push_back({"bisquare with pruning (wider removed)", c});
   return v;
 }
 
@@ -78,6 +79,8 @@ TEST_CASE("binary and text files round-trip exactly") {
     std::filesystem::remove(txt);
 
     CHECK(b.config().w_prune == fc.cfg.w_prune);
+    CHECK(b.config().prune_rule == fc.cfg.prune_rule);
+    CHECK(t.config().prune_rule == fc.cfg.prune_rule);
     CHECK(b.config().kernel == fc.cfg.kernel);
     CHECK(b.n_data() == m.n_data());
 
@@ -96,7 +99,7 @@ TEST_CASE("binary format is little-endian with the documented header") {
   const std::vector<std::uint8_t> bytes = m.to_bytes();
   REQUIRE(bytes.size() > 28);
   CHECK(std::memcmp(bytes.data(), "PI2RHLWP", 8) == 0);
-  CHECK(bytes[8] == 1);  // version 1, least significant byte first
+  CHECK(bytes[8] == Lwpr::kBinaryVersion);  // u32 version, least significant byte first
   CHECK(bytes[9] == 0);
   CHECK(bytes[24] == 2);  // first payload field: n_in = 2 as a little-endian u32
   CHECK(bytes[25] == 0);
@@ -143,7 +146,7 @@ TEST_CASE("corrupt, truncated, foreign and newer files are rejected with a messa
   }
   SUBCASE("newer version") {
     std::vector<std::uint8_t> b = good;
-    b[8] = 2;
+    b[8] = Lwpr::kBinaryVersion + 1;
     rejects(b, "newer");
   }
   SUBCASE("consistent checksum but impossible contents") {
@@ -180,8 +183,10 @@ TEST_CASE("corrupt, truncated, foreign and newer files are rejected with a messa
     }
     text_rejects(text.substr(0, text.size() / 2), "line");
     text_rejects(text.substr(0, text.size() - 4), "end");
+    const std::string first = "pi2rh-lwpr-text " + std::to_string(Lwpr::kTextVersion) + "\n";
+    REQUIRE(text.rfind(first, 0) == 0);
     std::string newer = text;
-    newer.replace(newer.find(" 1\n"), 3, " 7\n");
+    newer.replace(0, first.size(), "pi2rh-lwpr-text 7\n");
     text_rejects(newer, "newer");
     std::string garbled = text;
     garbled.replace(garbled.find("w_gen 0.2"), 9, "w_gen 0.2x");
@@ -261,6 +266,61 @@ TEST_CASE("a text file announcing a huge RF count is refused before allocating")
   CAPTURE(used.bytes);
   CHECK(e.find("n_rf") != std::string::npos);
   CHECK(used.bytes < 256 * 1024);  // line buffers and tokens; 10^6 LwprRf would be 64 MB
+}
+
+// The payload offset of prune_rule: after the 24-byte header and six u32 (n_in ... update_D).
+constexpr std::size_t kPruneRuleOffset = 24 + 6 * 4;
+
+void put_u32(std::vector<std::uint8_t>& b, std::size_t at, std::uint32_t v) {
+  for (int i = 0; i < 4; ++i)
+    b[at + static_cast<std::size_t>(i)] = static_cast<std::uint8_t>(v >> (8 * i));
+}
+
+// Replaces the trailing CRC of a binary model file.
+void reseal(std::vector<std::uint8_t>& b) {
+  b.resize(b.size() - 4);
+  const std::uint32_t c = crc32_of(b);
+  b.resize(b.size() + 4);
+  put_u32(b, b.size() - 4, c);
+}
+
+TEST_CASE("version-1 files (before prune_rule) still load, with the narrower-removal rule") {
+  LwprConfig c = cross_config();
+  c.w_prune = 0.5;
+  c.prune_rule = LwprPruneRule::kWider;  // not what version 1 meant, so the fallback shows
+  Lwpr m = make_model(c);
+  train_cross(m, 2000, 3);
+  const std::vector<std::uint8_t> v2 = m.to_bytes();
+  REQUIRE(v2[kPruneRuleOffset] == static_cast<std::uint8_t>(LwprPruneRule::kWider));
+  // Version 1 layout: the same without the prune_rule u32.
+  std::vector<std::uint8_t> v1 = v2;
+  v1.erase(v1.begin() + kPruneRuleOffset, v1.begin() + kPruneRuleOffset + 4);
+  put_u32(v1, 8, 1);
+  std::uint64_t payload = v1.size() - 28;
+  for (int i = 0; i < 8; ++i)
+    v1[16 + static_cast<std::size_t>(i)] = static_cast<std::uint8_t>(payload >> (8 * i));
+  reseal(v1);
+  const Lwpr old = Lwpr::from_bytes(v1);
+  CHECK(old.config().prune_rule == LwprPruneRule::kNarrower);
+  // Everything else as saved: the v2 bytes with the rule set to narrower.
+  std::vector<std::uint8_t> expected = v2;
+  put_u32(expected, kPruneRuleOffset, static_cast<std::uint32_t>(LwprPruneRule::kNarrower));
+  reseal(expected);
+  CHECK(old.to_bytes() == expected);
+
+  std::ostringstream os;
+  m.write_text(os);
+  std::string text = os.str();
+  const std::string first = "pi2rh-lwpr-text " + std::to_string(Lwpr::kTextVersion) + "\n";
+  REQUIRE(text.rfind(first, 0) == 0);
+  text.replace(0, first.size(), "pi2rh-lwpr-text 1\n");
+  const std::size_t at = text.find("prune_rule 1\n");
+  REQUIRE(at != std::string::npos);
+  text.erase(at, 13);
+  std::istringstream is(text);
+  const Lwpr old_text = Lwpr::read_text(is);
+  CHECK(old_text.config().prune_rule == LwprPruneRule::kNarrower);
+  CHECK(old_text.to_bytes() == expected);
 }
 
 }  // namespace

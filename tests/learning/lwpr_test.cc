@@ -67,6 +67,7 @@ TEST_CASE("reference defaults") {
   CHECK(c.init_alpha == 50.0);
   CHECK(c.w_gen == 0.1);
   CHECK(c.w_prune == 1.0);
+  CHECK(c.prune_rule == LwprPruneRule::kWider);  // lwpr_aux.c: prune = tr_max < tr_sec ? max : sec
   CHECK(c.diag_only);
   CHECK_FALSE(c.meta);
   CHECK(c.meta_rate == 250.0);
@@ -196,65 +197,137 @@ TEST_CASE("RFs are added where the data appears, and only there") {
   CHECK(same_bits(before.mean, after.mean));
 }
 
-TEST_CASE("overlapping RFs are pruned, the narrower of the two (w_prune < 1)") {
-  LwprConfig c = cross_config();
-  c.w_prune = 0.5;
+// Two RFs of a 1-D model with known centres and widths, set through the text file: RF 0 at c = 0
+// with D = 1, RF 1 at c = 0.5 with D = 4 (the narrower). update_D is off, so the widths the
+// pruning step compares are exactly these.
+Lwpr two_overlapping_rfs(LwprPruneRule rule) {
+  LwprConfig c;
+  c.init_D_spherical = 1.0;
+  c.update_D = false;
+  c.w_gen = 0.1;
+  c.prune_rule = rule;
   Lwpr m = make_model(c);
-  Lwpr no_prune = make_model(cross_config());
-  std::mt19937_64 g(11);
-  std::uniform_real_distribution<double> u(-1.0, 1.0);
-  int checked = 0;
-  for (int i = 0; i < 6000; ++i) {
-    const double x[2] = {u(g), u(g)};
-    const double y = cross_function(x[0], x[1]) + 0.05 * u(g);
-    // Activations of all RFs before the update, to identify the two most active ones.
-    const int n_before = m.num_rfs(0);
-    std::vector<LwprRfInfo> info;
-    std::vector<double> w;
-    for (int k = 0; k < n_before; ++k) {
-      info.push_back(m.rf_info(0, k));
-      const LwprRfInfo& r = info.back();
-      const double d0 = x[0] - r.c[0], d1 = x[1] - r.c[1];
-      w.push_back(std::exp(-0.5 * (r.D[0] * d0 * d0 + 2.0 * r.D[1] * d0 * d1 + r.D[3] * d1 * d1)));
-    }
-    const std::uint64_t pruned_before = m.n_pruned(0);
-    REQUIRE(m.update(x, std::span<const double>(&y, 1)) == Status::kOk);
-    REQUIRE(no_prune.update(x, std::span<const double>(&y, 1)) == Status::kOk);
-    if (m.n_pruned(0) == pruned_before) continue;
-    REQUIRE(m.num_rfs(0) == n_before - 1);
-    int i1 = -1, i2 = -1;
-    for (int k = 0; k < n_before; ++k) {
-      if (i1 < 0 || w[static_cast<std::size_t>(k)] > w[static_cast<std::size_t>(i1)]) {
-        i2 = i1;
-        i1 = k;
-      } else if (i2 < 0 || w[static_cast<std::size_t>(k)] > w[static_cast<std::size_t>(i2)]) {
-        i2 = k;
-      }
-    }
-    auto trace = [](const LwprRfInfo& r) { return r.D[0] + r.D[3]; };
-    const int narrower =
-        trace(info[static_cast<std::size_t>(i1)]) > trace(info[static_cast<std::size_t>(i2)]) ? i1
-                                                                                              : i2;
-    const int wider = narrower == i1 ? i2 : i1;
-    auto present = [&m](const std::vector<double>& centre) {
-      for (int k = 0; k < m.num_rfs(0); ++k) {
-        if (m.rf_info(0, k).c == centre) return true;
-      }
-      return false;
-    };
-    // The rule compares trace(D) after this sample's metric updates; the test sees the traces
-    // before, so it judges only clear cases (the updates change a trace by a few percent).
-    const double ratio = trace(info[static_cast<std::size_t>(narrower)]) /
-                         trace(info[static_cast<std::size_t>(wider)]);
-    if (ratio < 1.05) continue;
-    CHECK_FALSE(present(info[static_cast<std::size_t>(narrower)].c));
-    CHECK(present(info[static_cast<std::size_t>(wider)].c));
-    ++checked;
+  for (double x : {0.0, 3.0}) {  // exp(-0.5 * 3^2) = 0.011 < w_gen: the second sample adds RF 1
+    const double y = 1.0 + x;
+    REQUIRE(m.update(std::span<const double>(&x, 1), std::span<const double>(&y, 1)) ==
+            Status::kOk);
   }
-  CHECK(m.n_pruned(0) > 0);
-  CHECK(checked >= 10);  // 39 clear cases with this seed
-  CHECK(no_prune.n_pruned(0) == 0);
-  CHECK(m.num_rfs(0) < no_prune.num_rfs(0));
+  REQUIRE(m.num_rfs(0) == 2);
+  std::ostringstream os;
+  m.write_text(os);
+  std::istringstream in(os.str());
+  std::string text, line;
+  bool in_rf1 = false;
+  while (std::getline(in, line)) {
+    if (line.rfind("rf ", 0) == 0) in_rf1 = line == "rf 1";
+    if (line.rfind("w_prune ", 0) == 0) line = "w_prune 0.5";
+    if (in_rf1 && line.rfind("c ", 0) == 0) line = "c 0.5";
+    if (in_rf1 && line.rfind("D ", 0) == 0) line = "D 4";
+    if (in_rf1 && line.rfind("M ", 0) == 0) line = "M 2";  // D = M^T M
+    text += line + '\n';
+  }
+  std::istringstream edited(text);
+  Lwpr out = Lwpr::read_text(edited);
+  REQUIRE(out.rf_info(0, 1).c[0] == 0.5);
+  REQUIRE(out.rf_info(0, 1).D[0] == 4.0);
+  REQUIRE(out.config().w_prune == 0.5);
+  return out;
+}
+
+TEST_CASE(
+    "pruning removes the RF the rule names: larger trace(D) for narrower, smaller for wider") {
+  // Activations w = exp(-D (x - c)^2 / 2): at x = 0.3, RF 0 0.956 (most active) and RF 1 0.923; at
+  // x = 0.45, RF 0 0.904 and RF 1 0.995 (most active). Both exceed w_prune = 0.5, neither is below
+  // w_gen, so the step prunes exactly one; both orders of activation are covered.
+  struct Case {
+    LwprPruneRule rule;
+    double x;
+    double survivor_c, survivor_d;
+  };
+  for (const Case& k :
+       {Case{LwprPruneRule::kNarrower, 0.3, 0.0, 1.0},
+        Case{LwprPruneRule::kNarrower, 0.45, 0.0, 1.0}, Case{LwprPruneRule::kWider, 0.3, 0.5, 4.0},
+        Case{LwprPruneRule::kWider, 0.45, 0.5, 4.0}}) {
+    CAPTURE(static_cast<int>(k.rule));
+    CAPTURE(k.x);
+    Lwpr m = two_overlapping_rfs(k.rule);
+    const double y = 1.0;
+    REQUIRE(m.update(std::span<const double>(&k.x, 1), std::span<const double>(&y, 1)) ==
+            Status::kOk);
+    CHECK(m.n_pruned(0) == 1);
+    REQUIRE(m.num_rfs(0) == 1);
+    CHECK(m.rf_info(0, 0).c[0] == k.survivor_c);  // centres never move
+    CHECK(m.rf_info(0, 0).D[0] == k.survivor_d);  // update_D is off
+  }
+}
+
+TEST_CASE("on the cross stream with w_prune 0.5 each rule removes its RF in every clear case") {
+  for (LwprPruneRule rule : {LwprPruneRule::kNarrower, LwprPruneRule::kWider}) {
+    CAPTURE(static_cast<int>(rule));
+    LwprConfig c = cross_config();
+    c.w_prune = 0.5;
+    c.prune_rule = rule;
+    Lwpr m = make_model(c);
+    Lwpr no_prune = make_model(cross_config());
+    std::mt19937_64 g(11);
+    std::uniform_real_distribution<double> u(-1.0, 1.0);
+    int checked = 0;
+    for (int i = 0; i < 6000; ++i) {
+      const double x[2] = {u(g), u(g)};
+      const double y = cross_function(x[0], x[1]) + 0.05 * u(g);
+      // Activations of all RFs before the update, to identify the two most active ones.
+      const int n_before = m.num_rfs(0);
+      std::vector<LwprRfInfo> info;
+      std::vector<double> w;
+      for (int k = 0; k < n_before; ++k) {
+        info.push_back(m.rf_info(0, k));
+        const LwprRfInfo& r = info.back();
+        const double d0 = x[0] - r.c[0], d1 = x[1] - r.c[1];
+        w.push_back(
+            std::exp(-0.5 * (r.D[0] * d0 * d0 + 2.0 * r.D[1] * d0 * d1 + r.D[3] * d1 * d1)));
+      }
+      const std::uint64_t pruned_before = m.n_pruned(0);
+      REQUIRE(m.update(x, std::span<const double>(&y, 1)) == Status::kOk);
+      REQUIRE(no_prune.update(x, std::span<const double>(&y, 1)) == Status::kOk);
+      if (m.n_pruned(0) == pruned_before) continue;
+      REQUIRE(m.num_rfs(0) == n_before - 1);
+      int i1 = -1, i2 = -1;
+      for (int k = 0; k < n_before; ++k) {
+        if (i1 < 0 || w[static_cast<std::size_t>(k)] > w[static_cast<std::size_t>(i1)]) {
+          i2 = i1;
+          i1 = k;
+        } else if (i2 < 0 || w[static_cast<std::size_t>(k)] > w[static_cast<std::size_t>(i2)]) {
+          i2 = k;
+        }
+      }
+      auto trace = [](const LwprRfInfo& r) { return r.D[0] + r.D[3]; };
+      const int narrower =
+          trace(info[static_cast<std::size_t>(i1)]) > trace(info[static_cast<std::size_t>(i2)])
+              ? i1
+              : i2;
+      const int wider = narrower == i1 ? i2 : i1;
+      const int victim = rule == LwprPruneRule::kNarrower ? narrower : wider;
+      const int survivor = victim == narrower ? wider : narrower;
+      auto present = [&m](const std::vector<double>& centre) {
+        for (int k = 0; k < m.num_rfs(0); ++k) {
+          if (m.rf_info(0, k).c == centre) return true;
+        }
+        return false;
+      };
+      // The rule compares trace(D) after this sample's metric updates; the test sees the traces
+      // before, so it judges only clear cases (the updates change a trace by a few percent).
+      const double ratio = trace(info[static_cast<std::size_t>(narrower)]) /
+                           trace(info[static_cast<std::size_t>(wider)]);
+      if (ratio < 1.05) continue;
+      CHECK_FALSE(present(info[static_cast<std::size_t>(victim)].c));
+      CHECK(present(info[static_cast<std::size_t>(survivor)].c));
+      ++checked;
+    }
+    CHECK(m.n_pruned(0) > 0);
+    CHECK(checked >= 10);  // enough clear cases to judge the rule (not a property of it)
+    CHECK(no_prune.n_pruned(0) == 0);
+    CHECK(m.num_rfs(0) < no_prune.num_rfs(0));
+  }
 }
 
 TEST_CASE("the confidence bound grows away from the data; the variance is the noise inside") {
