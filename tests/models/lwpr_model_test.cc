@@ -1,5 +1,6 @@
 // The LWPR-learned dynamics model: trained on the analytic model's accelerations it must
-// reproduce the analytic model; model files round-trip and reject damage.
+// reproduce them where its receptive fields answer; the rate loop and noise plumbing follow their
+// closed forms; model files round-trip and reject damage.
 #include "models/lwpr_model.h"
 
 #include <algorithm>
@@ -69,39 +70,124 @@ std::string load_error(const std::string& content) {
   return e;
 }
 
-TEST_CASE("LWPR trained on analytic accelerations flies like the analytic model") {
+// World-frame acceleration of the rigid body, in double from the Z-Y-X Euler angles: thrust F along
+// body z, a = F/m R e3 - g e3 (R = Rz(psi) Ry(theta) Rx(phi)); what the model was trained on.
+void closed_form_acceleration(const float* x, double thrust_n, const QuadParams& p, double a[3]) {
+  const double phi = x[kRoll], th = x[kPitch], psi = x[kYaw];
+  const double f = thrust_n / p.mass_kg;
+  a[0] = f * (std::cos(psi) * std::sin(th) * std::cos(phi) + std::sin(psi) * std::sin(phi));
+  a[1] = f * (std::sin(psi) * std::sin(th) * std::cos(phi) - std::cos(psi) * std::sin(phi));
+  a[2] = f * std::cos(th) * std::cos(phi) - p.gravity_m_s2;
+}
+
+// Weight sum, mean and variance of output o of the model's flat predictor at (x, u).
+struct FlatAt {
+  float sum_w, mean, var;
+};
+FlatAt flat_at(const LwprModel4& m, const float* x, const float* u, int o) {
+  float in[4], xn[4];
+  lwpr_features(m.inputs, x, u, in);
+  lwpr_flat_normalize(*m.flat, in, xn);
+  FlatAt r{};
+  r.sum_w = lwpr_flat_predict_one(*m.flat, o, xn, &r.mean, &r.var);
+  return r;
+}
+
+TEST_CASE("along a path inside the training box the RFs answer, not the analytic fallback") {
   const LwprDynamics d = train_on_analytic(20000);
   const LwprRolloutModel r = make_lwpr_rollout_model(d, QuadParams{});
   REQUIRE_FALSE(r.wide);
+  const QuadParams params;
   const AnalyticModel a;
   float xa[kStateDim] = {}, xl[kStateDim] = {};
   xa[kPz] = xl[kPz] = 1.0f;
-  // 1 s of a gentle manoeuvre inside the training range.
+  float min_sum_w = 1e30f;
+  double worst_acc = 0.0;
+  // 1 s of a gentle manoeuvre inside the training range (|angles| < 0.4 rad, F in [0.2, 0.4] N).
   for (int t = 0; t < 50; ++t) {
     const float u[kControlDim] = {0.8f * std::sin(0.3f * t), 0.6f * std::cos(0.2f * t), 0.1f,
                                   0.30f};
+    double truth[3];
+    closed_form_acceleration(xl, u[kThrust], params, truth);
+    for (int o = 0; o < 3; ++o) {
+      const FlatAt f = flat_at(r.model4, xl, u, o);
+      min_sum_w = std::min(min_sum_w, f.sum_w);
+      worst_acc = std::max(worst_acc, std::abs(f.mean - truth[o]));
+    }
     a.step(xa, u, 0.02f, nullptr);
     r.model4.step(xl, u, 0.02f, nullptr);
   }
-  // Accelerations learned to ~0.1 m/s^2 RMS over the training box: 1-s drift below 0.1 m.
-  for (int i = 0; i < 3; ++i) {
-    MESSAGE("axis " << i << ": analytic " << xa[kPx + i] << ", lwpr " << xl[kPx + i] << ", att "
-                    << xa[kRoll + i]);
-    CHECK(std::abs(xa[kPx + i] - xl[kPx + i]) < 0.1f);
+  CAPTURE(min_sum_w);
+  CAPTURE(worst_acc);
+  // Every training input had an RF with activation above w_gen = 0.2 when it was seen (else one
+  // was added there), so inside the training box the weight sum stays above that; the fallback
+  // (analytic prior) answers only where it is 0.
+  CHECK(min_sum_w > 0.2f);
+  // A learned acceleration within 0.2 m/s^2 of the closed form everywhere on the path bounds the
+  // 1-s drift by 0.2 * 1^2 / 2 = 0.1 m.
+  CHECK(worst_acc < 0.2);
+  for (int i = 0; i < 3; ++i) CHECK(std::abs(xa[kPx + i] - xl[kPx + i]) < 0.1f);
+}
+
+TEST_CASE("the LWPR model's rates and roll follow the discrete first-order rate response") {
+  // With only a roll-rate command p_des from level attitude, Euler steps of p' = k (p_des - p)
+  // give p_n = p_des (1 - a^n), a = 1 - k dt, and phi' = p (q = r = 0, theta = 0) gives
+  // phi_n = dt sum_{i<n} p_i = dt p_des (n - (1 - a^n) / (1 - a)); pitch, yaw, q, r stay 0.
+  const LwprDynamics d = train_on_analytic(3000);
+  const LwprRolloutModel r = make_lwpr_rollout_model(d, QuadParams{});
+  const double k = QuadParams{}.rate_gain_per_s, dt = 0.02, p_des = 0.5;
+  float x[kStateDim] = {};
+  x[kPz] = 1.0f;
+  const float u[kControlDim] = {static_cast<float>(p_des), 0.f, 0.f, 0.30f};
+  constexpr int kSteps = 50;
+  for (int t = 0; t < kSteps; ++t) r.model4.step(x, u, static_cast<float>(dt), nullptr);
+  const double an = std::pow(1.0 - k * dt, kSteps);
+  const double p_n = p_des * (1.0 - an);
+  const double phi_n = dt * p_des * (kSteps - (1.0 - an) / (k * dt));
+  // 50 float steps: a few float ulps of rounding each, relative.
+  CHECK(x[kRateP] == doctest::Approx(p_n).epsilon(1e-5));
+  CHECK(x[kRoll] == doctest::Approx(phi_n).epsilon(1e-5));
+  CHECK(x[kRateQ] == 0.0f);
+  CHECK(x[kRateR] == 0.0f);
+  CHECK(x[kPitch] == 0.0f);
+  CHECK(x[kYaw] == 0.0f);
+}
+
+TEST_CASE("sampled noise moves each velocity by exactly dt * sigma * n") {
+  // One step with standard normals n and one without: the accelerations differ by sigma * n,
+  // sigma the square root of the model's predicted variance at (x, u); one Euler step turns that
+  // into a velocity change dt * sigma * n and leaves the positions alone.
+  const LwprDynamics d = train_on_analytic(20000);
+  const LwprRolloutModel r = make_lwpr_rollout_model(d, QuadParams{});
+  const float n[3] = {0.7f, -1.3f, 2.1f};  // distinct per axis, so a mix-up of axes shows
+  for (float roll : {0.1f, 2.5f}) {        // inside the training data, and far outside (fallback)
+    CAPTURE(roll);
+    float x0[kStateDim] = {};
+    x0[kPz] = 1.0f;
+    x0[kRoll] = roll;
+    x0[kVx] = 0.3f;
+    const float u[kControlDim] = {0.2f, -0.1f, 0.f, 0.3f};
+    float xn[kStateDim], xm[kStateDim];
+    std::copy(x0, x0 + kStateDim, xn);
+    std::copy(x0, x0 + kStateDim, xm);
+    r.model4.step(xn, u, 0.02f, n);
+    r.model4.step(xm, u, 0.02f, nullptr);
+    for (int o = 0; o < 3; ++o) {
+      const FlatAt f = flat_at(r.model4, x0, u, o);
+      const double var = f.sum_w > 0.f ? f.var : LwprModel4::kUnsupportedVariance;
+      if (roll > 1.f) CHECK(f.sum_w == 0.0f);  // the fallback's variance is the one used
+      const double expected = 0.02 * std::sqrt(var) * n[o];
+      const double got = static_cast<double>(xn[kVx + o]) - static_cast<double>(xm[kVx + o]);
+      CAPTURE(o);
+      CAPTURE(expected);
+      CAPTURE(got);
+      CHECK(expected != 0.0);
+      // Float rounding of the two velocities (an ulp of each) and of the product (a few 1e-7).
+      const double ulp = 1.2e-7 * std::max(std::abs(xn[kVx + o]), std::abs(xm[kVx + o]));
+      CHECK(std::abs(got - expected) <= 2.0 * ulp + 1e-6 * std::abs(expected));
+    }
+    for (int i = kPx; i <= kPz; ++i) CHECK(xn[i] == xm[i]);
   }
-  // The attitude path is analytic in both models: identical.
-  for (int i = kRoll; i <= kRateR; ++i) CHECK(xa[i] == doctest::Approx(xl[i]).epsilon(1e-5));
-  // Sampled sub-rollout noise perturbs by the predicted standard deviation (small here).
-  float xn[kStateDim] = {};
-  xn[kPz] = 1.0f;
-  const float u[kControlDim] = {0, 0, 0, 0.3f};
-  const float noise[3] = {1.f, 1.f, 1.f};
-  float xm[kStateDim] = {};
-  xm[kPz] = 1.0f;
-  r.model4.step(xn, u, 0.02f, noise);
-  r.model4.step(xm, u, 0.02f, nullptr);
-  CHECK(xn[kVz] != xm[kVz]);
-  CHECK(std::abs(xn[kVz] - xm[kVz]) < 0.02f);
 }
 
 TEST_CASE("the tile step equals the per-rollout step") {
