@@ -189,12 +189,42 @@ LwprConfig quad_config() {
   return c;
 }
 
+double hetero_1d_function(double x) {
+  return 10.0 * std::sin(7.8 * std::log(1.0 + x)) / (1.0 + 0.1 * x * x) + 5.0;
+}
+
 }  // namespace
 
 double lwpr_cross_function(double x1, double x2) {
   return std::max({std::exp(-10.0 * x1 * x1), std::exp(-50.0 * x2 * x2),
                    1.25 * std::exp(-5.0 * (x1 * x1 + x2 * x2))});
 }
+
+namespace {
+
+// (b)'s 500 points, drawn from rng (which then goes on to shuffle the epochs).
+LwprTrainingSet cross_epochs_data(Rng& rng) {
+  LwprTrainingSet d;
+  for (int i = 0; i < 500; ++i) {
+    const double x1 = rng.uniform(-1.0, 1.0), x2 = rng.uniform(-1.0, 1.0);
+    d.x.push_back({x1, x2});
+    d.y.push_back(lwpr_cross_function(x1, x2) + 0.1 * rng.normal());
+  }
+  return d;
+}
+
+// (c)'s 500 points (x in x[i][0]).
+LwprTrainingSet hetero_1d_data(Rng& rng) {
+  LwprTrainingSet d;
+  for (int i = 0; i < 500; ++i) {
+    const double x = rng.uniform(0.0, 10.0);
+    d.x.push_back({x, 0.0});
+    d.y.push_back(hetero_1d_function(x) + 0.1 * rng.normal() * x);
+  }
+  return d;
+}
+
+}  // namespace
 
 LwprCrossResult lwpr_cross_fresh(std::uint64_t seed, int n_samples, std::ostream* progress,
                                  LwprPruneSetting prune) {
@@ -205,6 +235,16 @@ LwprCrossResult lwpr_cross_fresh(std::uint64_t seed, int n_samples, std::ostream
   r.n_data = m.n_data();
   r.n_pruned = m.n_pruned(0);
   return r;
+}
+
+LwprTrainingSet lwpr_cross_epochs_data(std::uint64_t seed) {
+  Rng rng(seed);
+  return cross_epochs_data(rng);
+}
+
+LwprTrainingSet lwpr_hetero_1d_data(std::uint64_t seed) {
+  Rng rng(seed);
+  return hetero_1d_data(rng);
 }
 
 LwprCrossResult lwpr_cross_epochs(std::uint64_t seed, int n_epochs, std::ostream* progress,
@@ -223,14 +263,9 @@ LwprCrossResult lwpr_cross_epochs(std::uint64_t seed, int n_epochs, std::ostream
   Lwpr m = make_model(c);
   Rng rng(seed);
   constexpr int kN = 500;
-  std::vector<std::array<double, 2>> xs(kN);
-  std::vector<double> ys(kN);
-  for (int i = 0; i < kN; ++i) {
-    xs[static_cast<std::size_t>(i)] = {rng.uniform(-1.0, 1.0), rng.uniform(-1.0, 1.0)};
-    ys[static_cast<std::size_t>(i)] = lwpr_cross_function(xs[static_cast<std::size_t>(i)][0],
-                                                          xs[static_cast<std::size_t>(i)][1]) +
-                                      0.1 * rng.normal();
-  }
+  const LwprTrainingSet data = cross_epochs_data(rng);
+  const std::vector<std::array<double, 2>>& xs = data.x;
+  const std::vector<double>& ys = data.y;
   const double ymean = std::accumulate(ys.begin(), ys.end(), 0.0) / kN;
   double yvar = 0.0;
   for (double y : ys) yvar += (y - ymean) * (y - ymean) / kN;
@@ -263,9 +298,7 @@ LwprCrossResult lwpr_cross_epochs(std::uint64_t seed, int n_epochs, std::ostream
 }
 
 LwprHeteroResult lwpr_hetero_1d(std::uint64_t seed, int n_epochs, std::ostream* progress) {
-  auto f = [](double x) {
-    return 10.0 * std::sin(7.8 * std::log(1.0 + x)) / (1.0 + 0.1 * x * x) + 5.0;
-  };
+  const auto f = hetero_1d_function;
   LwprConfig c;
   c.n_in = 1;
   c.n_out = 1;
@@ -276,11 +309,11 @@ LwprHeteroResult lwpr_hetero_1d(std::uint64_t seed, int n_epochs, std::ostream* 
   Lwpr m = make_model(c);
   Rng rng(seed);
   constexpr int kN = 500;
+  const LwprTrainingSet data = hetero_1d_data(rng);
   std::vector<double> xs(kN), ys(kN);
   for (int i = 0; i < kN; ++i) {
-    xs[static_cast<std::size_t>(i)] = rng.uniform(0.0, 10.0);
-    ys[static_cast<std::size_t>(i)] =
-        f(xs[static_cast<std::size_t>(i)]) + 0.1 * rng.normal() * xs[static_cast<std::size_t>(i)];
+    xs[static_cast<std::size_t>(i)] = data.x[static_cast<std::size_t>(i)][0];
+    ys[static_cast<std::size_t>(i)] = data.y[static_cast<std::size_t>(i)];
   }
   std::vector<int> order(kN);
   std::iota(order.begin(), order.end(), 0);
@@ -306,6 +339,8 @@ LwprHeteroResult lwpr_hetero_1d(std::uint64_t seed, int n_epochs, std::ostream* 
   };
   Acc lo, hi, rlo, rhi, vlo, vhi;
   double sse = 0.0, sum_t = 0.0, sum_tt = 0.0;
+  double sse_r = 0.0, sum_t_r = 0.0, sum_tt_r = 0.0;
+  int n_r = 0;
   constexpr int kTest = 500;
   for (int k = 0; k < kTest; ++k) {
     const double x = 10.0 * k / (kTest - 1);
@@ -322,6 +357,12 @@ LwprHeteroResult lwpr_hetero_1d(std::uint64_t seed, int n_epochs, std::ostream* 
     sse += (t - p.mean) * (t - p.mean);
     sum_t += t;
     sum_tt += t * t;
+    if (x >= 2.0) {
+      sse_r += (t - p.mean) * (t - p.mean);
+      sum_t_r += t;
+      sum_tt_r += t * t;
+      ++n_r;
+    }
   }
   r.conf_low = lo.mean();
   r.conf_high = hi.mean();
@@ -331,6 +372,43 @@ LwprHeteroResult lwpr_hetero_1d(std::uint64_t seed, int n_epochs, std::ostream* 
   r.var_resolved_high = vhi.mean();
   const double var = sum_tt / kTest - (sum_t / kTest) * (sum_t / kTest);
   r.nmse = sse / kTest / var;
+  const double var_r = sum_tt_r / n_r - (sum_t_r / n_r) * (sum_t_r / n_r);
+  r.nmse_resolved = sse_r / n_r / var_r;
+  r.n_rf = m.num_rfs(0);
+  return r;
+}
+
+LwprNoiseResult lwpr_hetero_noise(std::uint64_t seed, int n_samples) {
+  LwprConfig c;
+  c.init_D_spherical = 20.0;
+  c.init_alpha = 40.0;
+  c.update_D = false;
+  Lwpr m = make_model(c);
+  Rng rng(seed);
+  for (int i = 0; i < n_samples; ++i) {
+    const double x = rng.uniform(0.0, 10.0);
+    const double y = 1.0 + 0.5 * x + 0.1 * x * rng.normal();
+    must(m.update(std::span<const double>(&x, 1), std::span<const double>(&y, 1)));
+  }
+  double lo = 0.0, hi = 0.0;
+  int n_lo = 0, n_hi = 0;
+  constexpr int kTest = 1001;
+  for (int k = 0; k < kTest; ++k) {
+    const double x = 10.0 * k / (kTest - 1);
+    if (x < 2.0) continue;
+    LwprPrediction p;
+    must(m.predict(std::span<const double>(&x, 1), std::span<LwprPrediction>(&p, 1)));
+    if (x < 6.0) {
+      lo += p.variance;
+      ++n_lo;
+    } else {
+      hi += p.variance;
+      ++n_hi;
+    }
+  }
+  LwprNoiseResult r;
+  r.var_low = lo / n_lo;
+  r.var_high = hi / n_hi;
   r.n_rf = m.num_rfs(0);
   return r;
 }
@@ -342,6 +420,7 @@ int run_lwpr_cross_benchmark(std::ostream& out, const std::string& json_path, st
   const LwprCrossResult a = lwpr_cross_fresh(seed, 20000, &std::cerr);
   const LwprCrossResult b = lwpr_cross_epochs(seed, 20, &std::cerr);
   const LwprHeteroResult c = lwpr_hetero_1d(seed, 20, &std::cerr);
+  const LwprNoiseResult cn = lwpr_hetero_noise(seed, 20000);
   // (d) the two pruning rules (lwpr.md §3 step 4) on (a) and (b) with w_prune 0.5; at the default
   // w_prune = 1 pruning never fires and the rows above hold for either rule.
   struct PruneRow {
@@ -382,6 +461,11 @@ int run_lwpr_cross_benchmark(std::ostream& out, const std::string& json_path, st
     << "   [6,10]: " << c.conf_resolved_high << '\n';
   t << "    mean var    x in [2,6): " << c.var_resolved_low << "   [6,10]: " << c.var_resolved_high
     << "   band widens: " << (pass_c ? "PASS" : "FAIL") << '\n';
+  // Closed form of the generating noise: mean of (0.1 x)^2 over [a, b) = 0.01 (b^3 - a^3) / 3(b -
+  // a).
+  t << "(c') linear mean, noise 0.1 x, 20000 fresh samples, fixed metric: #RFs " << cn.n_rf << '\n';
+  t << "    mean var    x in [2,6): " << cn.var_low << "   [6,10]: " << cn.var_high << "   ratio "
+    << cn.var_high / cn.var_low << "   (noise: 0.1733, 0.6533, ratio 3.769)\n";
   t << "(d) pruning rules (default: "
     << (LwprConfig{}.prune_rule == LwprPruneRule::kWider ? "wider" : "narrower") << " removed)\n";
   for (const PruneRow& p : d) {
@@ -405,6 +489,8 @@ int run_lwpr_cross_benchmark(std::ostream& out, const std::string& json_path, st
     << ", \"var_resolved_low\": " << json_num(c.var_resolved_low)
     << ", \"var_resolved_high\": " << json_num(c.var_resolved_high)
     << ", \"pass\": " << (pass_c ? "true" : "false") << "},\n";
+  j << "  \"c_noise_recovery\": {\"n_rf\": " << cn.n_rf << ", \"var_low\": " << json_num(cn.var_low)
+    << ", \"var_high\": " << json_num(cn.var_high) << "},\n";
   j << "  \"d_prune_rules\": [";
   for (int i = 0; i < 4; ++i) {
     j << (i ? ", " : "") << "{\"name\": \"" << d[i].name << "\", \"w_prune\": " << kPruneW

@@ -4,9 +4,11 @@
 // Deterministic for a seed (own RNG, no std:: distributions).
 #pragma once
 
+#include <array>
 #include <cstdint>
 #include <iosfwd>
 #include <string>
+#include <vector>
 
 #include "learning/lwpr.h"
 
@@ -14,6 +16,14 @@ namespace pi2rh {
 
 // f(x1, x2) = max(exp(-10 x1^2), exp(-50 x2^2), 1.25 exp(-5 (x1^2 + x2^2))) (lwpr.md §7).
 double lwpr_cross_function(double x1, double x2);
+
+// The training points of (b) and (c) below (for (c), x[i][1] = 0), as those runs draw them.
+struct LwprTrainingSet {
+  std::vector<std::array<double, 2>> x;
+  std::vector<double> y;
+};
+LwprTrainingSet lwpr_cross_epochs_data(std::uint64_t seed);
+LwprTrainingSet lwpr_hetero_1d_data(std::uint64_t seed);
 
 // Pruning settings of a cross run (the defaults are LwprConfig's: w_prune 1 never prunes).
 struct LwprPruneSetting {
@@ -48,7 +58,8 @@ struct LwprHeteroResult {
   // variance must grow with the noise there.
   double conf_resolved_low = 0.0, conf_resolved_high = 0.0;
   double var_resolved_low = 0.0, var_resolved_high = 0.0;
-  double nmse = 0.0;  // against the noise-free function on the 500-point test grid
+  double nmse = 0.0;           // against the noise-free function on the 500-point test grid
+  double nmse_resolved = 0.0;  // the same on the grid points with x >= 2
   int n_rf = 0;
   bool band_widens() const {
     return conf_resolved_high > conf_resolved_low && var_resolved_high > var_resolved_low;
@@ -57,6 +68,15 @@ struct LwprHeteroResult {
 // (c) matlab/test_lwpr_1D.m: y = 10 sin(7.8 log(1+x)) / (1 + 0.1 x^2) + 5 + 0.1 x N(0,1),
 // x ~ U[0, 10], 500 points, 20 epochs; init_D 20, init_alpha 40, penalty 1e-4, diagonal.
 LwprHeteroResult lwpr_hetero_1d(std::uint64_t seed, int n_epochs, std::ostream* progress);
+
+struct LwprNoiseResult {
+  double var_low = 0.0, var_high = 0.0;  // mean Eq. 1 variance on x in [2, 6) and [6, 10]
+  int n_rf = 0;
+};
+// (c') Noise recovery: y = 1 + 0.5 x + 0.1 x N(0,1), n_samples fresh samples x ~ U[0, 10], fixed
+// metric (update_D off, init_D 20, no epochs). The mean is linear, so the local models are
+// unbiased and the Eq. 1 variance should estimate the noise variance 0.01 x^2 itself.
+LwprNoiseResult lwpr_hetero_noise(std::uint64_t seed, int n_samples);
 
 // Runs (a), (b), (c). Returns 0 when (a) has nMSE <= 0.03 with <= 60 RFs and the confidence
 // band of (c) widens with the noise (band_widens()); 1 otherwise; 2 when the JSON file cannot be

@@ -80,7 +80,7 @@ struct LwprConfig {
   double w_gen = 0.1;    // add an RF when no activation exceeds this
   double w_prune = 1.0;  // prune when the second-highest activation exceeds this; >= 1 disables
   // The C library's rule: on the cross benchmark with w_prune 0.5 it keeps nMSE 0.023 (55 RFs,
-  // seeds 1-10) where narrower removal degrades to 0.059 (44 RFs); see README.
+  // seeds 1-10) where narrower removal degrades to 0.059 (44 RFs): `pi2rh bench lwpr-cross` (d).
   LwprPruneRule prune_rule = LwprPruneRule::kWider;
   bool diag_only = true;  // diagonal D
   bool meta = false;      // IDBD learning-rate adaptation (Sutton 1992)

@@ -97,12 +97,13 @@ TEST_CASE("update validates its input and leaves the model untouched on NaN") {
   CHECK(m.predict(x, p) == Status::kNonFinite);
 }
 
-TEST_CASE("a linear function is fitted exactly after a few samples (1-D)") {
+TEST_CASE("1-D linear: exact at once for a positive slope, error falling as 1/n for a negative") {
   // In 1-D the single PLS direction is the input itself, and the RF's weighted means of x and y
   // follow the same recursion, so the local slope is exact from the start (up to init_S2).
-  // With a negative slope u flips sign after the first informative sample; the statistics
-  // gathered with the old sign are then slightly inconsistent and forgotten only gradually (the
-  // reference library updates in the same order), so that case is exact only asymptotically.
+  // With a negative slope u flips sign during the first informative sample, whose contribution
+  // to SSYres was made with the old sign (the reference library updates in the same order). That
+  // one stale term is diluted by the n samples that follow, so the error falls like 1/n: n times
+  // the error must not grow (a factor 2 allows the noise in how the later samples fall).
   for (double slope : {2.0, -2.0}) {
     CAPTURE(slope);
     LwprConfig c;
@@ -118,22 +119,27 @@ TEST_CASE("a linear function is fitted exactly after a few samples (1-D)") {
       }
       return e;
     };
-    for (int i = 0; i < 6; ++i) {
-      const double x = u(g), y = 3.0 + slope * x;
-      REQUIRE(m.update(std::span<const double>(&x, 1), std::span<const double>(&y, 1)) ==
-              Status::kOk);
-    }
-    CHECK(m.num_rfs(0) == 1);
-    if (slope > 0) {
-      CHECK(max_err() < 1e-8);  // rounding plus init_S2 = 1e-10
-    } else {
-      CHECK(max_err() < 1e-2);
-      for (int i = 0; i < 200; ++i) {
+    int n = 0;
+    auto train_to = [&](int total) {
+      for (; n < total; ++n) {
         const double x = u(g), y = 3.0 + slope * x;
         REQUIRE(m.update(std::span<const double>(&x, 1), std::span<const double>(&y, 1)) ==
                 Status::kOk);
       }
-      CHECK(max_err() < 1e-3);  // measured 1.3e-4
+      return max_err();
+    };
+    const double e6 = train_to(6);
+    CHECK(m.num_rfs(0) == 1);
+    if (slope > 0) {
+      CHECK(e6 < 1e-8);  // rounding plus init_S2 = 1e-10
+    } else {
+      const double e26 = train_to(26), e206 = train_to(206), e2006 = train_to(2006);
+      CAPTURE(e26);
+      CAPTURE(e206);
+      CAPTURE(e2006);
+      CHECK(e26 > 1e-8);  // the stale term is really there (else this case tests nothing)
+      CHECK(206.0 * e206 <= 2.0 * 26.0 * e26);
+      CHECK(2006.0 * e2006 <= 2.0 * 206.0 * e206);
     }
   }
 }
