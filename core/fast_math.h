@@ -1,9 +1,10 @@
 // Float elementary functions for per-rollout code: branch-free polynomials that GCC vectorizes
 // across rollouts (libm calls do not vectorize without -ffast-math) and that nvcc compiles for
 // the device, so CPU and GPU rollouts evaluate the same arithmetic. Accuracy on the ranges used in
-// rollouts: sin/cos ~2e-7 absolute for |x| < 1e4, exp ~2e-7 relative on [-87, 88], log ~2e-7
-// absolute on [1e-30, 1]. Double overloads forward to libm (the simulator's truth stays exact).
-// Polynomial coefficients: minimax fits in the style of Cephes (S. Moshier, sinf.c/expf.c/logf.c).
+// rollouts: sin/cos ~2e-7 absolute for |x| < 1e4, exp 7.5e-8 (FMA) / 9.9e-8 relative on [-87, 88],
+// log ~2e-7 absolute on [1e-30, 1]. Double overloads forward to libm (the simulator's truth stays
+// exact). Polynomial coefficients: minimax fits in the style of Cephes (S. Moshier,
+// sinf.c/expf.c/logf.c).
 #pragma once
 
 #include <cmath>
@@ -71,22 +72,30 @@ PI2RH_HD float fast_cos(float x) {
   return c;
 }
 
-// e^x, saturating below -87 (to ~1e-38) and above 88.
+// e^x, saturating below -87 (to ~1.6e-38) and above 88. The one float exp of the code base (the
+// rollout weights, the obstacle cost, LWPR activations on host and device). Branch-free: x log2(e)
+// rounded by the 1.5 * 2^23 shift, a Cody-Waite reduction with ln 2 split in two, and Cephes
+// expf's degree-7 minimax polynomial for e^r on |r| <= ln 2 / 2 in Horner form down to the last
+// "p r + 1" (with FMA contraction that step rounds once), then an exact scaling by 2^n.
+// Max relative error against std::exp over every float of [-87, 88]: 7.52e-8 (0.63 float ulp) with
+// FMA contraction (-march=native builds, nvcc), 9.95e-8 without (tests/learning/lwpr_test.cc
+// checks every 61st float). Carrying the rounding error of r would reach 7.3e-8 / 7.6e-8 at four
+// more operations, 11% of an LWPR rollout step.
 PI2RH_HD float fast_exp(float x) {
   x = clampv(x, -87.0f, 88.0f);
   const float kLog2e = 1.44269504088896341f;
-  const float kLn2Hi = 0.693359375f, kLn2Lo = -2.12194440e-4f;
+  const float kLn2Hi = 0.693359375f, kLn2Lo = -2.12194440e-4f;  // kLn2Hi has 9 bits: n kLn2Hi exact
   const float n = round_nearest(x * kLog2e);
   const float r = (x - n * kLn2Hi) - n * kLn2Lo;
-  const float p =
-      1.0f + r +
-      r * r *
-          (0.5f +
-           r * (1.6666665459e-1f +
-                r * (4.1665795894e-2f +
-                     r * (8.3334519073e-3f + r * (1.3981999507e-3f + r * 1.9875691500e-4f)))));
-  const std::int32_t e = static_cast<std::int32_t>(n) + 127;
-  return p * bits_to_float(static_cast<std::uint32_t>(e) << 23);
+  float p = 1.9875691500e-4f;  // Cephes expf.c coefficients
+  p = p * r + 1.3981999507e-3f;
+  p = p * r + 8.3334519073e-3f;
+  p = p * r + 4.1665795894e-2f;
+  p = p * r + 1.6666665459e-1f;
+  p = p * r + 5.0000001201e-1f;
+  p = p * r + 1.0f;
+  p = p * r + 1.0f;
+  return p * bits_to_float(static_cast<std::uint32_t>(static_cast<std::int32_t>(n) + 127) << 23);
 }
 
 // Natural log for x > 0 (finite, normal).

@@ -19,16 +19,10 @@
 // and, on the GPU, all threads of a warp read the same address (a broadcast).
 #pragma once
 
-#include <math.h>
-
 #include <type_traits>
 
+#include "core/fast_math.h"
 #include "core/hd.h"
-
-#if !defined(__CUDACC__)
-#include <bit>
-#include <cstdint>
-#endif
 
 // Full unrolling of the fixed-size inner loops, so that the host compiler vectorizes the loop
 // over RFs (GCC only vectorizes innermost loops).
@@ -85,31 +79,6 @@ static_assert(std::is_trivially_copyable_v<LwprFlatQuad>);
 
 namespace lwpr_flat_detail {
 
-// exp(a) for a <= 0. Device: the CUDA library expf. Host: a vectorizable Cody-Waite reduction
-// with a degree-7 Taylor polynomial (|r| <= ln2/2, truncation error < 3e-9 relative), so the RF
-// loop runs in SIMD; results differ from expf by about one float ulp.
-PI2RH_HD float exp_neg(float a) {
-#if defined(__CUDACC__)
-  return expf(a);
-#else
-  a = a < -87.0f ? -87.0f : a;
-  const float t = a * 1.44269504088896341f;  // log2(e)
-  const int n = static_cast<int>(t - 0.5f);  // round to nearest for t <= 0
-  const float fn = static_cast<float>(n);
-  float r = a - fn * 0.693359375f;  // ln 2 split in two (Cephes expf constants)
-  r = r + fn * 2.12194440e-4f;
-  float p = 1.0f / 5040.0f;
-  p = p * r + 1.0f / 720.0f;
-  p = p * r + 1.0f / 120.0f;
-  p = p * r + 1.0f / 24.0f;
-  p = p * r + 1.0f / 6.0f;
-  p = p * r + 0.5f;
-  p = p * r + 1.0f;
-  p = p * r + 1.0f;
-  return p * std::bit_cast<float>(static_cast<std::int32_t>((n + 127) << 23));
-#endif
-}
-
 // Index of (i, j), j >= i, in a row-by-row packed upper triangle of an I x I matrix.
 template <int I>
 PI2RH_HD constexpr int tri_index(int i, int j) {
@@ -144,7 +113,7 @@ PI2RH_HD void eval_rf(const LwprFlat<I, O, R>& f, int o, int k, const float* xn,
     const float t = 1.0f - 0.25f * q;
     w = t > 0.0f ? t * t : 0.0f;
   } else {
-    w = exp_neg(-0.5f * q);
+    w = fast_exp(-0.5f * q);  // core/fast_math.h, the same polynomial on host and device
   }
   w = w > f.cutoff ? w : 0.0f;
   float xr[I];

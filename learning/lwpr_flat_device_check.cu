@@ -17,7 +17,7 @@ __global__ void flat_variants_kernel(LwprFlat<2, 1, 64> model, const float* x, f
   const float sw = lwpr_flat_predict_fused(model, 0, xn, &m, &v);
   float mb;
   lwpr_flat_predict_blocked(model, 0, xn, &mb, static_cast<float*>(nullptr));
-  out[threadIdx.x] = m + v + sw + mb + lwpr_flat_detail::exp_neg(-1.0f);
+  out[threadIdx.x] = m + v + sw + mb + fast_exp(-1.0f);
 }
 
 }  // namespace pi2rh

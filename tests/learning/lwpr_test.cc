@@ -15,6 +15,7 @@
 
 #include <doctest/doctest.h>
 
+#include "core/fast_math.h"
 #include "learning/lwpr_flat.h"
 #include "learning/lwpr_flat_export.h"
 #include "learning/lwpr_internal.h"
@@ -607,13 +608,28 @@ TEST_CASE("the double exp of the activations matches std::exp to a few ulp") {
   CHECK(lwpr_detail::exp_nonpositive(-1e6) > 0.0);  // clamped, never NaN or negative
 }
 
-TEST_CASE("flat exp matches the library exp to float precision") {
+TEST_CASE("fast_exp (the one float exp) is within 1e-7 relative of std::exp on [-87, 88]") {
+  // Every 61st float of the range the rollouts and the LWPR activations use (arguments <= 0) and
+  // of the positive side. This file is compiled without FMA, where the last Horner step rounds
+  // twice: half an ulp of p r (<= 0.41: 3.0e-8) and half an ulp of the result (5.96e-8 just above
+  // 1), plus half an ulp of r (1.5e-8): at most 1.05e-7, and the exp it replaced in lwpr_flat.h
+  // reached 1.02e-7 here.
   double max_rel = 0.0;
-  for (float a = -87.0f; a <= 0.0f; a += 0.001f) {
-    const double ref = std::exp(static_cast<double>(a));
-    max_rel = std::max(max_rel, std::abs(lwpr_flat_detail::exp_neg(a) - ref) / ref);
+  for (float sign : {-1.0f, 1.0f}) {
+    const float limit = sign < 0.0f ? 87.0f : 88.0f;
+    for (std::uint32_t u = 0;; u += 61) {
+      const float m = std::bit_cast<float>(u);
+      if (m > limit) break;
+      const float x = sign * m;
+      const double ref = std::exp(static_cast<double>(x));
+      max_rel = std::max(max_rel, std::abs(static_cast<double>(fast_exp(x)) - ref) / ref);
+    }
   }
-  CHECK(max_rel < 4e-7);  // about 3 float ulps
+  CAPTURE(max_rel);
+  CHECK(max_rel < 1.0e-7);  // exhaustively 9.95e-8 (see fast_exp)
+  CHECK(fast_exp(0.0f) == 1.0f);
+  CHECK(fast_exp(-1000.0f) > 0.0f);  // saturates at exp(-87), never 0, NaN or negative
+  CHECK(fast_exp(-1000.0f) < 1.7e-38f);
 }
 
 }  // namespace

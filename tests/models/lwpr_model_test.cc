@@ -249,8 +249,9 @@ TEST_CASE("the tile step equals the per-rollout step") {
         worst = std::max(worst, std::abs(static_cast<double>(xs[j][k]) - xt[k][j]) /
                                     std::max(1.0, std::abs(static_cast<double>(xs[j][k]))));
     MESSAGE(std::string(in) << ": worst relative difference after 10 steps " << worst);
-    // Two exp polynomials and two summation orders: a few float ulps per step.
-    CHECK(worst < 1e-5);
+    // One exp (fast_exp), two summation orders (16-lane blocks vs sequential): a few float ulps
+    // per step.
+    CHECK(worst < 1e-6);  // measured 0 and 1.0e-7: a margin of 10 over summation-order rounding
   }
 }
 
