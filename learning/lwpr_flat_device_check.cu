@@ -4,7 +4,8 @@
 
 namespace pi2rh {
 
-__global__ void flat_predict_kernel(const LwprFlatQuad* model, const float* x, float* mean, float* var, int n) {
+__global__ void flat_predict_kernel(const LwprFlatQuad* model, const float* x, float* mean,
+                                    float* var, int n) {
   const int i = blockIdx.x * blockDim.x + threadIdx.x;
   if (i >= n) return;
   lwpr_flat_predict(*model, x + 4 * i, mean + 3 * i, var + 3 * i);
