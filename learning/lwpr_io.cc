@@ -102,6 +102,7 @@ struct BinReader {
   // Bytes left in the payload; -1 when unknown.
   std::int64_t remaining() const { return static_cast<std::int64_t>(n - pos); }
   static constexpr std::size_t kMinBytesPerDouble = 8;
+  static constexpr std::size_t kMinOutputBytes = 8 + 4;  // n_pruned, n_rf
 };
 
 // ---- text archive ---------------------------------------------------------------------------
@@ -144,8 +145,9 @@ struct TextReader {
     const std::int64_t here = static_cast<std::int64_t>(is.tellg());
     return here < 0 ? -1 : end_pos - here;
   }
-  // Every value takes at least a separator and one digit.
+  // Every value takes at least a separator and one digit; an output, its three short lines.
   static constexpr std::size_t kMinBytesPerDouble = 2;
+  static constexpr std::size_t kMinOutputBytes = 3 * 4;
 
   [[noreturn]] void bad(const std::string& msg) const {
     fail("line " + std::to_string(line_no) + ": " + msg);
@@ -257,6 +259,18 @@ struct LwprIo {
       if (kernel > 1) fail("unknown kernel " + std::to_string(kernel));
       if (diag_only > 1 || meta > 1 || update_d_flag > 1) fail("a flag is neither 0 nor 1");
       if (prune_rule > 1) fail("unknown prune_rule " + std::to_string(prune_rule));
+      // The dimensions against the bytes left, before anything is sized by them: 11 scalars,
+      // init_D and init_alpha (n_in^2 each), norm_in, norm_out, n_data, mean_x and var_x, and per
+      // output n_pruned and n_rf.
+      const std::uint64_t values =
+          11 + 2 * std::uint64_t{n_in} * n_in + 3 * std::uint64_t{n_in} + n_out + 1;
+      const std::uint64_t need = values * A::kMinBytesPerDouble + n_out * A::kMinOutputBytes;
+      if (const std::int64_t left = a.remaining();
+          left >= 0 && need > static_cast<std::uint64_t>(left)) {
+        fail("n_in = " + std::to_string(n_in) + ", n_out = " + std::to_string(n_out) + " need " +
+             std::to_string(need) + " bytes, " + std::to_string(left) +
+             " are left (truncated or corrupt file)");
+      }
       c = LwprConfig{};
       c.n_in = static_cast<int>(n_in);
       c.n_out = static_cast<int>(n_out);

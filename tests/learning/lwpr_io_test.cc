@@ -323,5 +323,23 @@ TEST_CASE("version-1 files (before prune_rule) still load, with the narrower-rem
   CHECK(old_text.to_bytes() == expected);
 }
 
+TEST_CASE(
+    "a binary file announcing more outputs than its bytes hold is refused before allocating") {
+  // n_out = 1024 (the sanity bound) in an empty one-output model's file: the payload cannot hold
+  // 1024 norm_out values and 1024 output headers. A reader that checks the dimensions against
+  // the bytes left refuses it before sizing anything by them.
+  const Lwpr empty = make_model(cross_config());
+  std::vector<std::uint8_t> b = empty.to_bytes();
+  put_u32(b, 24 + 4, 1024);  // n_out, the second payload u32
+  reseal(b);
+  const AllocStats before = alloc_stats();
+  const std::string e = error_of([&] { (void)Lwpr::from_bytes(b); });
+  const AllocStats used = alloc_since(before);
+  CAPTURE(e);
+  CAPTURE(used.bytes);
+  CHECK(e.find("n_out") != std::string::npos);
+  CHECK(used.bytes < 4096);  // the error message; norm_out alone would be 8 kB
+}
+
 }  // namespace
 }  // namespace pi2rh
