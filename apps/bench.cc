@@ -11,7 +11,7 @@
 
 #include "apps/cli.h"
 #include "apps/config_io.h"
-#include "learning/lwpr_bench.h"
+#include "apps/bench_lwpr.h"
 
 namespace pi2rh {
 

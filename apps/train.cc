@@ -117,6 +117,16 @@ void samples_of(const LoggedFlight& f, const LwprInputSet& in,
 
 }  // namespace
 
+LwprPruneRule parse_prune_rule(const std::string& name) {
+  if (name == "narrower") return LwprPruneRule::kNarrower;
+  if (name == "wider") return LwprPruneRule::kWider;
+  throw std::invalid_argument("unknown prune rule '" + name + "' (expected narrower or wider)");
+}
+
+const char* prune_rule_name(LwprPruneRule r) {
+  return r == LwprPruneRule::kNarrower ? "narrower" : "wider";
+}
+
 FlightLog LoggedFlight::as_truth_log() const {
   FlightLog l;
   l.t_s = t_s;
@@ -184,6 +194,8 @@ TrainReport train_lwpr_dynamics(const TrainOptions& opt, std::ostream& out,
   cfg.init_alpha = opt.init_alpha;
   cfg.w_gen = opt.w_gen;
   cfg.penalty = opt.penalty;
+  cfg.w_prune = opt.w_prune;
+  cfg.prune_rule = opt.prune_rule;
   cfg.diag_only = opt.diag_only;
   // Normalize each input by its range in the training data (the reference doc's advice, lwpr.md
   // §1), but never below a physical floor: an input that barely varies (yaw on the paper task)
@@ -275,9 +287,14 @@ TrainReport train_lwpr_dynamics(const TrainOptions& opt, std::ostream& out,
     for (int o = 0; o < 3; ++o) rep.holdout_nmse[o] = nm[o];
   }
   curve << "]}\n";
-  for (int o = 0; o < 3; ++o) rep.rfs[o] = dyn.model.num_rfs(o);
+  for (int o = 0; o < 3; ++o) {
+    rep.rfs[o] = dyn.model.num_rfs(o);
+    rep.pruned[o] = dyn.model.n_pruned(o);
+  }
   out << "receptive fields per output: x'' " << rep.rfs[0] << ", y'' " << rep.rfs[1] << ", z'' "
-      << rep.rfs[2] << " (the paper: 15, 15, 24)\n";
+      << rep.rfs[2] << " (the paper: 15, 15, 24); pruned " << rep.pruned[0] << "/" << rep.pruned[1]
+      << "/" << rep.pruned[2] << " (w_prune " << opt.w_prune << ", "
+      << prune_rule_name(opt.prune_rule) << " removed)\n";
 
   save_lwpr_dynamics(opt.out_path, dyn);
   out << "wrote " << opt.out_path << "\n";
@@ -320,6 +337,7 @@ TrainReport train_lwpr_dynamics(const TrainOptions& opt, std::ostream& out,
 struct TrainCommand::Flags {
   CLI::App* app = nullptr;
   TrainOptions opt;
+  std::string prune_rule;
   bool no_plots = false;
 };
 
@@ -353,6 +371,15 @@ TrainCommand::TrainCommand(CLI::App& root) : f_(std::make_unique<Flags>()) {
   t->add_option("--penalty", tr.penalty, "LWPR smoothness penalty")
       ->check(CLI::NonNegativeNumber)
       ->capture_default_str();
+  t->add_option("--w-prune", tr.w_prune,
+                "LWPR pruning threshold on the second-highest activation (>= 1: never prune)")
+      ->check(CLI::PositiveNumber)
+      ->capture_default_str();
+  f.prune_rule = prune_rule_name(tr.prune_rule);
+  t->add_option("--prune-rule", f.prune_rule,
+                "which of two overlapping receptive fields pruning removes: narrower | wider")
+      ->check(CLI::IsMember({"narrower", "wider"}))
+      ->capture_default_str();
   t->add_option("--seed", tr.seed, "shuffle seed")->capture_default_str();
   t->add_flag("--no-plots", f.no_plots, "do not draw the learning-curve PNG");
 }
@@ -364,6 +391,7 @@ bool TrainCommand::parsed() const { return f_->app->parsed(); }
 int TrainCommand::run() const {
   TrainOptions tr = f_->opt;
   tr.plots = !f_->no_plots;
+  tr.prune_rule = parse_prune_rule(f_->prune_rule);
   train_lwpr_dynamics(tr, std::cout, std::cerr);
   return kExitOk;
 }

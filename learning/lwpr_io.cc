@@ -7,6 +7,8 @@
 // Doubles are stored as their IEEE-754 binary64 bit patterns, so the round trip is exact.
 // Text layout: one "name value..." line per field, numbers in shortest round-trip form
 // (std::to_chars), first line "pi2rh-lwpr-text <version>", last line "end".
+// Versions: 2 adds prune_rule after update_D; version-1 files (without it) still read, with the
+// narrower-removal rule they were trained with.
 #include <array>
 #include <bit>
 #include <cerrno>
@@ -50,9 +52,7 @@ constexpr std::array<std::uint32_t, 256> make_crc_table() {
 constexpr std::array<std::uint32_t, 256> kCrcTable = make_crc_table();
 
 std::uint32_t crc32(const std::uint8_t* data, std::size_t n) {
-  std::uint32_t c = 0xFFFFFFFFu;
-  for (std::size_t i = 0; i < n; ++i) c = kCrcTable[(c ^ data[i]) & 0xFFu] ^ (c >> 8);
-  return c ^ 0xFFFFFFFFu;
+  return lwpr_crc32(std::span<const std::uint8_t>(data, n));
 }
 
 [[noreturn]] void fail(const std::string& msg) { throw LwprFileError("LWPR model file: " + msg); }
@@ -61,6 +61,7 @@ std::uint32_t crc32(const std::uint8_t* data, std::size_t n) {
 
 struct BinWriter {
   static constexpr bool kReading = false;
+  static constexpr std::uint32_t version = Lwpr::kBinaryVersion;
   std::vector<std::uint8_t> buf;
   void put(std::uint64_t v, int bytes) {
     for (int i = 0; i < bytes; ++i) buf.push_back(static_cast<std::uint8_t>(v >> (8 * i)));
@@ -78,6 +79,7 @@ struct BinReader {
   static constexpr bool kReading = true;
   const std::uint8_t* p = nullptr;
   std::size_t n = 0;
+  std::uint32_t version = 0;  // of the file being read
   std::size_t pos = 0;
   std::uint64_t get(int bytes, const char* name) {
     if (n - pos < static_cast<std::size_t>(bytes)) {
@@ -97,12 +99,17 @@ struct BinReader {
     for (std::size_t i = 0; i < count; ++i) v[i] = std::bit_cast<double>(get(8, name));
   }
   void label(const char*, std::uint32_t) {}
+  // Bytes left in the payload; -1 when unknown.
+  std::int64_t remaining() const { return static_cast<std::int64_t>(n - pos); }
+  static constexpr std::size_t kMinBytesPerDouble = 8;
+  static constexpr std::size_t kMinOutputBytes = 8 + 4;  // n_pruned, n_rf
 };
 
 // ---- text archive ---------------------------------------------------------------------------
 
 struct TextWriter {
   static constexpr bool kReading = false;
+  static constexpr std::uint32_t version = Lwpr::kTextVersion;
   std::ostream& os;
   void num(double v) {
     char b[32];
@@ -127,8 +134,20 @@ struct TextWriter {
 struct TextReader {
   static constexpr bool kReading = true;
   std::istream& is;
+  std::uint32_t version = 0;  // of the file being read
   int line_no = 0;
   std::vector<std::string> tok;
+  std::int64_t end_pos = -1;  // stream position of the end, -1 when the stream cannot seek
+
+  // Bytes left in the stream; -1 when unknown.
+  std::int64_t remaining() const {
+    if (end_pos < 0) return -1;
+    const std::int64_t here = static_cast<std::int64_t>(is.tellg());
+    return here < 0 ? -1 : end_pos - here;
+  }
+  // Every value takes at least a separator and one digit; an output, its three short lines.
+  static constexpr std::size_t kMinBytesPerDouble = 2;
+  static constexpr std::size_t kMinOutputBytes = 3 * 4;
 
   [[noreturn]] void bad(const std::string& msg) const {
     fail("line " + std::to_string(line_no) + ": " + msg);
@@ -203,6 +222,12 @@ void check_finite(const double* v, std::size_t n, const std::string& what) {
 
 }  // namespace
 
+std::uint32_t lwpr_crc32(std::span<const std::uint8_t> bytes, std::uint32_t crc) {
+  std::uint32_t c = crc ^ 0xFFFFFFFFu;
+  for (std::uint8_t b : bytes) c = kCrcTable[(c ^ b) & 0xFFu] ^ (c >> 8);
+  return c ^ 0xFFFFFFFFu;
+}
+
 // Field list shared by all formats. When reading, sizes come from fields read before them, and
 // every value is checked before the model is returned.
 struct LwprIo {
@@ -219,6 +244,13 @@ struct LwprIo {
     a.u32("diag_only", diag_only);
     a.u32("meta", meta);
     a.u32("update_D", update_d_flag);
+    // Version 1 files predate the choice and were trained with the narrower-removal rule.
+    std::uint32_t prune_rule = static_cast<std::uint32_t>(c.prune_rule);
+    if (a.version >= 2) {
+      a.u32("prune_rule", prune_rule);
+    } else {
+      prune_rule = static_cast<std::uint32_t>(LwprPruneRule::kNarrower);
+    }
     if constexpr (A::kReading) {
       if (n_in < 1 || n_in > static_cast<std::uint32_t>(kLwprMaxIn)) {
         fail("n_in = " + std::to_string(n_in) + " out of range");
@@ -226,6 +258,19 @@ struct LwprIo {
       if (n_out < 1 || n_out > 1024) fail("n_out = " + std::to_string(n_out) + " out of range");
       if (kernel > 1) fail("unknown kernel " + std::to_string(kernel));
       if (diag_only > 1 || meta > 1 || update_d_flag > 1) fail("a flag is neither 0 nor 1");
+      if (prune_rule > 1) fail("unknown prune_rule " + std::to_string(prune_rule));
+      // The dimensions against the bytes left, before anything is sized by them: 11 scalars,
+      // init_D and init_alpha (n_in^2 each), norm_in, norm_out, n_data, mean_x and var_x, and per
+      // output n_pruned and n_rf.
+      const std::uint64_t values =
+          11 + 2 * std::uint64_t{n_in} * n_in + 3 * std::uint64_t{n_in} + n_out + 1;
+      const std::uint64_t need = values * A::kMinBytesPerDouble + n_out * A::kMinOutputBytes;
+      if (const std::int64_t left = a.remaining();
+          left >= 0 && need > static_cast<std::uint64_t>(left)) {
+        fail("n_in = " + std::to_string(n_in) + ", n_out = " + std::to_string(n_out) + " need " +
+             std::to_string(need) + " bytes, " + std::to_string(left) +
+             " are left (truncated or corrupt file)");
+      }
       c = LwprConfig{};
       c.n_in = static_cast<int>(n_in);
       c.n_out = static_cast<int>(n_out);
@@ -233,6 +278,7 @@ struct LwprIo {
       c.diag_only = diag_only != 0;
       c.meta = meta != 0;
       c.update_D = update_d_flag != 0;
+      c.prune_rule = static_cast<LwprPruneRule>(prune_rule);
       c.init_D_full.resize(static_cast<std::size_t>(n_in) * n_in);
       c.init_alpha_full.resize(static_cast<std::size_t>(n_in) * n_in);
       c.norm_in.resize(n_in);
@@ -275,10 +321,24 @@ struct LwprIo {
       std::uint32_t n_rf = static_cast<std::uint32_t>(sub.rfs.size());
       a.u32("n_rf", n_rf);
       if constexpr (A::kReading) {
-        if (n_rf > kMaxRfsPerOutput) fail("implausible number of RFs " + std::to_string(n_rf));
-        sub.rfs.resize(n_rf);
+        // Bound the count before allocating anything for it: by a sanity maximum, and by the
+        // bytes left (each RF stores its block of doubles plus two u32 and four doubles, at least
+        // five doubles' worth).
+        if (n_rf > kMaxRfsPerOutput) {
+          fail("n_rf = " + std::to_string(n_rf) + " is more than the " +
+               std::to_string(kMaxRfsPerOutput) + " RFs per output this build reads");
+        }
+        const std::int64_t left = a.remaining();
+        const std::uint64_t min_rf_bytes = (rf_block_size(n) + 5) * A::kMinBytesPerDouble;
+        if (left >= 0 && n_rf > static_cast<std::uint64_t>(left) / min_rf_bytes) {
+          fail("n_rf = " + std::to_string(n_rf) + " RFs cannot fit in the " + std::to_string(left) +
+               " bytes left (truncated or corrupt file)");
+        }
+        sub.rfs.clear();
+        if (left >= 0) sub.rfs.reserve(n_rf);  // bounded by the file size just checked
       }
       for (std::uint32_t k = 0; k < n_rf; ++k) {
+        if constexpr (A::kReading) sub.rfs.emplace_back();
         LwprRf& rf = sub.rfs[k];
         const std::string where = "output " + std::to_string(o) + " RF " + std::to_string(k);
         a.label("rf", k);
@@ -367,7 +427,8 @@ Lwpr Lwpr::from_bytes(std::span<const std::uint8_t> b) {
   const std::uint32_t stored = static_cast<std::uint32_t>(rd(body, 4));
   const std::uint32_t actual = crc32(b.data(), body);
   if (stored != actual) fail("checksum mismatch (file corrupt)");
-  BinReader r{b.data() + kHeaderBytes, static_cast<std::size_t>(payload)};
+  BinReader r{b.data() + kHeaderBytes, static_cast<std::size_t>(payload),
+              static_cast<std::uint32_t>(version)};
   Lwpr m;
   LwprIo::visit(r, m);
   if (r.pos != r.n) fail("corrupt payload: " + std::to_string(r.n - r.pos) + " unread bytes");
@@ -431,7 +492,13 @@ Lwpr Lwpr::read_text(std::istream& is) {
          std::to_string(kTextVersion) + ")");
   }
   if (version == 0) fail("text format version 0 is not valid");
-  TextReader r{is, 1, {}};
+  TextReader r{is, static_cast<std::uint32_t>(version), 1, {}};
+  if (const std::streampos here = is.tellg(); here != std::streampos(-1)) {
+    is.seekg(0, std::ios::end);
+    const std::streampos end = is.tellg();
+    is.seekg(here);
+    if (end != std::streampos(-1) && is) r.end_pos = static_cast<std::int64_t>(end);
+  }
   Lwpr m;
   LwprIo::visit(r, m);
   r.next("end", 0);

@@ -1,14 +1,12 @@
 #include "learning/lwpr.h"
 
-#include <atomic>
+#include <algorithm>
 #include <bit>
 #include <cmath>
-#include <cstdlib>
 #include <cstring>
 #include <filesystem>
 #include <fstream>
 #include <memory>
-#include <new>
 #include <random>
 #include <sstream>
 #include <string>
@@ -17,134 +15,17 @@
 
 #include <doctest/doctest.h>
 
-#include "learning/lwpr_bench.h"
+#include "core/fast_math.h"
 #include "learning/lwpr_flat.h"
 #include "learning/lwpr_flat_export.h"
 #include "learning/lwpr_internal.h"
-
-// Counting global allocator: predictions must not change the count. GCC 12 flags free() inside a
-// replaced operator delete once both are inlined (-Wmismatched-new-delete); the pairing is
-// correct here because every replaced operator new uses malloc.
-#pragma GCC diagnostic ignored "-Wmismatched-new-delete"
-namespace {
-std::atomic<long> g_allocs{0};
-}  // namespace
-
-void* operator new(std::size_t n) {
-  g_allocs.fetch_add(1, std::memory_order_relaxed);
-  if (void* p = std::malloc(n == 0 ? 1 : n)) return p;
-  throw std::bad_alloc();
-}
-void* operator new[](std::size_t n) {
-  g_allocs.fetch_add(1, std::memory_order_relaxed);
-  if (void* p = std::malloc(n == 0 ? 1 : n)) return p;
-  throw std::bad_alloc();
-}
-void* operator new(std::size_t n, const std::nothrow_t&) noexcept {
-  g_allocs.fetch_add(1, std::memory_order_relaxed);
-  return std::malloc(n == 0 ? 1 : n);
-}
-void* operator new[](std::size_t n, const std::nothrow_t&) noexcept {
-  g_allocs.fetch_add(1, std::memory_order_relaxed);
-  return std::malloc(n == 0 ? 1 : n);
-}
-void operator delete(void* p) noexcept { std::free(p); }
-void operator delete[](void* p) noexcept { std::free(p); }
-void operator delete(void* p, std::size_t) noexcept { std::free(p); }
-void operator delete[](void* p, std::size_t) noexcept { std::free(p); }
+#include "tests/learning/alloc_probe.h"
+#include "tests/learning/lwpr_test_util.h"
 
 namespace pi2rh {
 namespace {
 
-Lwpr make_model(const LwprConfig& c) {
-  Lwpr m;
-  std::string err;
-  REQUIRE_MESSAGE(m.configure(c, &err) == Status::kOk, err);
-  return m;
-}
-
-LwprConfig cross_config() {
-  LwprConfig c;
-  c.n_in = 2;
-  c.init_D_spherical = 50.0;
-  c.init_alpha = 250.0;
-  c.w_gen = 0.2;
-  return c;
-}
-
-// Trains on the cross function with uniform noise; n_out outputs y_k = f + 10 k.
-void train_cross(Lwpr& m, int n, std::uint64_t seed) {
-  std::mt19937_64 g(seed);
-  std::uniform_real_distribution<double> u(-1.0, 1.0);
-  std::vector<double> y(static_cast<std::size_t>(m.n_out()));
-  for (int i = 0; i < n; ++i) {
-    const double x[2] = {u(g), u(g)};
-    const double f = lwpr_cross_function(x[0], x[1]) + 0.05 * u(g);
-    for (std::size_t k = 0; k < y.size(); ++k) y[k] = f + 10.0 * static_cast<double>(k);
-    REQUIRE(m.update(x, y) == Status::kOk);
-  }
-}
-
-std::vector<std::vector<double>> random_points(int n, int dim, double lo, double hi,
-                                               std::uint64_t seed) {
-  std::mt19937_64 g(seed);
-  std::uniform_real_distribution<double> u(lo, hi);
-  std::vector<std::vector<double>> pts(static_cast<std::size_t>(n),
-                                       std::vector<double>(static_cast<std::size_t>(dim)));
-  for (auto& p : pts) {
-    for (double& v : p) v = u(g);
-  }
-  return pts;
-}
-
-bool same_bits(double a, double b) {
-  return std::bit_cast<std::uint64_t>(a) == std::bit_cast<std::uint64_t>(b);
-}
-
-// Quadrotor-like data (as the speed benchmark): roll, pitch, yaw, thrust -> accelerations.
-void train_quad(Lwpr& m, int n, std::uint64_t seed) {
-  std::mt19937_64 g(seed);
-  std::uniform_real_distribution<double> ua(-0.5, 0.5), uf(0.15, 0.55);
-  for (int i = 0; i < n; ++i) {
-    const double phi = ua(g), th = ua(g), psi = ua(g), f = uf(g);
-    const double x[4] = {phi, th, psi, f};
-    const double a = f / 0.033;
-    const double y[3] = {
-        a * (std::cos(phi) * std::sin(th) * std::cos(psi) + std::sin(phi) * std::sin(psi)),
-        a * (std::cos(phi) * std::sin(th) * std::sin(psi) - std::sin(phi) * std::cos(psi)),
-        a * std::cos(phi) * std::cos(th) - 9.81};
-    REQUIRE(m.update(x, y) == Status::kOk);
-  }
-}
-
-LwprConfig quad_config() {
-  LwprConfig c;
-  c.n_in = 4;
-  c.n_out = 3;
-  c.norm_in = {0.5, 0.5, 0.5, 0.2};
-  c.norm_out = {5.0, 5.0, 2.0};
-  c.init_D_spherical = 1.0;
-  c.penalty = 0.02;
-  c.w_gen = 0.1;
-  return c;
-}
-
-std::filesystem::path temp_path(const std::string& name) {
-  return std::filesystem::temp_directory_path() /
-         ("pi2rh_lwpr_test_" + std::to_string(::getpid()) + "_" + name);
-}
-
-template <class F>
-std::string error_of(F&& f) {
-  try {
-    f();
-  } catch (const LwprFileError& e) {
-    return e.what();
-  }
-  return "";
-}
-
-// ---------------------------------------------------------------------------------------------
+using namespace pi2rh::test;  // NOLINT(google-build-using-namespace): test helpers
 
 TEST_CASE("configure rejects bad parameters with a readable message") {
   Lwpr m;
@@ -187,6 +68,7 @@ TEST_CASE("reference defaults") {
   CHECK(c.init_alpha == 50.0);
   CHECK(c.w_gen == 0.1);
   CHECK(c.w_prune == 1.0);
+  CHECK(c.prune_rule == LwprPruneRule::kWider);  // lwpr_aux.c: prune = tr_max < tr_sec ? max : sec
   CHECK(c.diag_only);
   CHECK_FALSE(c.meta);
   CHECK(c.meta_rate == 250.0);
@@ -216,12 +98,13 @@ TEST_CASE("update validates its input and leaves the model untouched on NaN") {
   CHECK(m.predict(x, p) == Status::kNonFinite);
 }
 
-TEST_CASE("a linear function is fitted exactly after a few samples (1-D)") {
+TEST_CASE("1-D linear: exact at once for a positive slope, error falling as 1/n for a negative") {
   // In 1-D the single PLS direction is the input itself, and the RF's weighted means of x and y
   // follow the same recursion, so the local slope is exact from the start (up to init_S2).
-  // With a negative slope u flips sign after the first informative sample; the statistics
-  // gathered with the old sign are then slightly inconsistent and forgotten only gradually (the
-  // reference library updates in the same order), so that case is exact only asymptotically.
+  // With a negative slope u flips sign during the first informative sample, whose contribution
+  // to SSYres was made with the old sign (the reference library updates in the same order). That
+  // one stale term is diluted by the n samples that follow, so the error falls like 1/n: n times
+  // the error must not grow (a factor 2 allows the noise in how the later samples fall).
   for (double slope : {2.0, -2.0}) {
     CAPTURE(slope);
     LwprConfig c;
@@ -237,22 +120,27 @@ TEST_CASE("a linear function is fitted exactly after a few samples (1-D)") {
       }
       return e;
     };
-    for (int i = 0; i < 6; ++i) {
-      const double x = u(g), y = 3.0 + slope * x;
-      REQUIRE(m.update(std::span<const double>(&x, 1), std::span<const double>(&y, 1)) ==
-              Status::kOk);
-    }
-    CHECK(m.num_rfs(0) == 1);
-    if (slope > 0) {
-      CHECK(max_err() < 1e-8);  // rounding plus init_S2 = 1e-10
-    } else {
-      CHECK(max_err() < 1e-2);
-      for (int i = 0; i < 200; ++i) {
+    int n = 0;
+    auto train_to = [&](int total) {
+      for (; n < total; ++n) {
         const double x = u(g), y = 3.0 + slope * x;
         REQUIRE(m.update(std::span<const double>(&x, 1), std::span<const double>(&y, 1)) ==
                 Status::kOk);
       }
-      CHECK(max_err() < 1e-3);  // measured 1.3e-4
+      return max_err();
+    };
+    const double e6 = train_to(6);
+    CHECK(m.num_rfs(0) == 1);
+    if (slope > 0) {
+      CHECK(e6 < 1e-8);  // rounding plus init_S2 = 1e-10
+    } else {
+      const double e26 = train_to(26), e206 = train_to(206), e2006 = train_to(2006);
+      CAPTURE(e26);
+      CAPTURE(e206);
+      CAPTURE(e2006);
+      CHECK(e26 > 1e-8);  // the stale term is really there (else this case tests nothing)
+      CHECK(206.0 * e206 <= 2.0 * 26.0 * e26);
+      CHECK(2006.0 * e2006 <= 2.0 * 206.0 * e206);
     }
   }
 }
@@ -316,65 +204,137 @@ TEST_CASE("RFs are added where the data appears, and only there") {
   CHECK(same_bits(before.mean, after.mean));
 }
 
-TEST_CASE("overlapping RFs are pruned, the narrower of the two (w_prune < 1)") {
-  LwprConfig c = cross_config();
-  c.w_prune = 0.5;
+// Two RFs of a 1-D model with known centres and widths, set through the text file: RF 0 at c = 0
+// with D = 1, RF 1 at c = 0.5 with D = 4 (the narrower). update_D is off, so the widths the
+// pruning step compares are exactly these.
+Lwpr two_overlapping_rfs(LwprPruneRule rule) {
+  LwprConfig c;
+  c.init_D_spherical = 1.0;
+  c.update_D = false;
+  c.w_gen = 0.1;
+  c.prune_rule = rule;
   Lwpr m = make_model(c);
-  Lwpr no_prune = make_model(cross_config());
-  std::mt19937_64 g(11);
-  std::uniform_real_distribution<double> u(-1.0, 1.0);
-  int checked = 0;
-  for (int i = 0; i < 6000; ++i) {
-    const double x[2] = {u(g), u(g)};
-    const double y = lwpr_cross_function(x[0], x[1]) + 0.05 * u(g);
-    // Activations of all RFs before the update, to identify the two most active ones.
-    const int n_before = m.num_rfs(0);
-    std::vector<LwprRfInfo> info;
-    std::vector<double> w;
-    for (int k = 0; k < n_before; ++k) {
-      info.push_back(m.rf_info(0, k));
-      const LwprRfInfo& r = info.back();
-      const double d0 = x[0] - r.c[0], d1 = x[1] - r.c[1];
-      w.push_back(std::exp(-0.5 * (r.D[0] * d0 * d0 + 2.0 * r.D[1] * d0 * d1 + r.D[3] * d1 * d1)));
-    }
-    const std::uint64_t pruned_before = m.n_pruned(0);
-    REQUIRE(m.update(x, std::span<const double>(&y, 1)) == Status::kOk);
-    REQUIRE(no_prune.update(x, std::span<const double>(&y, 1)) == Status::kOk);
-    if (m.n_pruned(0) == pruned_before) continue;
-    REQUIRE(m.num_rfs(0) == n_before - 1);
-    int i1 = -1, i2 = -1;
-    for (int k = 0; k < n_before; ++k) {
-      if (i1 < 0 || w[static_cast<std::size_t>(k)] > w[static_cast<std::size_t>(i1)]) {
-        i2 = i1;
-        i1 = k;
-      } else if (i2 < 0 || w[static_cast<std::size_t>(k)] > w[static_cast<std::size_t>(i2)]) {
-        i2 = k;
-      }
-    }
-    auto trace = [](const LwprRfInfo& r) { return r.D[0] + r.D[3]; };
-    const int narrower =
-        trace(info[static_cast<std::size_t>(i1)]) > trace(info[static_cast<std::size_t>(i2)]) ? i1
-                                                                                              : i2;
-    const int wider = narrower == i1 ? i2 : i1;
-    auto present = [&m](const std::vector<double>& centre) {
-      for (int k = 0; k < m.num_rfs(0); ++k) {
-        if (m.rf_info(0, k).c == centre) return true;
-      }
-      return false;
-    };
-    // The rule compares trace(D) after this sample's metric updates; the test sees the traces
-    // before, so it judges only clear cases (the updates change a trace by a few percent).
-    const double ratio = trace(info[static_cast<std::size_t>(narrower)]) /
-                         trace(info[static_cast<std::size_t>(wider)]);
-    if (ratio < 1.05) continue;
-    CHECK_FALSE(present(info[static_cast<std::size_t>(narrower)].c));
-    CHECK(present(info[static_cast<std::size_t>(wider)].c));
-    ++checked;
+  for (double x : {0.0, 3.0}) {  // exp(-0.5 * 3^2) = 0.011 < w_gen: the second sample adds RF 1
+    const double y = 1.0 + x;
+    REQUIRE(m.update(std::span<const double>(&x, 1), std::span<const double>(&y, 1)) ==
+            Status::kOk);
   }
-  CHECK(m.n_pruned(0) > 0);
-  CHECK(checked >= 10);  // 39 clear cases with this seed
-  CHECK(no_prune.n_pruned(0) == 0);
-  CHECK(m.num_rfs(0) < no_prune.num_rfs(0));
+  REQUIRE(m.num_rfs(0) == 2);
+  std::ostringstream os;
+  m.write_text(os);
+  std::istringstream in(os.str());
+  std::string text, line;
+  bool in_rf1 = false;
+  while (std::getline(in, line)) {
+    if (line.rfind("rf ", 0) == 0) in_rf1 = line == "rf 1";
+    if (line.rfind("w_prune ", 0) == 0) line = "w_prune 0.5";
+    if (in_rf1 && line.rfind("c ", 0) == 0) line = "c 0.5";
+    if (in_rf1 && line.rfind("D ", 0) == 0) line = "D 4";
+    if (in_rf1 && line.rfind("M ", 0) == 0) line = "M 2";  // D = M^T M
+    text += line + '\n';
+  }
+  std::istringstream edited(text);
+  Lwpr out = Lwpr::read_text(edited);
+  REQUIRE(out.rf_info(0, 1).c[0] == 0.5);
+  REQUIRE(out.rf_info(0, 1).D[0] == 4.0);
+  REQUIRE(out.config().w_prune == 0.5);
+  return out;
+}
+
+TEST_CASE(
+    "pruning removes the RF the rule names: larger trace(D) for narrower, smaller for wider") {
+  // Activations w = exp(-D (x - c)^2 / 2): at x = 0.3, RF 0 0.956 (most active) and RF 1 0.923; at
+  // x = 0.45, RF 0 0.904 and RF 1 0.995 (most active). Both exceed w_prune = 0.5, neither is below
+  // w_gen, so the step prunes exactly one; both orders of activation are covered.
+  struct Case {
+    LwprPruneRule rule;
+    double x;
+    double survivor_c, survivor_d;
+  };
+  for (const Case& k :
+       {Case{LwprPruneRule::kNarrower, 0.3, 0.0, 1.0},
+        Case{LwprPruneRule::kNarrower, 0.45, 0.0, 1.0}, Case{LwprPruneRule::kWider, 0.3, 0.5, 4.0},
+        Case{LwprPruneRule::kWider, 0.45, 0.5, 4.0}}) {
+    CAPTURE(static_cast<int>(k.rule));
+    CAPTURE(k.x);
+    Lwpr m = two_overlapping_rfs(k.rule);
+    const double y = 1.0;
+    REQUIRE(m.update(std::span<const double>(&k.x, 1), std::span<const double>(&y, 1)) ==
+            Status::kOk);
+    CHECK(m.n_pruned(0) == 1);
+    REQUIRE(m.num_rfs(0) == 1);
+    CHECK(m.rf_info(0, 0).c[0] == k.survivor_c);  // centres never move
+    CHECK(m.rf_info(0, 0).D[0] == k.survivor_d);  // update_D is off
+  }
+}
+
+TEST_CASE("on the cross stream with w_prune 0.5 each rule removes its RF in every clear case") {
+  for (LwprPruneRule rule : {LwprPruneRule::kNarrower, LwprPruneRule::kWider}) {
+    CAPTURE(static_cast<int>(rule));
+    LwprConfig c = cross_config();
+    c.w_prune = 0.5;
+    c.prune_rule = rule;
+    Lwpr m = make_model(c);
+    Lwpr no_prune = make_model(cross_config());
+    std::mt19937_64 g(11);
+    std::uniform_real_distribution<double> u(-1.0, 1.0);
+    int checked = 0;
+    for (int i = 0; i < 6000; ++i) {
+      const double x[2] = {u(g), u(g)};
+      const double y = cross_function(x[0], x[1]) + 0.05 * u(g);
+      // Activations of all RFs before the update, to identify the two most active ones.
+      const int n_before = m.num_rfs(0);
+      std::vector<LwprRfInfo> info;
+      std::vector<double> w;
+      for (int k = 0; k < n_before; ++k) {
+        info.push_back(m.rf_info(0, k));
+        const LwprRfInfo& r = info.back();
+        const double d0 = x[0] - r.c[0], d1 = x[1] - r.c[1];
+        w.push_back(
+            std::exp(-0.5 * (r.D[0] * d0 * d0 + 2.0 * r.D[1] * d0 * d1 + r.D[3] * d1 * d1)));
+      }
+      const std::uint64_t pruned_before = m.n_pruned(0);
+      REQUIRE(m.update(x, std::span<const double>(&y, 1)) == Status::kOk);
+      REQUIRE(no_prune.update(x, std::span<const double>(&y, 1)) == Status::kOk);
+      if (m.n_pruned(0) == pruned_before) continue;
+      REQUIRE(m.num_rfs(0) == n_before - 1);
+      int i1 = -1, i2 = -1;
+      for (int k = 0; k < n_before; ++k) {
+        if (i1 < 0 || w[static_cast<std::size_t>(k)] > w[static_cast<std::size_t>(i1)]) {
+          i2 = i1;
+          i1 = k;
+        } else if (i2 < 0 || w[static_cast<std::size_t>(k)] > w[static_cast<std::size_t>(i2)]) {
+          i2 = k;
+        }
+      }
+      auto trace = [](const LwprRfInfo& r) { return r.D[0] + r.D[3]; };
+      const int narrower =
+          trace(info[static_cast<std::size_t>(i1)]) > trace(info[static_cast<std::size_t>(i2)])
+              ? i1
+              : i2;
+      const int wider = narrower == i1 ? i2 : i1;
+      const int victim = rule == LwprPruneRule::kNarrower ? narrower : wider;
+      const int survivor = victim == narrower ? wider : narrower;
+      auto present = [&m](const std::vector<double>& centre) {
+        for (int k = 0; k < m.num_rfs(0); ++k) {
+          if (m.rf_info(0, k).c == centre) return true;
+        }
+        return false;
+      };
+      // The rule compares trace(D) after this sample's metric updates; the test sees the traces
+      // before, so it judges only clear cases (the updates change a trace by a few percent).
+      const double ratio = trace(info[static_cast<std::size_t>(narrower)]) /
+                           trace(info[static_cast<std::size_t>(wider)]);
+      if (ratio < 1.05) continue;
+      CHECK_FALSE(present(info[static_cast<std::size_t>(victim)].c));
+      CHECK(present(info[static_cast<std::size_t>(survivor)].c));
+      ++checked;
+    }
+    CHECK(m.n_pruned(0) > 0);
+    CHECK(checked >= 10);  // enough clear cases to judge the rule (not a property of it)
+    CHECK(no_prune.n_pruned(0) == 0);
+    CHECK(m.num_rfs(0) < no_prune.num_rfs(0));
+  }
 }
 
 TEST_CASE("the confidence bound grows away from the data; the variance is the noise inside") {
@@ -449,180 +409,6 @@ TEST_CASE("the Jacobian matches finite differences") {
 }
 
 // ---------------------------------------------------------------------------------------------
-// Model files
-
-struct FileCase {
-  const char* name;
-  LwprConfig cfg;
-};
-
-std::vector<FileCase> file_cases() {
-  std::vector<FileCase> v;
-  LwprConfig a = cross_config();
-  a.n_out = 2;
-  a.norm_out = {1.0, 4.0};
-  v.push_back({"diag gaussian 2 outputs", a});
-  LwprConfig b = cross_config();
-  b.diag_only = false;
-  b.meta = true;
-  b.init_D_full = {30.0, 5.0, 5.0, 20.0};
-  b.norm_in = {0.5, 2.0};
-  v.push_back({"full D meta", b});
-  LwprConfig c = cross_config();
-  c.kernel = LwprKernel::kBisquare;
-  c.w_prune = 0.8;
-  v.push_back({"bisquare with pruning", c});
-  return v;
-}
-
-void check_same_predictions(const Lwpr& a, const Lwpr& b) {
-  std::vector<LwprPrediction> pa(static_cast<std::size_t>(a.n_out())), pb(pa.size());
-  for (const auto& x : random_points(300, 2, -1.2, 1.2, 21)) {
-    REQUIRE(a.predict(x, pa) == Status::kOk);
-    REQUIRE(b.predict(x, pb) == Status::kOk);
-    for (std::size_t o = 0; o < pa.size(); ++o) {
-      CHECK(same_bits(pa[o].mean, pb[o].mean));
-      CHECK(same_bits(pa[o].conf, pb[o].conf));
-      CHECK(same_bits(pa[o].variance, pb[o].variance));
-    }
-  }
-}
-
-TEST_CASE("binary and text files round-trip exactly") {
-  for (const FileCase& fc : file_cases()) {
-    CAPTURE(fc.name);
-    Lwpr m = make_model(fc.cfg);
-    train_cross(m, 3000, 2);
-    REQUIRE(m.num_rfs_total() > 3);
-
-    const auto bin = temp_path("roundtrip.bin");
-    m.save_binary(bin.string());
-    Lwpr b = Lwpr::load_binary(bin.string());
-    CHECK(b.same_state(m));
-    check_same_predictions(m, b);
-    std::filesystem::remove(bin);
-
-    const auto txt = temp_path("roundtrip.txt");
-    m.save_text(txt.string());
-    Lwpr t = Lwpr::load_text(txt.string());
-    CHECK(t.same_state(m));
-    check_same_predictions(m, t);
-    std::filesystem::remove(txt);
-
-    CHECK(b.config().w_prune == fc.cfg.w_prune);
-    CHECK(b.config().kernel == fc.cfg.kernel);
-    CHECK(b.n_data() == m.n_data());
-
-    // Training continues identically from a loaded model: nothing was lost or left stale.
-    train_cross(m, 500, 3);
-    train_cross(b, 500, 3);
-    train_cross(t, 500, 3);
-    CHECK(b.same_state(m));
-    CHECK(t.same_state(m));
-  }
-}
-
-TEST_CASE("binary format is little-endian with the documented header") {
-  Lwpr m = make_model(cross_config());
-  train_cross(m, 100, 1);
-  const std::vector<std::uint8_t> bytes = m.to_bytes();
-  REQUIRE(bytes.size() > 28);
-  CHECK(std::memcmp(bytes.data(), "PI2RHLWP", 8) == 0);
-  CHECK(bytes[8] == 1);  // version 1, least significant byte first
-  CHECK(bytes[9] == 0);
-  CHECK(bytes[24] == 2);  // first payload field: n_in = 2 as a little-endian u32
-  CHECK(bytes[25] == 0);
-  std::uint64_t payload = 0;
-  for (int i = 0; i < 8; ++i)
-    payload |= static_cast<std::uint64_t>(bytes[16 + static_cast<std::size_t>(i)]) << (8 * i);
-  CHECK(payload + 28 == bytes.size());
-}
-
-TEST_CASE("corrupt, truncated, foreign and newer files are rejected with a message") {
-  Lwpr m = make_model(cross_config());
-  train_cross(m, 1000, 1);
-  const std::vector<std::uint8_t> good = m.to_bytes();
-  REQUIRE_NOTHROW((void)Lwpr::from_bytes(good));
-
-  auto rejects = [](std::vector<std::uint8_t> bytes, const char* needle) {
-    const std::string e = error_of([&] { (void)Lwpr::from_bytes(bytes); });
-    CAPTURE(e);
-    CHECK_FALSE(e.empty());
-    CHECK(e.find(needle) != std::string::npos);
-  };
-  SUBCASE("truncated") {
-    rejects(std::vector<std::uint8_t>(good.begin(), good.end() - 100), "truncated");
-    rejects(std::vector<std::uint8_t>(good.begin(), good.begin() + 20), "truncated");
-    rejects(std::vector<std::uint8_t>(good.begin(), good.begin() + 3), "truncated");
-    rejects({}, "truncated");
-  }
-  SUBCASE("trailing data") {
-    std::vector<std::uint8_t> b = good;
-    b.push_back(0);
-    rejects(b, "trailing");
-  }
-  SUBCASE("one flipped bit anywhere in the payload") {
-    for (std::size_t pos : {std::size_t{30}, good.size() / 2, good.size() - 10}) {
-      std::vector<std::uint8_t> b = good;
-      b[pos] ^= 0x10;
-      rejects(b, "checksum");
-    }
-  }
-  SUBCASE("wrong magic") {
-    std::vector<std::uint8_t> b = good;
-    b[0] = 'X';
-    rejects(b, "magic");
-  }
-  SUBCASE("newer version") {
-    std::vector<std::uint8_t> b = good;
-    b[8] = 2;
-    rejects(b, "newer");
-  }
-  SUBCASE("consistent checksum but impossible contents") {
-    // n_in = 99 with a recomputed CRC: the semantic checks catch it.
-    std::vector<std::uint8_t> b(good.begin(), good.end() - 4);
-    b[24] = 99;
-    std::uint32_t c = 0xFFFFFFFFu;
-    for (std::uint8_t byte : b) {
-      c ^= byte;
-      for (int k = 0; k < 8; ++k) c = (c & 1u) ? (0xEDB88320u ^ (c >> 1)) : (c >> 1);
-    }
-    c ^= 0xFFFFFFFFu;
-    for (int i = 0; i < 4; ++i) b.push_back(static_cast<std::uint8_t>(c >> (8 * i)));
-    rejects(b, "n_in");
-  }
-  SUBCASE("missing file") {
-    const std::string e = error_of([] { (void)Lwpr::load_binary("/nonexistent/dir/model.bin"); });
-    CHECK(e.find("cannot open") != std::string::npos);
-  }
-  SUBCASE("text: truncated, newer, garbled") {
-    std::ostringstream os;
-    m.write_text(os);
-    const std::string text = os.str();
-    auto text_rejects = [](const std::string& t, const char* needle) {
-      std::istringstream is(t);
-      const std::string e = error_of([&] { (void)Lwpr::read_text(is); });
-      CAPTURE(e);
-      CHECK_FALSE(e.empty());
-      CHECK(e.find(needle) != std::string::npos);
-    };
-    {
-      std::istringstream is(text);
-      CHECK(Lwpr::read_text(is).same_state(m));
-    }
-    text_rejects(text.substr(0, text.size() / 2), "line");
-    text_rejects(text.substr(0, text.size() - 4), "end");
-    std::string newer = text;
-    newer.replace(newer.find(" 1\n"), 3, " 7\n");
-    text_rejects(newer, "newer");
-    std::string garbled = text;
-    garbled.replace(garbled.find("w_gen 0.2"), 9, "w_gen 0.2x");
-    text_rejects(garbled, "bad number");
-    text_rejects("hello\n", "not a pi2rh");
-  }
-}
-
-// ---------------------------------------------------------------------------------------------
 // Real-time properties
 
 TEST_CASE("predictions do not allocate") {
@@ -635,7 +421,7 @@ TEST_CASE("predictions do not allocate") {
   std::vector<double> y(3), jac(12);
   float fm[3], fv[3];
   double sink = 0.0;
-  const long before = g_allocs.load();
+  const long before = alloc_stats().calls;
   for (const auto& x : pts) {
     REQUIRE(m.predict(x, p) == Status::kOk);
     REQUIRE(m.predict_mean(x, y) == Status::kOk);
@@ -646,15 +432,15 @@ TEST_CASE("predictions do not allocate") {
     lwpr_flat_predict(*flat, xf, fm, fv);
     sink += fm[0] + fv[2];
   }
-  const long after = g_allocs.load();
+  const long after = alloc_stats().calls;
   CHECK(after == before);
   CHECK(std::isfinite(sink));
   // The counter works: an update that adds an RF allocates.
   Lwpr fresh = make_model(quad_config());
   const double x[4] = {0, 0, 0, 0.3}, yy[3] = {0, 0, 0};
-  const long b2 = g_allocs.load();
+  const long b2 = alloc_stats().calls;
   REQUIRE(fresh.update(x, yy) == Status::kOk);
-  CHECK(g_allocs.load() > b2);
+  CHECK(alloc_stats().calls > b2);
 }
 
 TEST_CASE("concurrent predictions give the single-threaded answers") {
@@ -822,13 +608,28 @@ TEST_CASE("the double exp of the activations matches std::exp to a few ulp") {
   CHECK(lwpr_detail::exp_nonpositive(-1e6) > 0.0);  // clamped, never NaN or negative
 }
 
-TEST_CASE("flat exp matches the library exp to float precision") {
+TEST_CASE("fast_exp (the one float exp) is within 1e-7 relative of std::exp on [-87, 88]") {
+  // Every 61st float of the range the rollouts and the LWPR activations use (arguments <= 0) and
+  // of the positive side. This file is compiled without FMA, where the last Horner step rounds
+  // twice: half an ulp of p r (<= 0.41: 3.0e-8) and half an ulp of the result (5.96e-8 just above
+  // 1), plus half an ulp of r (1.5e-8): at most 1.05e-7, and the exp it replaced in lwpr_flat.h
+  // reached 1.02e-7 here.
   double max_rel = 0.0;
-  for (float a = -87.0f; a <= 0.0f; a += 0.001f) {
-    const double ref = std::exp(static_cast<double>(a));
-    max_rel = std::max(max_rel, std::abs(lwpr_flat_detail::exp_neg(a) - ref) / ref);
+  for (float sign : {-1.0f, 1.0f}) {
+    const float limit = sign < 0.0f ? 87.0f : 88.0f;
+    for (std::uint32_t u = 0;; u += 61) {
+      const float m = std::bit_cast<float>(u);
+      if (m > limit) break;
+      const float x = sign * m;
+      const double ref = std::exp(static_cast<double>(x));
+      max_rel = std::max(max_rel, std::abs(static_cast<double>(fast_exp(x)) - ref) / ref);
+    }
   }
-  CHECK(max_rel < 4e-7);  // about 3 float ulps
+  CAPTURE(max_rel);
+  CHECK(max_rel < 1.0e-7);  // exhaustively 9.95e-8 (see fast_exp)
+  CHECK(fast_exp(0.0f) == 1.0f);
+  CHECK(fast_exp(-1000.0f) > 0.0f);  // saturates at exp(-87), never 0, NaN or negative
+  CHECK(fast_exp(-1000.0f) < 1.7e-38f);
 }
 
 }  // namespace
