@@ -181,6 +181,11 @@ TEST_CASE("without privileges: EPERM reported per item, hardware flight refused"
   REQUIRE(waitpid(pid, &status, 0) == pid);
   REQUIRE(WIFEXITED(status));
   // Bits: 1 scheduling, 2 memory lock not kNoPermission, 4 realtime_ok, 8 hardware started,
-  // 16 simulated refused, 32 --allow-non-rt refused; 10 could not drop privileges.
+  // 16 simulated refused, 32 --allow-non-rt refused; 10 could not drop privileges (a root without
+  // CAP_SETUID, as in some containers): nothing to check then.
+  if (WEXITSTATUS(status) == 10) {
+    MESSAGE("could not drop root privileges here; the unprivileged case is not exercised");
+    return;
+  }
   CHECK(WEXITSTATUS(status) == 0);
 }
