@@ -155,7 +155,7 @@ TEST_CASE("without privileges: EPERM reported per item, hardware flight refused"
     if (getuid() == 0) {
       const passwd* nobody = getpwnam("nobody");
       const uid_t uid = nobody != nullptr ? nobody->pw_uid : 65534;
-      if (setgid(uid) != 0 || setuid(uid) != 0) _exit(10);
+      if (setgid(uid) != 0 || setuid(uid) != 0) _exit(64);
     }
     RtConfig cfg;
     cfg.lock_memory = true;
@@ -181,9 +181,9 @@ TEST_CASE("without privileges: EPERM reported per item, hardware flight refused"
   REQUIRE(waitpid(pid, &status, 0) == pid);
   REQUIRE(WIFEXITED(status));
   // Bits: 1 scheduling, 2 memory lock not kNoPermission, 4 realtime_ok, 8 hardware started,
-  // 16 simulated refused, 32 --allow-non-rt refused; 10 could not drop privileges (a root without
+  // 16 simulated refused, 32 --allow-non-rt refused; 64 could not drop privileges (a root without
   // CAP_SETUID, as in some containers): nothing to check then.
-  if (WEXITSTATUS(status) == 10) {
+  if (WEXITSTATUS(status) == 64) {
     MESSAGE("could not drop root privileges here; the unprivileged case is not exercised");
     return;
   }
