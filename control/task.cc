@@ -3,17 +3,14 @@
 #include <cmath>
 #include <sstream>
 
+#include "core/range_check.h"
+
 namespace pi2rh {
-namespace {
-
-bool in(double v, double lo, double hi) { return std::isfinite(v) && v >= lo && v <= hi; }
-
-}  // namespace
 
 std::string Task::validate() const {
   std::ostringstream e;
   auto range = [&](const char* key, double v, double lo, double hi) {
-    if (!in(v, lo, hi)) e << key << " must be in [" << lo << ", " << hi << "] (got " << v << "); ";
+    if (std::string m = in_range(key, v, lo, hi, ""); !m.empty()) e << m << "; ";
   };
   // An indoor motion-capture arena spans metres to tens of metres.
   constexpr double kMaxCoordM = 100.0;
@@ -34,7 +31,7 @@ std::string Task::validate() const {
   for (int i = 0; i < a.n_obstacles && i < kMaxObstacles; ++i) {
     range("obstacle x_m", a.obs_x_m[i], -kMaxCoordM, kMaxCoordM);
     range("obstacle y_m", a.obs_y_m[i], -kMaxCoordM, kMaxCoordM);
-    if (!(a.obs_radius_m[i] > 0.f) || !in(a.obs_radius_m[i], 0.0, 10.0))
+    if (!(a.obs_radius_m[i] > 0.f && a.obs_radius_m[i] <= 10.f))
       e << "obstacle " << i << " radius_m must be in (0, 10]; ";
   }
   if (n_waypoints < 2 || n_waypoints > kMaxWaypoints)

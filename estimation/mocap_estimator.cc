@@ -5,6 +5,7 @@
 #include <cstdio>
 #include <utility>
 
+#include "core/range_check.h"
 #include "models/rigid_body.h"
 
 namespace pi2rh {
@@ -20,19 +21,6 @@ constexpr double kInitAngAccStd = 50.0;  // rad/s^2
 double wrap_pi(double a) {
   a = std::remainder(a, 2.0 * kPi);
   return a <= -kPi ? a + 2.0 * kPi : a;
-}
-
-std::string fmt(double v) {
-  char b[32];
-  std::snprintf(b, sizeof b, "%g", v);
-  return b;
-}
-
-// Empty when lo <= v <= hi (NaN fails), else "<key> must be in [lo, hi] <unit> (got v)".
-std::string in_range(const char* key, double v, double lo, double hi, const char* unit) {
-  if (v >= lo && v <= hi) return {};
-  return std::string(key) + " must be in [" + fmt(lo) + ", " + fmt(hi) + "] " + unit + " (got " +
-         fmt(v) + ")";
 }
 
 // Body rates (p, q, r) from Z-Y-X Euler-angle rates: the inverse of euler_rates().

@@ -4,6 +4,8 @@
 #include <cstdio>
 #include <utility>
 
+#include "core/range_check.h"
+
 namespace pi2rh {
 namespace {
 
@@ -14,19 +16,6 @@ constexpr double kPi = 3.14159265358979323846;
 double wrap_pi(double a) {
   a = std::remainder(a, 2.0 * kPi);  // [-pi, pi]
   return a <= -kPi ? a + 2.0 * kPi : a;
-}
-
-std::string fmt(double v) {
-  char b[32];
-  std::snprintf(b, sizeof b, "%g", v);
-  return b;
-}
-
-// Empty when lo <= v <= hi (NaN fails), else "<key> must be in [lo, hi] <unit> (got v)".
-std::string in_range(const char* key, double v, double lo, double hi, const char* unit) {
-  if (v >= lo && v <= hi) return {};
-  return std::string(key) + " must be in [" + fmt(lo) + ", " + fmt(hi) + "] " + unit + " (got " +
-         fmt(v) + ")";
 }
 
 }  // namespace

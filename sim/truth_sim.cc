@@ -6,6 +6,7 @@
 #include <limits>
 #include <utility>
 
+#include "core/range_check.h"
 #include "models/rigid_body.h"
 
 namespace pi2rh {
@@ -19,25 +20,13 @@ constexpr std::uint64_t kStreamRateDisturbance = 4;
 
 constexpr double kInf = std::numeric_limits<double>::infinity();
 
-std::string fmt(double v) {
-  char b[32];
-  std::snprintf(b, sizeof b, "%g", v);
-  return b;
-}
-
-// Empty when lo <= v <= hi (NaN fails), else "<key> must be in [lo, hi] <unit>".
-std::string in_range(const char* key, double v, double lo, double hi, const char* unit) {
-  if (v >= lo && v <= hi) return {};
-  return std::string(key) + " must be in [" + fmt(lo) + ", " + fmt(hi) + "] " + unit + " (got " +
-         fmt(v) + ")";
-}
-
 // As in_range(), but the neutral value `off` (which switches the effect off) is accepted too.
 std::string off_or_range(const char* key, double v, double off, const char* off_means, double lo,
                          double hi, const char* unit) {
   if (v == off || (v >= lo && v <= hi)) return {};
-  return std::string(key) + " must be " + fmt(off) + " (" + off_means + ") or in [" + fmt(lo) +
-         ", " + fmt(hi) + "] " + unit + " (got " + fmt(v) + ")";
+  return std::string(key) + " must be " + format_number(off) + " (" + off_means + ") or in [" +
+         format_number(lo) + ", " + format_number(hi) + "] " + unit + " (got " + format_number(v) +
+         ")";
 }
 
 }  // namespace
