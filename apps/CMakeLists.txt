@@ -3,6 +3,11 @@ add_library(pi2rh_app STATIC cli.cc config_io.cc lockstep.cc experiment.cc bench
 target_link_libraries(pi2rh_app PUBLIC pi2rh_control pi2rh_sim pi2rh_estimation pi2rh_models_lwpr
   yaml-cpp CLI11::CLI11)
 pi2rh_warnings(pi2rh_app)
+# --backend cuda: the CUDA backend when this build has it; otherwise the flag says so at start-up.
+if(PI2RH_HAVE_CUDA)
+  target_link_libraries(pi2rh_app PUBLIC pi2rh_gpu)
+  target_compile_definitions(pi2rh_app PRIVATE PI2RH_HAVE_CUDA_BACKEND=1)
+endif()
 
 add_executable(pi2rh main.cc)
 target_link_libraries(pi2rh PRIVATE pi2rh_app)

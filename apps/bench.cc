@@ -18,12 +18,15 @@ namespace pi2rh {
 void run_optimizer_bench(const BenchOptions& opt, const Task& task, const OptimizerFactory& factory,
                          const std::string& model_name, std::ostream& out) {
   std::ostringstream js;
-  js << std::fixed << std::setprecision(5) << "{\"benchmark\": \"cpu optimizer\", \"model\": \""
-     << model_name << "\", \"horizon\": " << opt.horizon << ", \"threads\": " << opt.threads
-     << ", \"rows\": [";
-  out << "CPU PI2-RH optimizer, " << model_name << " model, T = " << opt.horizon << ", "
-      << opt.threads << " threads, " << opt.iterations
-      << " timed iterations per row (one plan() with 1 iteration each)\n";
+  const char* backend = to_string(opt.backend);
+  js << std::fixed << std::setprecision(5) << "{\"benchmark\": \"" << backend
+     << " optimizer\", \"backend\": \"" << backend << "\", \"model\": \"" << model_name
+     << "\", \"horizon\": " << opt.horizon << ", \"threads\": " << opt.threads << ", \"rows\": [";
+  out << backend << " PI2-RH optimizer, " << model_name << " model, T = " << opt.horizon << ", "
+      << (opt.backend == Backend::kCpu ? std::to_string(opt.threads) + " threads, " : "")
+      << opt.iterations
+      << " timed iterations per row (one plan() with 1 iteration each, upload and download "
+         "included)\n";
   out << std::setw(8) << "K" << std::setw(14) << "median ms" << std::setw(12) << "p99 ms"
       << std::setw(22) << "rollout-steps/s\n";
   for (size_t row = 0; row < opt.rollouts.size(); ++row) {
@@ -32,6 +35,7 @@ void run_optimizer_bench(const BenchOptions& opt, const Task& task, const Optimi
     cfg.horizon = opt.horizon;
     cfg.iterations = 1;
     cfg.threads = opt.threads;
+    cfg.backend = opt.backend;
     std::string err;
     auto o = factory(cfg, &err);
     if (!o) throw std::runtime_error(err);
@@ -73,6 +77,7 @@ struct BenchCommand::Flags {
   CLI::App* cross = nullptr;
   BenchOptions bench;
   std::string model = "analytic";
+  std::string backend = "cpu";
   std::string lwpr_json = "runs/bench_lwpr.json";
   std::string cross_json = "runs/bench_lwpr_cross.json";
   std::uint64_t cross_seed = 1;
@@ -80,7 +85,7 @@ struct BenchCommand::Flags {
 
 BenchCommand::BenchCommand(CLI::App& root) : f_(std::make_unique<Flags>()) {
   Flags& f = *f_;
-  CLI::App* b = root.add_subcommand("bench", "Print the CPU optimizer timing table");
+  CLI::App* b = root.add_subcommand("bench", "Print the optimizer timing table (CPU or CUDA)");
   f.app = b;
   b->add_option("--json", f.bench.json_path, "also write the table as JSON here")
       ->capture_default_str();
@@ -89,6 +94,7 @@ BenchCommand::BenchCommand(CLI::App& root) : f_(std::make_unique<Flags>()) {
   b->add_option("--threads", f.bench.threads, "CPU threads")->capture_default_str();
   b->add_option("--rollouts", f.bench.rollouts, "rollout counts to time")->capture_default_str();
   b->add_option("--model", f.model, "dynamics model: analytic or lwpr:FILE")->capture_default_str();
+  b->add_option("--backend", f.backend, "where rollouts run: cpu or cuda")->capture_default_str();
   f.lwpr = b->add_subcommand(
       "lwpr", "LWPR update and prediction time per call (cross and quadrotor models)");
   f.lwpr->add_option("--json", f.lwpr_json, "also write the table as JSON here")
@@ -114,7 +120,8 @@ int BenchCommand::run() const {
     ensure_parent_dir(f.cross_json);
     return run_lwpr_cross_benchmark(std::cout, f.cross_json, f.cross_seed);
   }
-  const BenchOptions& b = f.bench;
+  BenchOptions b = f.bench;
+  b.backend = backend_flag(f.backend);
   if (b.iterations < 200 || b.iterations > 100000)
     throw ConfigError("--iterations must be in [200, 100000]");
   if (b.rollouts.empty()) throw ConfigError("--rollouts needs at least one count");
@@ -126,7 +133,7 @@ int BenchCommand::run() const {
     if (std::string e = probe.validate(); !e.empty()) throw ConfigError(e);
   }
   const Task task = load_task("configs/tasks/paper.yaml");
-  const OptimizerFactory factory = model_factory(f.model, QuadParams{}, task);
+  const OptimizerFactory factory = model_factory(f.model, QuadParams{}, task, b.backend);
   ensure_parent_dir(b.json_path);
   run_optimizer_bench(b, task, factory, f.model, std::cout);
   return kExitOk;

@@ -21,11 +21,13 @@ struct BenchOptions {
   int horizon = 50;
   int iterations = 300;  // timed optimizer iterations per row (>= 200)
   int threads = 2;
+  Backend backend = Backend::kCpu;
   std::string json_path = "runs/bench_optimizer.json";
 };
 
-// CPU optimizer time per iteration (median, p99) on the paper task's first leg, for the model
-// the factory builds.
+// Optimizer time per iteration (median, p99; one plan() with 1 iteration, so the state upload and
+// plan download of a GPU backend are included) on the paper task's first leg, for the model and
+// backend the factory builds.
 void run_optimizer_bench(const BenchOptions& opt, const Task& task, const OptimizerFactory& factory,
                          const std::string& model_name, std::ostream& out);
 

@@ -8,15 +8,55 @@
 #include "apps/train.h"
 #include "control/cpu_optimizer.h"
 #include "models/lwpr_dynamics_file.h"
+#if defined(PI2RH_HAVE_CUDA_BACKEND)
+#include "gpu/cuda_optimizer.h"
+#endif
 
 namespace pi2rh {
 
-OptimizerFactory model_factory(const std::string& model, const QuadParams& params,
-                               const Task& task) {
+namespace {
+
+// Backend::kCuda must be usable before any trial starts: a clear start-up error, never a crash.
+void check_backend(Backend backend) {
+  if (backend != Backend::kCuda) return;
+#if defined(PI2RH_HAVE_CUDA_BACKEND)
+  std::string why;
+  if (!cuda_backend_available(&why)) throw ConfigError("--backend cuda: " + why);
+#else
+  throw ConfigError("--backend cuda: this build has no CUDA backend (nvcc was not found)");
+#endif
+}
+
+template <class Model>
+std::unique_ptr<Optimizer> make_optimizer(Backend backend, const OptimizerConfig& c, const Model& m,
+                                          const Task& task, std::string* err) {
+#if defined(PI2RH_HAVE_CUDA_BACKEND)
+  if (backend == Backend::kCuda) return make_cuda_optimizer(c, m, task, err);
+#else
+  if (backend == Backend::kCuda) {
+    if (err) *err = "this build has no CUDA backend";
+    return nullptr;
+  }
+#endif
+  return make_cpu_optimizer(c, m, task, err);
+}
+
+}  // namespace
+
+Backend backend_flag(const std::string& name) {
+  Backend b = Backend::kCpu;
+  if (!parse_backend(name, &b))
+    throw ConfigError("unknown --backend '" + name + "' (expected cpu or cuda)");
+  return b;
+}
+
+OptimizerFactory model_factory(const std::string& model, const QuadParams& params, const Task& task,
+                               Backend backend) {
+  check_backend(backend);
   if (model == "analytic") {
     const AnalyticModel m{params};
-    return [m, task](const OptimizerConfig& c, std::string* err) {
-      return make_cpu_optimizer(c, m, task, err);
+    return [m, task, backend](const OptimizerConfig& c, std::string* err) {
+      return make_optimizer(backend, c, m, task, err);
     };
   }
   if (model.rfind("lwpr:", 0) == 0) {
@@ -28,9 +68,9 @@ OptimizerFactory model_factory(const std::string& model, const QuadParams& param
       // Missing, truncated, corrupt, newer or oversized model files are all bad input.
       throw ConfigError(std::string("--model ") + model + ": " + e.what());
     }
-    return [learned, task](const OptimizerConfig& c, std::string* err) {
-      return learned->wide ? make_cpu_optimizer(c, learned->model8, task, err)
-                           : make_cpu_optimizer(c, learned->model4, task, err);
+    return [learned, task, backend](const OptimizerConfig& c, std::string* err) {
+      return learned->wide ? make_optimizer(backend, c, learned->model8, task, err)
+                           : make_optimizer(backend, c, learned->model4, task, err);
     };
   }
   throw ConfigError("unknown --model '" + model + "' (expected analytic or lwpr:FILE)");

@@ -57,10 +57,14 @@ class FlagLayer {
   std::vector<std::function<void(Cfg&)>> setters_;
 };
 
-// The optimizer factory for --model analytic | lwpr:FILE. A model file that cannot be read or is
-// malformed is bad input (ConfigError).
-OptimizerFactory model_factory(const std::string& model, const QuadParams& params,
-                               const Task& task);
+// The optimizer factory for --model analytic | lwpr:FILE on the given backend. A model file that
+// cannot be read or is malformed is bad input (ConfigError), and so is Backend::kCuda in a build
+// without CUDA or on a machine without a usable GPU (checked here, at start-up).
+OptimizerFactory model_factory(const std::string& model, const QuadParams& params, const Task& task,
+                               Backend backend = Backend::kCpu);
+
+// --backend cpu | cuda as a Backend; ConfigError for anything else.
+Backend backend_flag(const std::string& name);
 
 // Creates the folder a file will be written into.
 void ensure_parent_dir(const std::string& path);

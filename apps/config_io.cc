@@ -169,8 +169,13 @@ Task read_task(const std::string& path, const YAML::Node& root) {
 void read_optimizer_config(const std::string& path, const YAML::Node& root, OptimizerConfig* cfg) {
   check_keys(path, root,
              {"rollouts", "horizon", "dt_s", "iterations", "lambda", "noise_std",
-              "noise_hold_steps", "threads", "seed"},
+              "noise_hold_steps", "threads", "seed", "backend"},
              "");
+  if (root["backend"]) {
+    const std::string b = get<std::string>(path, root["backend"], "backend");
+    if (!parse_backend(b, &cfg->backend))
+      fail(path, "key 'backend' must be cpu or cuda (got '" + b + "')");
+  }
   if (root["noise_hold_steps"])
     cfg->noise_hold_steps = get<int>(path, root["noise_hold_steps"], "noise_hold_steps");
   if (root["rollouts"]) cfg->rollouts = get<int>(path, root["rollouts"], "rollouts");

@@ -120,8 +120,9 @@ std::vector<TrialResult> run_experiment(const ExperimentOptions& opt,
   out << "pi2rh experiment: task " << opt.task_name << ", model " << opt.model_name << ", "
       << opt.trials << " trials, K = " << opt.optimizer.rollouts
       << ", T = " << opt.optimizer.horizon << ", " << opt.optimizer.iterations
-      << " iterations/step, lambda " << opt.optimizer.lambda << ", compute latency "
-      << opt.lockstep.compute_latency_ms << " ms\n  run folder: " << dir << "\n";
+      << " iterations/step, lambda " << opt.optimizer.lambda << ", backend "
+      << to_string(opt.optimizer.backend) << ", compute latency " << opt.lockstep.compute_latency_ms
+      << " ms\n  run folder: " << dir << "\n";
   std::vector<TrialResult> results;
   std::vector<FlightLog> flights;
   for (int trial = 0; trial < opt.trials; ++trial) {
@@ -251,6 +252,9 @@ ExperimentCommand::ExperimentCommand(CLI::App& root) : f_(std::make_unique<Flags
          for (int i = 0; i < kControlDim; ++i) c.noise_std[i] = v[static_cast<size_t>(i)];
        })
       ->expected(kControlDim);
+  o.add_with<std::string>(
+      a, "--backend", "where rollouts run: cpu or cuda", "cpu",
+      [](OptimizerConfig& c, const std::string& v) { c.backend = backend_flag(v); });
   f.lockstep.add(a, "--latency-ms", &LockstepConfig::compute_latency_ms,
                  "compute latency: a plan takes effect this long after its state");
 }
@@ -279,8 +283,8 @@ ExperimentOptions ExperimentCommand::resolve() const {
 
 int ExperimentCommand::run() const {
   const ExperimentOptions ex = resolve();
-  const OptimizerFactory factory =
-      model_factory(ex.model_name, ex.lockstep.model_params, ex.lockstep.task);
+  const OptimizerFactory factory = model_factory(ex.model_name, ex.lockstep.model_params,
+                                                 ex.lockstep.task, ex.optimizer.backend);
   const auto results = run_experiment(ex, factory, std::cout, std::cerr);
   int failed = 0;
   for (const auto& r : results) failed += r.completed ? 0 : 1;

@@ -30,6 +30,17 @@ constexpr int kMaxRollouts = 1'000'000, kMaxIterations = 100, kMaxThreads = 256;
 
 }  // namespace
 
+bool parse_backend(const std::string& name, Backend* out) {
+  if (name == "cpu") {
+    *out = Backend::kCpu;
+  } else if (name == "cuda") {
+    *out = Backend::kCuda;
+  } else {
+    return false;
+  }
+  return true;
+}
+
 std::string OptimizerConfig::validate() const { return validate(QuadParams{}); }
 
 std::string OptimizerConfig::validate(const QuadParams& vehicle) const {
@@ -59,6 +70,8 @@ std::string OptimizerConfig::validate(const QuadParams& vehicle) const {
   }
   if (noise_hold_steps < 1 || noise_hold_steps > horizon)
     e << "noise_hold_steps must be in [1, horizon] (got " << noise_hold_steps << "); ";
+  if (backend != Backend::kCpu && backend != Backend::kCuda)
+    e << "backend must be cpu or cuda (got " << static_cast<int>(backend) << "); ";
   if (threads < 1 || threads > kMaxThreads)
     e << "threads must be in [1, " << kMaxThreads << "] (got " << threads << "); ";
   std::string s = e.str();

@@ -14,7 +14,15 @@
 
 namespace pi2rh {
 
+// Where the rollouts run: the CPU worker pool (control/cpu_optimizer.h) or a CUDA GPU
+// (gpu/cuda_optimizer.h; needs a build with nvcc and a usable device at start-up).
+enum class Backend : int { kCpu = 0, kCuda };
+constexpr const char* to_string(Backend b) { return b == Backend::kCuda ? "cuda" : "cpu"; }
+// "cpu" | "cuda"; false (and *out untouched) for anything else.
+bool parse_backend(const std::string& name, Backend* out);
+
 struct OptimizerConfig {
+  Backend backend = Backend::kCpu;
   int rollouts = 1000;  // K (the paper: 1000 with the analytic model)
   int horizon = 50;     // T steps (the paper: 50 steps = 1 s)
   float dt_s = 0.02f;   // rollout step (the paper: 50 Hz explicit Euler)
@@ -35,12 +43,13 @@ struct OptimizerConfig {
 };
 
 struct OptimizerStats {
-  std::uint64_t plans = 0;         // successful plan() calls
-  std::uint64_t failed_plans = 0;  // plan() calls that returned kNonFinite after sampling
-  float min_cost = 0.f;            // best finite S in the last iteration (inf if none)
-  float mean_cost = 0.f;           // mean of the finite S (NaN if none)
-  float effective_samples = 0.f;   // 1 / sum w^2 in the last iteration
-  int shift_steps = 0;             // warm-start shift applied at the last plan()
+  std::uint64_t plans = 0;          // successful plan() calls
+  std::uint64_t failed_plans = 0;   // plan() calls that returned kNonFinite after sampling
+  float min_cost = 0.f;             // best finite S in the last iteration (inf if none)
+  float mean_cost = 0.f;            // mean of the finite S (NaN if none)
+  float effective_samples = 0.f;    // 1 / sum w^2 in the last iteration
+  int shift_steps = 0;              // warm-start shift applied at the last plan()
+  std::uint64_t device_errors = 0;  // plan() calls that returned kDeviceError (GPU backends)
 };
 
 class Optimizer {
@@ -53,6 +62,9 @@ class Optimizer {
   // kOk only for a finite plan; on any other status *out is left untouched. kNonFinite: a
   // non-finite state (the warm start is kept), or no rollout with a finite cost or a non-finite
   // plan (the warm start is reset to hover, so no NaN survives into the next call).
+  // kDeviceError (GPU backends): a CUDA call failed; the warm start is reset to hover and the
+  // optimizer stays usable (a later plan() retries; a sticky device fault keeps failing the same
+  // way), so the caller can fall back to the CPU backend or hover.
   [[nodiscard]] virtual Status plan(const Stamped<State>& state, const Goal& goal,
                                     Stamped<Plan>* out) noexcept = 0;
   virtual const OptimizerStats& stats() const noexcept = 0;

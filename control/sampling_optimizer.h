@@ -18,7 +18,8 @@
 // Noise (the contract a second backend and the tests reproduce): the n-th iteration since
 // construction uses stream = noise_stream(seed, n) (control/noise.h); rollout k at step t takes
 // i = k T + floor(t / noise_hold_steps) and draws (g0, g1) = gaussian_pair(stream, 2 i),
-// (g2, g3) = gaussian_pair(stream, 2 i + 1), so eps_t,k,c = clamp(u_t + sigma g) - u_t.
+// (g2, g3) = gaussian_pair(stream, 2 i + 1), so eps_t,k,c = clamp(u_t + sigma g) - u_t
+// (control/rollout_sample.h, shared with the CUDA backend gpu/cuda_optimizer.h).
 //
 // Determinism: a plan is a pure function of (config, model, cost, state, goal, warm start,
 // iterations run so far), bit-identical for any thread count within one binary (other compiler
@@ -46,6 +47,7 @@
 
 #include "control/noise.h"
 #include "control/optimizer.h"
+#include "control/rollout_sample.h"
 #include "control/worker_pool.h"
 #include "models/dynamics.h"
 
@@ -151,33 +153,6 @@ class SamplingOptimizer final : public Optimizer {
     m.template step_tile<kTile>(x, u, 0.02f);
     { m.is_tile_capable() } -> std::convertible_to<bool>;
   };
-
-  // The control u of rollout k at step t: nominal plus held Gaussian noise (none for rollout 0;
-  // indices as in the header comment), clamped to the limits. Writes the clamped perturbation to
-  // eps[c][j] and returns sum_c gain_c eps_c, gain_c = (nom_c - u_hover,c) / sigma_c^2 (the
-  // control-cost term before its lambda * scale factor).
-  static float sample_control(std::uint32_t stream, int k, int t, int t_n, int hold,
-                              const Control& nom, const float* sd, const float* gain,
-                              const QuadParams& params, float* const* eps, int j,
-                              float* u) noexcept {
-    float g[kControlDim];
-    const std::uint32_t idx = static_cast<std::uint32_t>(k) * static_cast<std::uint32_t>(t_n) +
-                              static_cast<std::uint32_t>(t / hold);
-    gaussian_pair(stream, 2U * idx, &g[0], &g[1]);
-    gaussian_pair(stream, 2U * idx + 1U, &g[2], &g[3]);
-    const float on = k == 0 ? 0.f : 1.f;  // rollout 0 follows the nominal plan
-    PI2RH_UNROLL
-    for (int c = 0; c < kControlDim; ++c) u[c] = nom[c] + on * sd[c] * g[c];
-    clamp_control(params, u);
-    float ctrl = 0.f;
-    PI2RH_UNROLL
-    for (int c = 0; c < kControlDim; ++c) {
-      const float d = u[c] - nom[c];
-      eps[c][j] = d;
-      ctrl += gain[c] * d;
-    }
-    return ctrl;
-  }
 
   void shift_warm_start(TimeNs t0_ns, TimeNs dt_ns) noexcept {
     int shift = 0;
@@ -340,7 +315,7 @@ class SamplingOptimizer final : public Optimizer {
             alignas(64) float ut[kControlDim][kTile];
             for (int j = 0; j < kTile; ++j) {
               float u[kControlDim];
-              cst[j] += lam_ctrl * sample_control(stream, k0 + j, t, t_n, hold, nom, sd, gain,
+              cst[j] += lam_ctrl * sample_control(stream, k0 + j, t, t_n, hold, nom.v, sd, gain,
                                                   model.params(), e, j, u);
               PI2RH_UNROLL
               for (int c = 0; c < kControlDim; ++c) ut[c][j] = u[c];
@@ -361,8 +336,8 @@ class SamplingOptimizer final : public Optimizer {
         }
         for (int j = 0; j < kTile; ++j) {
           float u[kControlDim];
-          const float ctrl =
-              sample_control(stream, k0 + j, t, t_n, hold, nom, sd, gain, model.params(), e, j, u);
+          const float ctrl = sample_control(stream, k0 + j, t, t_n, hold, nom.v, sd, gain,
+                                            model.params(), e, j, u);
           float xs[kStateDim];
           PI2RH_UNROLL
           for (int i = 0; i < kStateDim; ++i) xs[i] = xt[i][j];

@@ -12,6 +12,7 @@ enum class [[nodiscard]] Status{
     kNonFinite,        // NaN/Inf appeared in an input or a result
     kTimeout,         kIoError,
     kUnavailable,  // a backend or device is not present
+    kDeviceError,  // a GPU call failed (launch, copy, synchronization); the caller may fall back
 };
 
 constexpr std::string_view to_string(Status s) {
@@ -23,6 +24,7 @@ constexpr std::string_view to_string(Status s) {
     case Status::kTimeout: return "timeout";
     case Status::kIoError: return "I/O error";
     case Status::kUnavailable: return "unavailable";
+    case Status::kDeviceError: return "device error";
   }
   return "unknown";
 }

@@ -101,15 +101,17 @@ struct LwprModelT {
     for (int i = 0; i < kStateDim; ++i) x[i] += dt_s * xdot[i];
   }
 
-  // Host only: step a tile of W rollouts at once, mean prediction (the same function as step()
+  // Step a tile of W rollouts at once, mean prediction (the same function as step()
   // with null noise, to float rounding). Loops run over receptive fields outside and rollouts
   // inside, so the rollout loop vectorizes; the optimizer uses this when the model has it.
   // Bisquare kernels are not supported here (is_tile_capable() tells).
   bool is_tile_capable() const { return flat->kernel == 0; }
 
+  // Also compiled for the device (W = 1 there): the CUDA backend steps the mean model with the
+  // same arithmetic as the CPU tile path.
   template <int W>
-  void step_tile(float (&x)[kStateDim][W], const float (&u)[kControlDim][W],
-                 float dt_s) const noexcept {
+  PI2RH_HD void step_tile(float (&x)[kStateDim][W], const float (&u)[kControlDim][W],
+                          float dt_s) const noexcept {
     constexpr int I = Flat::kMaxIn;
     const Flat& f = *flat;
     alignas(64) float xdot[kStateDim][W];

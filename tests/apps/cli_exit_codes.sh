@@ -20,6 +20,16 @@ expect() {
     echo "ok ($got): pi2rh $*"
   fi
 }
+# As expect, and stderr must match the extended regular expression $2.
+expect_msg() {
+  local want=$1 pattern=$2
+  shift 2
+  expect "$want" "$@"
+  if ! grep -Eq "$pattern" "$tmp/err"; then
+    echo "FAIL: pi2rh $* did not say /$pattern/ on stderr"; sed 's/^/  stderr: /' "$tmp/err" | head -3
+    fails=$((fails + 1))
+  fi
+}
 printf 'laps: 1\nmax_time_s: 0.4\narena: {x_m: [-3, 3], y_m: [-3, 3]}\nwaypoints_m: [[0, 0, 1], [2, 0, 1]]\n' >"$tmp/short.yaml"
 printf 'rollouts: 1000\nseed: 3\n' >"$tmp/controller.yaml"
 printf 'rollouts: [1, 2]\n' >"$tmp/nonscalar.yaml"
@@ -44,6 +54,20 @@ expect 2 train --out "$tmp/m.model"
 expect 2 train --logs "$tmp/no_such_run" --out "$tmp/m.model"
 expect 2 bench --iterations 5
 expect 2 bench --model "lwpr:$tmp/bad.model"
+expect 2 experiment --backend quantum
+expect 2 bench --backend quantum
+# --backend cuda without a GPU (or in a build without CUDA) is a start-up config error that names
+# the reason; on a machine with a GPU it would run, so it is only expected where nvidia-smi is absent.
+if ! command -v nvidia-smi >/dev/null 2>&1; then
+  expect_msg 2 'backend cuda: (no usable CUDA device|this build has no CUDA)' experiment --backend cuda \
+    --trials 1 --no-plots --out "$tmp/cuda_run"
+  expect_msg 2 'backend cuda: (no usable CUDA device|this build has no CUDA)' bench --backend cuda
+  printf 'backend: cuda\n' >"$tmp/cuda.yaml"
+  expect_msg 2 'backend cuda: (no usable CUDA device|this build has no CUDA)' experiment \
+    --controller "$tmp/cuda.yaml" --trials 1 --no-plots --out "$tmp/cuda_run"
+fi
+printf 'backend: gpu\n' >"$tmp/badbackend.yaml"
+expect_msg 2 "key 'backend' must be cpu or cuda" experiment --controller "$tmp/badbackend.yaml"
 # A trial that does not complete (0.4 s is too short for the leg) is a runtime failure.
 expect 1 experiment --task "$tmp/short.yaml" --trials 1 --rollouts 64 --no-plots --out "$tmp/run"
 # An output folder that cannot be created is a runtime failure.

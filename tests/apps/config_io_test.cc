@@ -218,6 +218,7 @@ noise_std: [0.6, 0.7, 0.3, 0.02]
 noise_hold_steps: 3
 threads: 1
 seed: 12345678901
+backend: cuda
 )"),
                         &oc);
   CHECK(oc.rollouts == 333);
@@ -232,6 +233,18 @@ seed: 12345678901
   CHECK(oc.noise_hold_steps == 3);
   CHECK(oc.threads == 1);
   CHECK(oc.seed == 12345678901ULL);
+  CHECK(oc.backend == Backend::kCuda);  // the default is kCpu
+}
+
+TEST_CASE("the controller's backend key takes cpu or cuda only") {
+  OptimizerConfig oc;
+  oc.backend = Backend::kCuda;
+  load_optimizer_config(write_tmp("be_cpu.yaml", "backend: cpu\n"), &oc);
+  CHECK(oc.backend == Backend::kCpu);
+  CHECK_THROWS_AS(load_optimizer_config(write_tmp("be_bad.yaml", "backend: gpu\n"), &oc),
+                  ConfigError);
+  CHECK_THROWS_AS(load_optimizer_config(write_tmp("be_seq.yaml", "backend: [cuda]\n"), &oc),
+                  ConfigError);
 }
 
 TEST_CASE("every simulator key reaches its field") {
