@@ -51,12 +51,14 @@ for t in gpu_parity_test gpu_optimizer_test; do
   echo "== $t"
   rc=0
   "bin/$t" --success=false >"$out/$t.log" 2>&1 || rc=$?
-  grep -E "worst|fields|test cases|assertions|ERROR|FAILED" "$out/$t.log" | head -40 || true
+  grep -E "worst|fields|test cases|assertions|ERROR|FAILED|mismatch" "$out/$t.log" | head -40 || true
   [[ $rc -eq 0 ]] || { echo "$t exited $rc"; status=1; }
 done
 if command -v compute-sanitizer >/dev/null; then
   echo "== compute-sanitizer memcheck (reproducibility and injected-failure cases)"
-  timeout 240 compute-sanitizer --tool memcheck --error-exitcode 9 bin/gpu_optimizer_test \
+  # API errors are not reported: the injected-failure case makes one on purpose.
+  timeout 240 compute-sanitizer --tool memcheck --report-api-errors no --error-exitcode 9 \
+    bin/gpu_optimizer_test \
     -tc='*reproducible*,*injected*' >"$out/memcheck.log" 2>&1 && echo "memcheck: clean" ||
     { echo "memcheck: rc $?"; tail -20 "$out/memcheck.log"; status=1; }
 fi

@@ -97,11 +97,14 @@ Worst compare_backends(const Model& model, int calls) {
     REQUIRE(cpu.plan(state_at(i), goal_of(task), &pc) == Status::kOk);
     REQUIRE(gpu->plan(state_at(i), goal_of(task), &pg) == Status::kOk);
     REQUIRE(gpu->download_costs(gc.data(), cfg.rollouts) == Status::kOk);
+    double call_worst = 0;
     for (int k = 0; k < cfg.rollouts; ++k) {
       const double c = cpu.costs()[k], g = gc[static_cast<size_t>(k)];
       REQUIRE(std::isfinite(c));
-      w.cost_rel = std::max(w.cost_rel, std::abs(c - g) / std::max(1e-30, std::abs(c)));
+      call_worst = std::max(call_worst, std::abs(c - g) / std::max(1e-30, std::abs(c)));
     }
+    MESSAGE("plan() call " << i << ": worst cost relative difference " << call_worst);
+    w.cost_rel = std::max(w.cost_rel, call_worst);
     REQUIRE(pg.value.steps == cfg.horizon);
     CHECK(pg.value.t0_ns == pc.value.t0_ns);
     for (int t = 0; t < cfg.horizon; ++t) {
@@ -154,9 +157,44 @@ bool gpu_present() {
   return ok;
 }
 
+// The first iteration of the first plan() starts both backends from the same hover nominal, and
+// every rollout rounds the same operations in the same order on both sides (shared headers, no
+// FMA contraction on the device): its costs must be bit-identical. The update sums in the CPU's
+// order too; what can still differ is the double normalizer's summation order (a last-bit change
+// of 1/sum w, rarely), which later iterations carry forward.
+template <class Model>
+int first_iteration_mismatches(const Model& model) {
+  const Task task = test_task();
+  OptimizerConfig cfg = test_config(13);
+  cfg.iterations = 1;
+  SamplingOptimizer<Model, NavigationCost> cpu;
+  REQUIRE(cpu.configure(cfg, model, NavigationCost{task.cost, task.arena, Goal{}}).empty());
+  std::string err;
+  auto gpu = make_cuda_optimizer(cfg, model, task, &err);
+  REQUIRE_MESSAGE(gpu != nullptr, err);
+  Stamped<Plan> pc, pg;
+  REQUIRE(cpu.plan(state_at(0), goal_of(task), &pc) == Status::kOk);
+  REQUIRE(gpu->plan(state_at(0), goal_of(task), &pg) == Status::kOk);
+  std::vector<float> gc(static_cast<size_t>(cfg.rollouts));
+  REQUIRE(gpu->download_costs(gc.data(), cfg.rollouts) == Status::kOk);
+  int mismatches = 0;
+  for (int k = 0; k < cfg.rollouts; ++k) mismatches += cpu.costs()[k] != gc[static_cast<size_t>(k)];
+  return mismatches;
+}
+
+TEST_CASE("first-iteration rollout costs are bit-identical on both backends") {
+  REQUIRE(gpu_present());
+  CHECK(first_iteration_mismatches(AnalyticModel{}) == 0);
+  const auto flat = train_flat();
+  LwprModel4 model;
+  model.flat = flat.get();
+  CHECK(first_iteration_mismatches(model) == 0);
+}
+
 // Tolerances of the issue (1e-4 relative on costs, 1e-4 absolute on the plan): both sides round
-// the same operations (no FMA contraction on the device); what remains is the update's sum order
-// and the double normalizer's order, a few float ulps that 2 iterations x 4 calls carry forward.
+// the same operations in the same order (no FMA contraction on the device, the CPU's update
+// order); what remains is the double normalizer's order, a last-bit change that 2 iterations x 4
+// calls carry forward through the dynamics.
 TEST_CASE("CUDA and CPU backends agree: analytic model") {
   REQUIRE(gpu_present());
   const Worst w = compare_backends(AnalyticModel{}, 4);
