@@ -16,6 +16,7 @@ namespace {
 
 constexpr int kRolloutBlock = 128;  // threads per block of the rollout kernel
 constexpr int kWeightThreads = 1024;
+constexpr int kUpdateThreads = 256;
 
 // The device-side state of one plan(): uploaded whole (x0, failure flag cleared, nominal) and
 // downloaded whole (nominal, statistics, failure flag). ~2 KB each way.
@@ -167,45 +168,37 @@ __global__ void weights_kernel(const float* costs, int n, float lambda, int iter
   }
 }
 
-// One block per step t, one thread per (channel c, lane l): u_t,c += sum_k w_k eps_t,k,c in the
-// CPU's fixed order (SamplingOptimizer::accumulate_update and iterate()): lane l sums the rollouts
-// k = l mod kLanes of each block of kBlock rollouts, the lanes add the blocks in order, a fixed
-// tree adds the lanes; then the clamp. Same order, same rounding: the plans agree bit for bit
-// whenever the weights do.
-constexpr int kLanes = 16, kBlock = 256;
-constexpr int kUpdateThreads = kControlDim * kLanes;
+// One block per step t: u_t,c += sum_k w_k eps_t,k,c for the four channels, then clamp.
 __global__ void update_kernel(const float* eps, const float* w, int n, QuadParams params,
                               DevBlock* blk) {
-  __shared__ float lanes[kControlDim][kLanes];
-  __shared__ float sums[kControlDim];
+  __shared__ float s[kControlDim][kUpdateThreads];
   if (blk->failed_iteration != 0) return;
-  const int t = blockIdx.x, c = threadIdx.x / kLanes, l = threadIdx.x % kLanes;
-  const float* e = eps + (static_cast<size_t>(t) * kControlDim + static_cast<size_t>(c)) *
-                             static_cast<size_t>(n);
-  float lane = 0.f;
-  for (int b0 = 0; b0 < n; b0 += kBlock) {
-    const int end = min(n, b0 + kBlock);
-    float acc = 0.f;
-    for (int k = b0 + l; k < end; k += kLanes) acc += w[k] * e[k];
-    lane += acc;
+  const int t = blockIdx.x, tid = threadIdx.x;
+  const size_t nn = static_cast<size_t>(n);
+  const float* row = eps + static_cast<size_t>(t) * kControlDim * nn;
+  float acc[kControlDim] = {0.f, 0.f, 0.f, 0.f};
+  for (int k = tid; k < n; k += kUpdateThreads) {
+    const float wk = w[k];
+    PI2RH_UNROLL
+    for (int c = 0; c < kControlDim; ++c) acc[c] += wk * row[c * nn + static_cast<size_t>(k)];
   }
-  lanes[c][l] = lane;
+  PI2RH_UNROLL
+  for (int c = 0; c < kControlDim; ++c) s[c][tid] = acc[c];
   __syncthreads();
-  if (l == 0) {  // SamplingOptimizer::tree_sum
-    float s[kLanes / 2];
-    for (int i = 0; i < kLanes / 2; ++i) s[i] = lanes[c][i] + lanes[c][i + kLanes / 2];
-    for (int h = kLanes / 4; h >= 1; h /= 2)
-      for (int i = 0; i < h; ++i) s[i] += s[i + h];
-    sums[c] = s[0];
+  for (int h = kUpdateThreads / 2; h > 0; h /= 2) {
+    if (tid < h) {
+      PI2RH_UNROLL
+      for (int c = 0; c < kControlDim; ++c) s[c][tid] += s[c][tid + h];
+    }
+    __syncthreads();
   }
-  __syncthreads();
-  if (threadIdx.x == 0) {
+  if (tid == 0) {
     float u[kControlDim];
     PI2RH_UNROLL
-    for (int ch = 0; ch < kControlDim; ++ch) u[ch] = blk->nominal[t][ch] + sums[ch];
+    for (int c = 0; c < kControlDim; ++c) u[c] = blk->nominal[t][c] + s[c][0];
     clamp_control(params, u);
     PI2RH_UNROLL
-    for (int ch = 0; ch < kControlDim; ++ch) blk->nominal[t][ch] = u[ch];
+    for (int c = 0; c < kControlDim; ++c) blk->nominal[t][c] = u[c];
   }
 }
 

@@ -159,9 +159,8 @@ bool gpu_present() {
 
 // The first iteration of the first plan() starts both backends from the same hover nominal, and
 // every rollout rounds the same operations in the same order on both sides (shared headers, no
-// FMA contraction on the device): its costs must be bit-identical. The update sums in the CPU's
-// order too; what can still differ is the double normalizer's summation order (a last-bit change
-// of 1/sum w, rarely), which later iterations carry forward.
+// FMA contraction on the device): its costs must be bit-identical. Later iterations differ only
+// through the update's and the normalizer's summation order (a few float ulps of the plan).
 template <class Model>
 int first_iteration_mismatches(const Model& model) {
   const Task task = test_task();
@@ -192,9 +191,10 @@ TEST_CASE("first-iteration rollout costs are bit-identical on both backends") {
 }
 
 // Tolerances of the issue (1e-4 relative on costs, 1e-4 absolute on the plan): both sides round
-// the same operations in the same order (no FMA contraction on the device, the CPU's update
-// order); what remains is the double normalizer's order, a last-bit change that 2 iterations x 4
-// calls carry forward through the dynamics.
+// the same operations (no FMA contraction on the device); what remains is the update's sum order
+// (a 256-thread tree on the device, 16 lanes per block on the CPU) and the normalizer's, a few
+// float ulps that 2 iterations x 4 calls carry forward through the dynamics (measured on an H100:
+// analytic 6e-7, LWPR mean 9.9e-5 on the costs after 4 calls; see gpu/PERF.md).
 TEST_CASE("CUDA and CPU backends agree: analytic model") {
   REQUIRE(gpu_present());
   const Worst w = compare_backends(AnalyticModel{}, 4);
