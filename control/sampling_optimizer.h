@@ -48,6 +48,7 @@
 #include "control/noise.h"
 #include "control/optimizer.h"
 #include "control/rollout_sample.h"
+#include "control/warm_start.h"
 #include "control/worker_pool.h"
 #include "models/dynamics.h"
 
@@ -78,15 +79,7 @@ class SamplingOptimizer final : public Optimizer {
     return {};
   }
 
-  void reset() noexcept override {
-    const QuadParams& p = model_.params();
-    for (int t = 0; t < kMaxHorizon; ++t) {
-      nominal_[t] = Control{};
-      nominal_[t][kThrust] = p.hover_thrust_n();
-    }
-    have_plan_ = false;
-    last_t0_ns_ = 0;
-  }
+  void reset() noexcept override { warm_.reset(model_.params().hover_thrust_n()); }
 
   Status plan(const Stamped<State>& state, const Goal& goal, Stamped<Plan>* out) noexcept override {
     if (!configured_) return Status::kNotConfigured;
@@ -99,21 +92,13 @@ class SamplingOptimizer final : public Optimizer {
     cost_.set_goal(goal);
     bool ok = true;
     for (int it = 0; it < cfg_.iterations && ok; ++it) ok = iterate();
-    for (int t = 0; t < cfg_.horizon && ok; ++t) {
-      for (int c = 0; c < kControlDim; ++c) ok &= std::isfinite(nominal_[t][c]);
-    }
-    if (!ok) {  // never hand out, nor warm-start from, a plan that is not finite
+    // Never hand out, nor warm-start from, a plan that is not finite.
+    if (!ok || !warm_.finite(cfg_.horizon)) {
       reset();
       ++stats_.failed_plans;
       return Status::kNonFinite;
     }
-    out->value.t0_ns = state.measured_ns;
-    out->value.dt_ns = dt_ns;
-    out->value.steps = cfg_.horizon;
-    for (int t = 0; t < cfg_.horizon; ++t) out->value.u[t] = nominal_[t];
-    out->measured_ns = state.measured_ns;
-    have_plan_ = true;
-    last_t0_ns_ = state.measured_ns;
+    warm_.emit(state.measured_ns, dt_ns, cfg_.horizon, out);
     ++stats_.plans;
     return Status::kOk;
   }
@@ -124,8 +109,8 @@ class SamplingOptimizer final : public Optimizer {
   // Introspection for tests and tools.
   const float* weights() const noexcept { return weights_.data(); }
   const float* costs() const noexcept { return cost_sum_.data(); }
-  const Control& nominal(int t) const noexcept { return nominal_[t]; }
-  void set_nominal(int t, const Control& u) noexcept { nominal_[t] = u; }
+  const Control& nominal(int t) const noexcept { return warm_.nominal[t]; }
+  void set_nominal(int t, const Control& u) noexcept { warm_.nominal[t] = u; }
   // Rollouts simulated per iteration: K rounded up to whole tiles (lanes >= K are padding).
   int padded_rollouts() const noexcept { return static_cast<int>(stride_); }
   // The clamped perturbation eps_t,k of channel c in the last iteration.
@@ -155,23 +140,8 @@ class SamplingOptimizer final : public Optimizer {
   };
 
   void shift_warm_start(TimeNs t0_ns, TimeNs dt_ns) noexcept {
-    int shift = 0;
-    if (have_plan_) {
-      const TimeNs elapsed = t0_ns - last_t0_ns_;
-      shift = static_cast<int>(elapsed <= 0 ? 0 : (elapsed + dt_ns / 2) / dt_ns);
-      shift = std::min(shift, cfg_.horizon);
-    }
-    stats_.shift_steps = shift;
-    if (shift == 0) return;
-    const QuadParams& p = model_.params();
-    for (int t = 0; t < cfg_.horizon; ++t) {
-      if (t + shift < cfg_.horizon) {
-        nominal_[t] = nominal_[t + shift];
-      } else {
-        nominal_[t] = Control{};
-        nominal_[t][kThrust] = p.hover_thrust_n();
-      }
-    }
+    stats_.shift_steps =
+        warm_.shift(t0_ns, dt_ns, cfg_.horizon, model_.params().hover_thrust_n());
   }
 
   // Worker w of n owns whole tiles [begin, end) of the rollouts.
@@ -230,8 +200,8 @@ class SamplingOptimizer final : public Optimizer {
     const QuadParams& p = model_.params();
     for (int t = 0; t < t_n; ++t) {
       for (int c = 0; c < kControlDim; ++c)
-        nominal_[t][c] += tree_sum(&lanes[(static_cast<size_t>(t) * kControlDim + c) * kLanes]);
-      clamp_control(p, nominal_[t].v);
+        warm_.nominal[t][c] += tree_sum(&lanes[(static_cast<size_t>(t) * kControlDim + c) * kLanes]);
+      clamp_control(p, warm_.nominal[t].v);
     }
     return true;
   }
@@ -301,7 +271,7 @@ class SamplingOptimizer final : public Optimizer {
         crt[j] = 0;
       }
       for (int t = 0; t < t_n; ++t) {
-        const Control nom = nominal_[t];
+        const Control nom = warm_.nominal[t];
         float gain[kControlDim];  // the control-cost term's (nom - u_hover) / sigma^2
         PI2RH_UNROLL
         for (int c = 0; c < kControlDim; ++c) gain[c] = (nom[c] - hover[c]) * inv_var[c];
@@ -359,13 +329,11 @@ class SamplingOptimizer final : public Optimizer {
   Cost cost_{};
   WorkerPool pool_;
   bool configured_ = false;
-  bool have_plan_ = false;
-  TimeNs last_t0_ns_ = 0;
   std::uint32_t iteration_counter_ = 0;
   std::uint32_t stream_ = 0;
   size_t stride_ = 0;
   float x0_[kStateDim] = {};
-  Control nominal_[kMaxHorizon] = {};
+  WarmStart warm_;
   std::vector<float> eps_;       // [horizon][kControlDim][stride_]
   std::vector<float> cost_sum_;  // [stride_]
   std::vector<float> weights_;   // [stride_]

@@ -9,6 +9,7 @@
 
 #include "control/noise.h"
 #include "control/rollout_sample.h"
+#include "control/warm_start.h"
 #include "gpu/cuda_optimizer.h"
 
 namespace pi2rh {
@@ -275,15 +276,7 @@ class CudaOptimizerT final : public CudaOptimizer {
     return {};
   }
 
-  void reset() noexcept override {
-    const float hover = model_.params().hover_thrust_n();
-    for (int t = 0; t < kMaxHorizon; ++t) {
-      nominal_[t] = Control{};
-      nominal_[t][kThrust] = hover;
-    }
-    have_plan_ = false;
-    last_t0_ns_ = 0;
-  }
+  void reset() noexcept override { warm_.reset(model_.params().hover_thrust_n()); }
 
   Status plan(const Stamped<State>& state, const Goal& goal, Stamped<Plan>* out) noexcept override {
     if (!configured_) return Status::kNotConfigured;
@@ -296,7 +289,7 @@ class CudaOptimizerT final : public CudaOptimizer {
     h_up_->failed_iteration = 0;
     h_up_->min_cost = h_up_->mean_cost = h_up_->effective_samples = 0.f;
     for (int t = 0; t < kMaxHorizon; ++t) {
-      for (int c = 0; c < kControlDim; ++c) h_up_->nominal[t][c] = nominal_[t][c];
+      for (int c = 0; c < kControlDim; ++c) h_up_->nominal[t][c] = warm_.nominal[t][c];
     }
     cost_.set_goal(goal);
     if (!launch_all()) return device_failure();
@@ -306,25 +299,16 @@ class CudaOptimizerT final : public CudaOptimizer {
     stats_.min_cost = h_down_->min_cost;
     stats_.mean_cost = h_down_->mean_cost;
     stats_.effective_samples = h_down_->effective_samples;
-    bool ok = failed == 0;
-    for (int t = 0; t < cfg_.horizon && ok; ++t) {
-      for (int c = 0; c < kControlDim; ++c) ok &= std::isfinite(h_down_->nominal[t][c]);
+    for (int t = 0; t < cfg_.horizon; ++t) {
+      for (int c = 0; c < kControlDim; ++c) warm_.nominal[t][c] = h_down_->nominal[t][c];
     }
-    if (!ok) {  // never hand out, nor warm-start from, a plan that is not finite
+    // Never hand out, nor warm-start from, a plan that is not finite.
+    if (failed != 0 || !warm_.finite(cfg_.horizon)) {
       reset();
       ++stats_.failed_plans;
       return Status::kNonFinite;
     }
-    for (int t = 0; t < cfg_.horizon; ++t) {
-      for (int c = 0; c < kControlDim; ++c) nominal_[t][c] = h_down_->nominal[t][c];
-    }
-    out->value.t0_ns = state.measured_ns;
-    out->value.dt_ns = dt_ns;
-    out->value.steps = cfg_.horizon;
-    for (int t = 0; t < cfg_.horizon; ++t) out->value.u[t] = nominal_[t];
-    out->measured_ns = state.measured_ns;
-    have_plan_ = true;
-    last_t0_ns_ = state.measured_ns;
+    warm_.emit(state.measured_ns, dt_ns, cfg_.horizon, out);
     ++stats_.plans;
     return Status::kOk;
   }
@@ -399,34 +383,17 @@ class CudaOptimizerT final : public CudaOptimizer {
   }
 
   void shift_warm_start(TimeNs t0_ns, TimeNs dt_ns) noexcept {
-    int shift = 0;
-    if (have_plan_) {
-      const TimeNs elapsed = t0_ns - last_t0_ns_;
-      shift = static_cast<int>(elapsed <= 0 ? 0 : (elapsed + dt_ns / 2) / dt_ns);
-      shift = std::min(shift, cfg_.horizon);
-    }
-    stats_.shift_steps = shift;
-    if (shift == 0) return;
-    const float hover = model_.params().hover_thrust_n();
-    for (int t = 0; t < cfg_.horizon; ++t) {
-      if (t + shift < cfg_.horizon) {
-        nominal_[t] = nominal_[t + shift];
-      } else {
-        nominal_[t] = Control{};
-        nominal_[t][kThrust] = hover;
-      }
-    }
+    stats_.shift_steps =
+        warm_.shift(t0_ns, dt_ns, cfg_.horizon, model_.params().hover_thrust_n());
   }
 
   OptimizerConfig cfg_;
   Model model_{};
   NavigationCost cost_{};
   bool configured_ = false;
-  bool have_plan_ = false;
   bool fail_next_launch_ = false;
-  TimeNs last_t0_ns_ = 0;
   std::uint32_t iteration_counter_ = 0;
-  Control nominal_[kMaxHorizon] = {};
+  WarmStart warm_;
   OptimizerStats stats_;
   cudaStream_t stream_ = nullptr;
   DevBlock* d_blk_ = nullptr;
