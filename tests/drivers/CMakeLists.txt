@@ -1,0 +1,1 @@
+# Tests of drivers/: one executable per component.

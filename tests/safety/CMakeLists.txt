@@ -1,0 +1,1 @@
+# Tests of safety/: the supervisor, geofence, limits and hover controller.
