@@ -50,6 +50,13 @@ Backend backend_flag(const std::string& name) {
   return b;
 }
 
+Weighting weighting_flag(const std::string& name) {
+  Weighting w = Weighting::kTotal;
+  if (!parse_weighting(name, &w))
+    throw ConfigError("unknown --weighting '" + name + "' (expected per_step or total)");
+  return w;
+}
+
 OptimizerFactory model_factory(const std::string& model, const QuadParams& params, const Task& task,
                                Backend backend) {
   check_backend(backend);

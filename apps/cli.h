@@ -66,6 +66,8 @@ OptimizerFactory model_factory(const std::string& model, const QuadParams& param
 
 // --backend cpu | cuda as a Backend; ConfigError for anything else.
 Backend backend_flag(const std::string& name);
+// --weighting per_step | total; ConfigError for anything else.
+Weighting weighting_flag(const std::string& name);
 
 // Creates the folder a file will be written into.
 void ensure_parent_dir(const std::string& path);

@@ -169,8 +169,24 @@ Task read_task(const std::string& path, const YAML::Node& root) {
 void read_optimizer_config(const std::string& path, const YAML::Node& root, OptimizerConfig* cfg) {
   check_keys(path, root,
              {"rollouts", "horizon", "dt_s", "iterations", "lambda", "noise_std",
-              "noise_hold_steps", "threads", "seed", "backend"},
+              "noise_hold_steps", "threads", "seed", "backend", "weighting", "terminal_weight",
+              "terminal_grid_m", "terminal_clearance_m", "stall_time_s", "stall_progress_m",
+              "stall_noise_scale"},
              "");
+  if (root["weighting"]) {
+    const std::string w = get<std::string>(path, root["weighting"], "weighting");
+    if (!parse_weighting(w, &cfg->weighting))
+      fail(path, "key 'weighting' must be per_step or total (got '" + w + "')");
+  }
+  auto set = [&](const char* k, float* v) {
+    if (root[k]) *v = any_float(path, root[k], k);
+  };
+  set("terminal_weight", &cfg->terminal_weight);
+  set("terminal_grid_m", &cfg->terminal_grid_m);
+  set("terminal_clearance_m", &cfg->terminal_clearance_m);
+  set("stall_time_s", &cfg->stall_time_s);
+  set("stall_progress_m", &cfg->stall_progress_m);
+  set("stall_noise_scale", &cfg->stall_noise_scale);
   if (root["backend"]) {
     const std::string b = get<std::string>(path, root["backend"], "backend");
     if (!parse_backend(b, &cfg->backend))

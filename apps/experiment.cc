@@ -16,13 +16,21 @@
 
 #include "apps/cli.h"
 #include "apps/config_io.h"
+#include "apps/layout_runner.h"
 #include "apps/spawn.h"
 
 namespace pi2rh {
 namespace {
 
+// `pi2rh experiment` ends a trial as trapped after 15 s without 0.1 m of progress: a paper lap's
+// legs take 1.5-3 s, so 15 s is several legs' worth of hovering.
+constexpr double kDefaultTrapTimeS = 15.0;
+
+}  // namespace
+
 const char* outcome(const TrialResult& r) {
   if (r.completed) return "completed";
+  if (r.trapped) return "trapped";
   switch (r.contact) {
     case Contact::kObstacle: return "crashed: obstacle";
     case Contact::kFloor: return "crashed: floor";
@@ -31,6 +39,8 @@ const char* outcome(const TrialResult& r) {
   }
   return r.timed_out ? "timed out" : "stopped";
 }
+
+namespace {
 
 std::string default_run_dir(const std::string& model) {
   const std::time_t now = std::time(nullptr);
@@ -55,7 +65,7 @@ std::string format_results(const std::vector<TrialResult>& results, const std::s
       << std::setw(10) << "cost/s" << std::setw(12) << "8 closest m" << std::setw(12)
       << "plan ms p50" << std::setw(9) << "p99"
       << "\n";
-  int done = 0, obstacle = 0, floor = 0, left = 0, timeout = 0;
+  int done = 0, obstacle = 0, floor = 0, left = 0, timeout = 0, trapped = 0;
   double t = 0, c = 0, cps = 0, cp = 0;
   for (size_t i = 0; i < results.size(); ++i) {
     const TrialResult& r = results[i];
@@ -68,6 +78,7 @@ std::string format_results(const std::vector<TrialResult>& results, const std::s
     js << (i ? ", " : "") << "{\"trial\": " << r.trial
        << ", \"completed\": " << (r.completed ? "true" : "false") << ", \"contact\": \""
        << contact_id(r.contact) << "\", \"timed_out\": " << (r.timed_out ? "true" : "false")
+       << ", \"trapped\": " << (r.trapped ? "true" : "false")
        << ", \"laps\": " << r.laps_done << ", \"time_s\": " << r.time_s
        << ", \"total_cost\": " << r.total_cost << ", \"cost_per_s\": " << r.cost_per_s
        << ", \"closest_passes_mean_m\": " << r.closest_passes_mean_m << ", \"passes\": " << r.passes
@@ -86,6 +97,8 @@ std::string format_results(const std::vector<TrialResult>& results, const std::s
       ++floor;
     } else if (r.contact == Contact::kLeftArena) {
       ++left;
+    } else if (r.trapped) {
+      ++trapped;
     } else {
       ++timeout;
     }
@@ -93,14 +106,15 @@ std::string format_results(const std::vector<TrialResult>& results, const std::s
   const double n = done > 0 ? done : 1;
   out << "\nTable 3 (" << model << "): completed " << done << "/" << results.size()
       << "; crashed: obstacle " << obstacle << ", floor " << floor << ", left arena " << left
-      << "; timed out " << timeout << "\n";
+      << "; timed out " << timeout << "; trapped " << trapped << "\n";
   out << "  over completed trials: time " << std::setprecision(2) << t / n << " s, total cost "
       << std::setprecision(0) << c / n << ", cost/s " << std::setprecision(1) << cps / n
       << ", mean of 8 closest passes " << std::setprecision(3) << cp / n << " m\n";
   out << "  paper (analytic): 37.05 s, 6943, 186.9, 0.23 m\n";
   js << "], \"summary\": {\"completed\": " << done << ", \"trials\": " << results.size()
      << ", \"crashed_obstacle\": " << obstacle << ", \"crashed_floor\": " << floor
-     << ", \"left_arena\": " << left << ", \"timed_out\": " << timeout << ", \"time_s\": " << t / n
+     << ", \"left_arena\": " << left << ", \"timed_out\": " << timeout
+     << ", \"trapped\": " << trapped << ", \"time_s\": " << t / n
      << ", \"total_cost\": " << c / n << ", \"cost_per_s\": " << cps / n
      << ", \"closest_passes_mean_m\": " << cp / n << "}}\n";
   return js.str();
@@ -120,7 +134,8 @@ std::vector<TrialResult> run_experiment(const ExperimentOptions& opt,
   out << "pi2rh experiment: task " << opt.task_name << ", model " << opt.model_name << ", "
       << opt.trials << " trials, K = " << opt.optimizer.rollouts
       << ", T = " << opt.optimizer.horizon << ", " << opt.optimizer.iterations
-      << " iterations/step, lambda " << opt.optimizer.lambda << ", backend "
+      << " iterations/step, lambda " << opt.optimizer.lambda << ", weighting "
+      << to_string(opt.optimizer.weighting) << ", backend "
       << to_string(opt.optimizer.backend) << ", compute latency " << opt.lockstep.compute_latency_ms
       << " ms\n  run folder: " << dir << "\n";
   std::vector<TrialResult> results;
@@ -186,6 +201,7 @@ std::uint64_t trial_seed(std::uint64_t base, int trial) {
 std::string ExperimentOptions::validate() const {
   std::vector<std::string> e;
   if (trials < 1 || trials > 100) e.push_back("trials must be in [1, 100]");
+  if (layouts < 0 || layouts > 1000) e.push_back("layouts must be in [0, 1000]");
   if (std::string s = optimizer.validate(); !s.empty()) e.push_back(s);
   if (std::string s = lockstep.validate(); !s.empty()) e.push_back(s);
   if (e.empty()) {
@@ -215,6 +231,8 @@ struct ExperimentCommand::Flags {
   std::string controller_path, sim_path, out_dir;
   int trials = ExperimentOptions{}.trials;
   bool no_plots = false;
+  std::string layouts;
+  std::uint64_t layout_seed = ExperimentOptions{}.layout_seed;
   FlagLayer<OptimizerConfig> optimizer;
   FlagLayer<LockstepConfig> lockstep;
 };
@@ -255,8 +273,35 @@ ExperimentCommand::ExperimentCommand(CLI::App& root) : f_(std::make_unique<Flags
   o.add_with<std::string>(
       a, "--backend", "where rollouts run: cpu or cuda", "cpu",
       [](OptimizerConfig& c, const std::string& v) { c.backend = backend_flag(v); });
+  o.add_with<std::string>(
+      a, "--weighting",
+      "per_step (the paper's Eq. 2: cost-to-go per step) or total (MPPI: one weight a rollout)",
+      to_string(d.weighting),
+      [](OptimizerConfig& c, const std::string& v) { c.weighting = weighting_flag(v); });
+  o.add(a, "--terminal-weight", &OptimizerConfig::terminal_weight,
+        "terminal cost per metre of geodesic distance to the waypoint (0: the paper's none)");
+  o.add(a, "--terminal-grid", &OptimizerConfig::terminal_grid_m,
+        "grid spacing of the terminal cost's distance field, m");
+  o.add(a, "--terminal-clearance", &OptimizerConfig::terminal_clearance_m,
+        "the distance field grows each pole by the vehicle radius plus this, m");
+  o.add(a, "--stall-time", &OptimizerConfig::stall_time_s,
+        "more exploration after this long without progress to the waypoint, s (0: off)");
+  o.add(a, "--stall-progress", &OptimizerConfig::stall_progress_m,
+        "progress that resets the stall timer, m");
+  o.add(a, "--stall-noise-scale", &OptimizerConfig::stall_noise_scale,
+        "noise std factor while stalled");
   f.lockstep.add(a, "--latency-ms", &LockstepConfig::compute_latency_ms,
                  "compute latency: a plan takes effect this long after its state");
+  f.lockstep.add_with<double>(
+      a, "--trap-time", "a trial ends as trapped after this long without progress, s (0: off)",
+      kDefaultTrapTimeS, [](LockstepConfig& c, const double& v) { c.trap_time_s = v; });
+  f.lockstep.add(a, "--trap-progress", &LockstepConfig::trap_progress_m,
+                 "progress towards the waypoint that resets the trapped timer, m");
+  a->add_option("--layouts", f.layouts,
+                "random:N: fly one trial on each of N generated layouts (arena and costs from "
+                "--task)");
+  a->add_option("--layout-seed", f.layout_seed, "seed of the generated layouts")
+      ->capture_default_str();
 }
 
 ExperimentCommand::~ExperimentCommand() = default;
@@ -267,6 +312,7 @@ ExperimentOptions ExperimentCommand::resolve() const {
   const Flags& f = *f_;
   ExperimentOptions ex;
   ex.lockstep.task = load_task(f.task_path);
+  ex.lockstep.trap_time_s = kDefaultTrapTimeS;
   ex.task_name = f.task_path;
   if (!f.controller_path.empty()) load_optimizer_config(f.controller_path, &ex.optimizer);
   if (!f.sim_path.empty())
@@ -274,6 +320,8 @@ ExperimentOptions ExperimentCommand::resolve() const {
   f.optimizer.apply(&ex.optimizer);
   f.lockstep.apply(&ex.lockstep);
   ex.trials = f.trials;
+  if (!f.layouts.empty()) ex.layouts = parse_layouts_flag(f.layouts);
+  ex.layout_seed = f.layout_seed;
   ex.out_dir = f.out_dir;
   ex.plots = !f.no_plots;
   ex.model_name = f.model;
@@ -283,6 +331,19 @@ ExperimentOptions ExperimentCommand::resolve() const {
 
 int ExperimentCommand::run() const {
   const ExperimentOptions ex = resolve();
+  if (ex.layouts > 0) {
+    const LayoutFactory lf = [&ex](const Task& task) {
+      return model_factory(ex.model_name, ex.lockstep.model_params, task, ex.optimizer.backend);
+    };
+    const auto runs = run_layouts(ex, lf, std::cout, std::cerr);
+    int failed = 0;
+    for (const auto& r : runs) failed += r.result.completed ? 0 : 1;
+    if (failed > 0) {
+      std::cerr << "pi2rh: " << failed << " of " << runs.size() << " layouts did not complete\n";
+      return kExitFailure;
+    }
+    return kExitOk;
+  }
   const OptimizerFactory factory = model_factory(ex.model_name, ex.lockstep.model_params,
                                                  ex.lockstep.task, ex.optimizer.backend);
   const auto results = run_experiment(ex, factory, std::cout, std::cerr);

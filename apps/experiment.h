@@ -31,10 +31,17 @@ struct ExperimentOptions {
   int trials = 5;
   std::string out_dir;  // empty: runs/<time>_<model>
   bool plots = true;
+  // > 0: fly one trial on each of this many generated layouts instead of `trials` on the task
+  // (apps/layout_runner.h); the task is then the base the layouts take their arena and costs from.
+  int layouts = 0;
+  std::uint64_t layout_seed = 1;
   // Every part valid on its own, and the parts consistent with each other (the rollout step
   // divides the control period; a plan outlasts the wait for the next one). Empty when valid.
   std::string validate() const;
 };
+
+// "completed", "trapped", "crashed: obstacle" (floor, left arena), "timed out" or "stopped".
+const char* outcome(const TrialResult& r);
 
 // The seed trial i flies with, from the base seed.
 std::uint64_t trial_seed(std::uint64_t base, int trial);

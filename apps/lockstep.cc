@@ -9,6 +9,8 @@
 #include <stdexcept>
 #include <vector>
 
+#include "control/progress_watch.h"
+
 namespace pi2rh {
 
 std::string LockstepConfig::validate() const {
@@ -20,6 +22,9 @@ std::string LockstepConfig::validate() const {
     e << "compute_latency_ms must be in [0, 2000]; ";
   if (!(sim_step_ms > 0.0 && sim_step_ms <= control_period_ms))
     e << "sim_step_ms must be in (0, control_period_ms]; ";
+  if (!(trap_time_s >= 0.0 && trap_time_s <= 3600.0)) e << "trap_time_s must be in [0, 3600]; ";
+  if (!(trap_progress_m >= 0.01 && trap_progress_m <= 5.0))
+    e << "trap_progress_m must be in [0.01, 5]; ";
   if (std::string s = truth.validate(); !s.empty()) e << "truth: " << s << "; ";
   if (std::string s = mocap.validate(); !s.empty()) e << "mocap: " << s << "; ";
   if (std::string s = estimator.validate(); !s.empty()) e << "estimator: " << s << "; ";
@@ -130,6 +135,8 @@ TrialResult run_trial(const LockstepConfig& cfg, Optimizer& optimizer, int trial
   WaypointTracker tracker;
   tracker.reset(task);
   PassTracker passes(task.arena, cfg.pass_radius_m);
+  ProgressWatch trap;
+  trap.configure(s_to_ns(cfg.trap_time_s), cfg.trap_progress_m);
 
   const TimeNs sim_dt = s_to_ns(cfg.sim_step_ms * 1e-3);
   const TimeNs period = s_to_ns(cfg.control_period_ms * 1e-3);
@@ -245,6 +252,11 @@ TrialResult run_trial(const LockstepConfig& cfg, Optimizer& optimizer, int trial
       cmd_time = 0;
       if (tracker.done()) {
         r.completed = truth.contact() == Contact::kNone;
+        break;
+      }
+      const double pos[3] = {truth.state()[kPx], truth.state()[kPy], truth.state()[kPz]};
+      if (trap.update(t, pos, g.position_m)) {
+        r.trapped = true;
         break;
       }
       if (progress && ns_to_s(t) >= next_progress_s) {

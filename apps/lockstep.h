@@ -28,6 +28,10 @@ struct LockstepConfig {
   double compute_latency_ms = 5.0;  // a plan takes effect this long after the state it used
   double sim_step_ms = 2.0;         // runner step (the truth simulator substeps within it)
   double pass_radius_m = 1.0;       // a "pass" by an obstacle: a stretch closer than this
+  // Trapped: the true position came no closer than trap_progress_m to its best distance to the
+  // active waypoint for trap_time_s (control/progress_watch.h); the trial ends there. 0: off.
+  double trap_time_s = 0.0;
+  double trap_progress_m = 0.1;
   std::string validate() const;
 };
 
@@ -35,6 +39,7 @@ struct TrialResult {
   int trial = 0;
   bool completed = false;  // all laps flown without contact
   bool timed_out = false;
+  bool trapped = false;  // ended for no progress (LockstepConfig::trap_time_s)
   Contact contact = Contact::kNone;
   double time_s = 0.0;      // to completion, or to the end of the trial
   double total_cost = 0.0;  // the task's running cost of the true state, summed at 50 Hz

@@ -5,9 +5,46 @@
 namespace pi2rh {
 namespace {
 
+// The optimizer with the terminal cost's distance fields (one per waypoint) it points into:
+// built once here, before the loop, and kept alive as long as the optimizer.
+template <class Model>
+class GuidedOptimizer final : public Optimizer {
+ public:
+  std::string configure(const OptimizerConfig& cfg, const Model& model, const Task& task) {
+    if (std::string e = cfg.validate(model.params()); !e.empty()) return e;
+    NavigationCost cost{task.cost, task.arena, Goal{}};
+    if (cfg.terminal_weight > 0.f) {
+      if (std::string e = build_waypoint_fields(task, cfg.terminal_grid_m,
+                                                cfg.terminal_clearance_m, &fields_);
+          !e.empty())
+        return e;
+      attach_fields(task, fields_, cfg.terminal_weight, &cost);
+    }
+    return inner_.configure(cfg, model, cost);
+  }
+  void reset() noexcept override { inner_.reset(); }
+  Status plan(const Stamped<State>& state, const Goal& goal, Stamped<Plan>* out) noexcept override {
+    return inner_.plan(state, goal, out);
+  }
+  const OptimizerStats& stats() const noexcept override { return inner_.stats(); }
+  const char* backend_name() const noexcept override { return inner_.backend_name(); }
+
+ private:
+  std::vector<DistanceField> fields_;
+  SamplingOptimizer<Model, NavigationCost> inner_;
+};
+
 template <class Model>
 std::unique_ptr<Optimizer> make(const OptimizerConfig& cfg, const Model& model, const Task& task,
                                 std::string* error) {
+  if (cfg.terminal_weight > 0.f) {
+    auto opt = std::make_unique<GuidedOptimizer<Model>>();
+    if (std::string e = opt->configure(cfg, model, task); !e.empty()) {
+      if (error) *error = e;
+      return nullptr;
+    }
+    return opt;
+  }
   auto opt = std::make_unique<SamplingOptimizer<Model, NavigationCost>>();
   const NavigationCost cost{task.cost, task.arena, Goal{}};
   if (std::string e = opt->configure(cfg, model, cost); !e.empty()) {

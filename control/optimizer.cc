@@ -27,8 +27,30 @@ constexpr float kMinLambda = 1e-6f, kMaxLambda = 1e6f;
 // station holds. iterations: 100 iterations of the smallest problem already exceed a 20 ms
 // control period. threads: far above any ground station's core count.
 constexpr int kMaxRollouts = 1'000'000, kMaxIterations = 100, kMaxThreads = 256;
+// terminal_weight, per metre of geodesic distance: 1e4 x an arena's 100 m stays far below float
+// overflow and leaves the weights' exp() meaningful at lambda >= 1e-6 (as the task's cost weights).
+constexpr float kMaxTerminalWeight = 1e4f;
+// terminal_grid_m: below 5 mm the field's 16 MB node limit is hit by a 10 m arena already; above
+// 0.5 m a grid cell is wider than the narrowest gap the layouts draw.
+constexpr float kMinGridM = 0.005f, kMaxGridM = 0.5f;
+// stall_time_s: at most a minute (a trial's whole budget is two); stall_progress_m: at least 1 cm
+// (mocap noise is a millimetre), at most 5 m (an arena); stall_noise_scale: at most 10, beyond it
+// every draw lands on the command limits.
+constexpr float kMaxStallS = 60.f, kMinStallProgressM = 0.01f, kMaxStallProgressM = 5.f,
+                kMaxStallScale = 10.f;
 
 }  // namespace
+
+bool parse_weighting(const std::string& name, Weighting* out) {
+  if (name == "per_step") {
+    *out = Weighting::kPerStep;
+  } else if (name == "total") {
+    *out = Weighting::kTotal;
+  } else {
+    return false;
+  }
+  return true;
+}
 
 bool parse_backend(const std::string& name, Backend* out) {
   if (name == "cpu") {
@@ -74,35 +96,37 @@ std::string OptimizerConfig::validate(const QuadParams& vehicle) const {
     e << "backend must be cpu or cuda (got " << static_cast<int>(backend) << "); ";
   if (threads < 1 || threads > kMaxThreads)
     e << "threads must be in [1, " << kMaxThreads << "] (got " << threads << "); ";
+  if (weighting != Weighting::kTotal && weighting != Weighting::kPerStep)
+    e << "weighting must be per_step or total (got " << static_cast<int>(weighting) << "); ";
+  if (!(terminal_weight >= 0.f && terminal_weight <= kMaxTerminalWeight))
+    e << "terminal_weight must be in [0, " << kMaxTerminalWeight << "] per m (got "
+      << terminal_weight << "); ";
+  if (!(terminal_grid_m >= kMinGridM && terminal_grid_m <= kMaxGridM))
+    e << "terminal_grid_m must be in [" << kMinGridM << ", " << kMaxGridM << "] m (got "
+      << terminal_grid_m << "); ";
+  if (!(terminal_clearance_m >= 0.f && terminal_clearance_m <= 1.f))
+    e << "terminal_clearance_m must be in [0, 1] m (got " << terminal_clearance_m << "); ";
+  if (!(stall_time_s >= 0.f && stall_time_s <= kMaxStallS))
+    e << "stall_time_s must be in [0, " << kMaxStallS << "] s (got " << stall_time_s << "); ";
+  if (!(stall_progress_m >= kMinStallProgressM && stall_progress_m <= kMaxStallProgressM))
+    e << "stall_progress_m must be in [" << kMinStallProgressM << ", " << kMaxStallProgressM
+      << "] m (got " << stall_progress_m << "); ";
+  if (!(stall_noise_scale >= 1.f && stall_noise_scale <= kMaxStallScale))
+    e << "stall_noise_scale must be in [1, " << kMaxStallScale << "] (got " << stall_noise_scale
+      << "); ";
+  // Until the CUDA backend takes them (control/pi2_weighting.h, NavigationCost::terminal,
+  // control/progress_watch.h), these run on the CPU backend only: refused rather than ignored.
+  if (backend == Backend::kCuda &&
+      (weighting == Weighting::kPerStep || terminal_weight > 0.f || stall_time_s > 0.f))
+    e << "weighting per_step, terminal_weight and stall_time_s are not yet on the cuda backend "
+         "(use --backend cpu); ";
   std::string s = e.str();
   if (!s.empty()) s.resize(s.size() - 2);
   return s;
 }
 
 float compute_weights(const float* costs, int n, float lambda, float* weights) noexcept {
-  float s_min = INFINITY;
-  for (int k = 0; k < n; ++k)
-    s_min = std::isfinite(costs[k]) && costs[k] < s_min ? costs[k] : s_min;
-  const float inv_lambda = 1.0f / lambda;
-  if (!std::isfinite(s_min) || !(lambda > 0.f) || !std::isfinite(inv_lambda)) {
-    for (int k = 0; k < n; ++k) weights[k] = 0.f;
-    return 0.f;
-  }
-  double sum = 0.0;
-  for (int k = 0; k < n; ++k) {
-    // Finite costs give a finite argument <= 0 (inv_lambda finite): fast_exp saturates, never NaN.
-    const float w = std::isfinite(costs[k]) ? fast_exp(-(costs[k] - s_min) * inv_lambda) : 0.f;
-    weights[k] = w;
-    sum += w;
-  }
-  // The best rollout has w = 1, so sum >= 1 here.
-  const float inv_sum = static_cast<float>(1.0 / sum);
-  double sum_sq = 0.0;
-  for (int k = 0; k < n; ++k) {
-    weights[k] *= inv_sum;
-    sum_sq += static_cast<double>(weights[k]) * weights[k];
-  }
-  return static_cast<float>(1.0 / sum_sq);
+  return pi2_normalized_weights(costs, n, lambda, weights);
 }
 
 }  // namespace pi2rh

@@ -7,6 +7,7 @@
 #include <cstdint>
 #include <string>
 
+#include "control/pi2_weighting.h"
 #include "control/task.h"
 #include "core/status.h"
 #include "core/types.h"
@@ -35,6 +36,24 @@ struct OptimizerConfig {
   int noise_hold_steps = 5;
   int threads = 2;  // CPU worker threads, caller included
   std::uint64_t seed = 1;
+  // kTotal: one weight per rollout from its total cost (MPPI's form); kPerStep: the paper's Eq. 2,
+  // step i's perturbation weighed by the cost-to-go from step i (control/pi2_weighting.h). The
+  // paper's controller files say per_step; the default stays total, the CUDA backend's form.
+  Weighting weighting = Weighting::kTotal;
+  // Terminal cost-to-go: terminal_weight (cost per metre) times the geodesic distance around the
+  // poles from a rollout's last state to the active waypoint (control/distance_field.h), on a grid
+  // of terminal_grid_m with the poles grown by the vehicle radius plus terminal_clearance_m.
+  // 0: the paper's terminal cost 0.
+  float terminal_weight = 0.f;
+  float terminal_grid_m = 0.05f;
+  float terminal_clearance_m = 0.05f;
+  // More exploration where progress stalls: once the vehicle has come no closer than
+  // stall_progress_m to its best distance to the goal for stall_time_s (state stamps), the noise
+  // std is multiplied by stall_noise_scale (capped at each channel's command range) until it does;
+  // a new goal starts afresh. stall_time_s 0: off.
+  float stall_time_s = 0.f;
+  float stall_progress_m = 0.1f;
+  float stall_noise_scale = 2.f;
   // Empty when every value lies in its physical range (the ranges and their reasons are in
   // optimizer.cc), else one message naming each bad key and its range. The noise bounds are the
   // vehicle's command limits: the Crazyflie 2.1 defaults (models/quad_params.h) unless given.
@@ -71,11 +90,14 @@ class Optimizer {
   virtual const char* backend_name() const noexcept = 0;
 };
 
+// "per_step" | "total"; false (and *out untouched) for anything else.
+bool parse_weighting(const std::string& name, Weighting* out);
+
 // Importance weights of PI^2: w_k = exp(-(S_k - S_min) / lambda), normalized to sum 1 (sum in
 // double), S_min the least finite cost. A non-finite S_k (NaN or inf) gets weight exactly 0.
 // Returns 1 / sum w^2 (the effective sample count, >= 1), or 0 with every weight 0 when no cost
 // is finite or lambda is not a positive float whose reciprocal is finite: the caller must not
-// apply an update then. Pure; used by every backend's host side.
+// apply an update then. Pure; pi2_normalized_weights (control/pi2_weighting.h) under its old name.
 float compute_weights(const float* costs, int n, float lambda, float* weights) noexcept;
 
 }  // namespace pi2rh

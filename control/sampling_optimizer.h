@@ -5,15 +5,20 @@
 // Per iteration: K rollouts of T steps from the current state; rollout k applies
 // u_t + eps_t,k with eps ~ N(0, diag(noise_std^2)) (rollout 0 is noise-free), clamped to the
 // vehicle's limits inside the rollout, and the clamped perturbation is what gets averaged. S_k is
-// the summed running cost (terminal cost 0) plus, when the cost's control_cost_scale is not 0,
+// the summed running cost plus the cost's terminal cost of the last state (if the cost has one;
+// the paper's is 0) plus, when the cost's control_cost_scale is not 0,
 // PI^2's control-cost term on the nominal's deviation from hover,
 //   lambda * scale * sum_t sum_c (u_t,c - u_hover,c) eps_t,k,c / sigma_c^2,
 // with u_hover = (0, 0, 0 rad/s, hover thrust) (channels with sigma 0 contribute nothing): at a
 // hover nominal the term is 0 for every eps, so it pulls toward hover rather than biasing thrust
 // toward 0 as u^T Sigma^-1 eps on the absolute thrust would. Weights
 // exp(-(S_k - S_min)/lambda), normalized (a NaN/inf S_k weighs 0); the update is
-// u_t += sum_k w_k eps_t,k. Between plan() calls the plan is shifted by the number of steps that
-// actually elapsed (from the state stamps) and the tail is filled with hover.
+// u_t += sum_k w_k eps_t,k. With weighting kPerStep (the paper's Eq. 2) each step t has its own
+// weights from the cost-to-go S_t,k (the per-step costs from t on, terminal included) and
+// u_t += sum_k w_t,k eps_t,k (control/pi2_weighting.h). Between plan() calls the plan is shifted by
+// the number of steps that actually elapsed (from the state stamps) and the tail is filled with
+// hover. With stall_time_s > 0 the noise std grows by stall_noise_scale while the vehicle makes no
+// progress towards the goal (control/progress_watch.h).
 //
 // Noise (the contract a second backend and the tests reproduce): the n-th iteration since
 // construction uses stream = noise_stream(seed, n) (control/noise.h); rollout k at step t takes
@@ -25,8 +30,9 @@
 // iterations run so far), bit-identical for any thread count within one binary (other compiler
 // flags, e.g. -march=native against a portable build, may round differently). Each rollout's
 // cost depends on its own draws only; the update sums w_k eps_t,k in a fixed order (16 lane sums
-// within fixed blocks of 256 rollouts, blocks in order, then a fixed tree over the lanes), so no
-// sum depends on which worker did what; weights, S_min and the cost statistics are serial.
+// within fixed blocks of 256 rollouts, blocks in order, then a fixed tree over the lanes:
+// pi2_weighted_sum's order), so no sum depends on which worker did what; each weight row (one, or
+// one per step) and the cost statistics are serial.
 //
 // Data layout: structure of arrays, float32, rollouts contiguous, so every per-step loop over
 // rollouts vectorizes; rollouts are split across a persistent WorkerPool. All buffers are sized
@@ -36,6 +42,8 @@
 //   void set_goal(const Goal&);
 //   PI2RH_HD float running(const float* x, const float* u, int* crashed) const;
 //   PI2RH_HD float control_cost_scale() const;  // the factor of the control-cost term above
+// and optionally
+//   PI2RH_HD float terminal(const float* x) const;  // cost of the rollout's last state
 #pragma once
 
 #include <algorithm>
@@ -47,6 +55,8 @@
 
 #include "control/noise.h"
 #include "control/optimizer.h"
+#include "control/pi2_weighting.h"
+#include "control/progress_watch.h"
 #include "control/rollout_sample.h"
 #include "control/warm_start.h"
 #include "control/worker_pool.h"
@@ -70,6 +80,11 @@ class SamplingOptimizer final : public Optimizer {
     eps_.assign(t * kControlDim * stride_, 0.f);
     cost_sum_.assign(stride_, 0.f);
     weights_.assign(stride_, 0.f);
+    const bool per_step = cfg.weighting == Weighting::kPerStep;
+    step_cost_.assign(per_step ? t * stride_ : 0, 0.f);
+    step_weights_.assign(per_step ? t * stride_ : 0, 0.f);
+    stall_.configure(s_to_ns(cfg.stall_time_s), cfg.stall_progress_m);
+    for (int c = 0; c < kControlDim; ++c) noise_sd_[c] = cfg.noise_std[c];
     pool_.configure(std::min(cfg.threads, static_cast<int>(stride_ / kTile)));
     blocks_ = (stride_ + kBlock - 1) / kBlock;
     partial_.assign(blocks_ * t * kControlDim * kLanes, 0.f);
@@ -79,7 +94,10 @@ class SamplingOptimizer final : public Optimizer {
     return {};
   }
 
-  void reset() noexcept override { warm_.reset(model_.params().hover_thrust_n()); }
+  void reset() noexcept override {
+    warm_.reset(model_.params().hover_thrust_n());
+    stall_.reset();
+  }
 
   Status plan(const Stamped<State>& state, const Goal& goal, Stamped<Plan>* out) noexcept override {
     if (!configured_) return Status::kNotConfigured;
@@ -90,6 +108,7 @@ class SamplingOptimizer final : public Optimizer {
     shift_warm_start(state.measured_ns, dt_ns);
     for (int i = 0; i < kStateDim; ++i) x0_[i] = static_cast<float>(state.value[i]);
     cost_.set_goal(goal);
+    set_exploration(state, goal);
     bool ok = true;
     for (int it = 0; it < cfg_.iterations && ok; ++it) ok = iterate();
     // Never hand out, nor warm-start from, a plan that is not finite.
@@ -108,6 +127,15 @@ class SamplingOptimizer final : public Optimizer {
 
   // Introspection for tests and tools.
   const float* weights() const noexcept { return weights_.data(); }
+  // kPerStep: step t's weights and the cost-to-go S_t,k of the last iteration ([t][padded]).
+  const float* step_weights(int t) const noexcept {
+    return &step_weights_[static_cast<size_t>(t) * stride_];
+  }
+  const float* cost_to_go(int t) const noexcept {
+    return &step_cost_[static_cast<size_t>(t) * stride_];
+  }
+  // The noise std the last plan() sampled with (noise_std, times stall_noise_scale when stalled).
+  const float* sampled_noise_std() const noexcept { return noise_sd_; }
   const float* costs() const noexcept { return cost_sum_.data(); }
   const Control& nominal(int t) const noexcept { return warm_.nominal[t]; }
   void set_nominal(int t, const Control& u) noexcept { warm_.nominal[t] = u; }
@@ -130,9 +158,12 @@ class SamplingOptimizer final : public Optimizer {
   static constexpr int kTile = 32;  // rollouts simulated together (two AVX-512 vectors)
   // The update's fixed summation order: blocks of kBlock rollouts (from rollout 0, whatever the
   // worker split), kLanes interleaved partial sums within a block.
-  static constexpr size_t kBlock = 256, kLanes = 16;
+  static constexpr size_t kBlock = kPi2UpdateBlock, kLanes = kPi2UpdateLanes;
   // Models may step a whole tile at once (host only; learned models, whose per-step work is a
   // loop over receptive fields that would otherwise sit inside the rollout loop).
+  static constexpr bool kHasTerminal = requires(const Cost& c, const float* x) {
+    { c.terminal(x) } -> std::convertible_to<float>;
+  };
   static constexpr bool kTileModel =
       requires(const Model& m, float (&x)[kStateDim][kTile], const float (&u)[kControlDim][kTile]) {
     m.template step_tile<kTile>(x, u, 0.02f);
@@ -156,6 +187,47 @@ class SamplingOptimizer final : public Optimizer {
     int begin, end;
     self->worker_range(worker, n_workers, &begin, &end);
     self->rollouts(begin, end);
+    if (self->cfg_.weighting == Weighting::kPerStep) self->cost_to_go_rows(begin, end);
+  }
+
+  // kPerStep: worker w of n weighs the steps [t_n w / n, t_n (w + 1) / n).
+  static void step_weight_job(void* ctx, int worker, int n_workers) {
+    auto* self = static_cast<SamplingOptimizer*>(ctx);
+    const int t_n = self->cfg_.horizon;
+    for (int t = t_n * worker / n_workers; t < t_n * (worker + 1) / n_workers; ++t) {
+      float* w = &self->step_weights_[static_cast<size_t>(t) * self->stride_];
+      pi2_normalized_weights(&self->step_cost_[static_cast<size_t>(t) * self->stride_],
+                             self->cfg_.rollouts, self->cfg_.lambda, w);
+      for (size_t k = static_cast<size_t>(self->cfg_.rollouts); k < self->stride_; ++k) w[k] = 0.f;
+    }
+  }
+
+  // pi2_cost_to_go for rollouts [begin, end), row by row so the adds vectorize across rollouts
+  // (the same adds, in the same order, as the per-rollout form).
+  void cost_to_go_rows(int begin, int end) noexcept {
+    const size_t st = stride_;
+    float* s = step_cost_.data();
+    for (int t = cfg_.horizon - 2; t >= 0; --t) {
+      float* row = &s[static_cast<size_t>(t) * st];
+      const float* next = &s[static_cast<size_t>(t + 1) * st];
+      for (int k = begin; k < end; ++k) row[k] = row[k] + next[k];
+    }
+    for (int k = begin; k < end; ++k) {
+      if (finite_f(s[k])) continue;
+      for (int t = 0; t < cfg_.horizon; ++t) s[static_cast<size_t>(t) * st + k] = NAN;
+    }
+  }
+
+  // The noise std of this plan: noise_std, scaled while progress towards the goal stalls.
+  void set_exploration(const Stamped<State>& state, const Goal& goal) noexcept {
+    const double p[3] = {state.value[kPx], state.value[kPy], state.value[kPz]};
+    const bool stalled = stall_.update(state.measured_ns, p, goal.position_m);
+    const QuadParams& qp = model_.params();
+    const float limit[kControlDim] = {qp.max_rate_rp_rad_s, qp.max_rate_rp_rad_s,
+                                      qp.max_rate_yaw_rad_s, qp.max_thrust_n()};
+    for (int c = 0; c < kControlDim; ++c)
+      noise_sd_[c] = stalled ? std::min(cfg_.noise_std[c] * cfg_.stall_noise_scale, limit[c])
+                             : cfg_.noise_std[c];
   }
 
   static void update_job(void* ctx, int worker, int n_workers) {
@@ -186,6 +258,9 @@ class SamplingOptimizer final : public Optimizer {
     stats_.mean_cost = finite > 0 ? sum / static_cast<float>(finite) : NAN;
     if (!(ess > 0.f)) return false;
     for (size_t k = static_cast<size_t>(cfg_.rollouts); k < stride_; ++k) weights_[k] = 0.f;
+    // kPerStep: a step's row has a finite cost wherever S_0 has one (pi2_cost_to_go), so it is
+    // usable whenever the total-cost row is; the statistics above stay those of S_0 = S_k.
+    if (cfg_.weighting == Weighting::kPerStep) pool_.run(&step_weight_job, this);
     pool_.run(&update_job, this);
     // Sum the blocks' lane sums in block order (vectorized across (t, c, lane)), then each
     // (t, c)'s lanes by a fixed tree.
@@ -200,19 +275,11 @@ class SamplingOptimizer final : public Optimizer {
     const QuadParams& p = model_.params();
     for (int t = 0; t < t_n; ++t) {
       for (int c = 0; c < kControlDim; ++c)
-        warm_.nominal[t][c] += tree_sum(&lanes[(static_cast<size_t>(t) * kControlDim + c) * kLanes]);
+        warm_.nominal[t][c] +=
+            pi2_lane_tree(&lanes[(static_cast<size_t>(t) * kControlDim + c) * kLanes]);
       clamp_control(p, warm_.nominal[t].v);
     }
     return true;
-  }
-
-  // a[0] + ... + a[kLanes - 1] in a fixed pairwise order.
-  static float tree_sum(const float* a) noexcept {
-    float s[kLanes / 2];
-    for (size_t l = 0; l < kLanes / 2; ++l) s[l] = a[l] + a[l + kLanes / 2];
-    for (size_t h = kLanes / 4; h >= 1; h /= 2)
-      for (size_t l = 0; l < h; ++l) s[l] += s[l + h];
-    return s[0];
   }
 
   // For each block in [block_begin, block_end) and each (t, c): lane l of
@@ -222,9 +289,10 @@ class SamplingOptimizer final : public Optimizer {
   // (and vectorizes across the lanes).
   void accumulate_update(size_t block_begin, size_t block_end) noexcept {
     const size_t n_tc = static_cast<size_t>(cfg_.horizon) * kControlDim;
-    const float* w = weights_.data();
+    const bool per_step = cfg_.weighting == Weighting::kPerStep;
     for (size_t r = 0; r < n_tc; ++r) {  // r = t * kControlDim + c: the row of eps_
       const float* e = &eps_[r * stride_];
+      const float* w = per_step ? &step_weights_[r / kControlDim * stride_] : weights_.data();
       for (size_t b = block_begin; b < block_end; ++b) {
         float acc[kLanes] = {};
         const size_t k_end = std::min(stride_, (b + 1) * kBlock);
@@ -238,6 +306,11 @@ class SamplingOptimizer final : public Optimizer {
     }
   }
 
+  void store_step_cost(float* step_cost, int t, int k0, const float* stc) const noexcept {
+    float* row = &step_cost[static_cast<size_t>(t) * stride_ + static_cast<size_t>(k0)];
+    for (int j = 0; j < kTile; ++j) row[j] = stc[j];
+  }
+
   // Simulates rollouts [begin, end) over the horizon, one tile of kTile rollouts at a time (the
   // tile's states stay in L1 for the whole horizon; a fixed tile stride lets GCC vectorize the lane
   // loop); fills eps_ with the clamped perturbations and cost_sum_.
@@ -249,8 +322,8 @@ class SamplingOptimizer final : public Optimizer {
     const std::uint32_t stream = stream_;
     const int t_n = cfg_.horizon;
     const int hold = cfg_.noise_hold_steps;
-    const float sd[kControlDim] = {cfg_.noise_std[0], cfg_.noise_std[1], cfg_.noise_std[2],
-                                   cfg_.noise_std[3]};
+    const float sd[kControlDim] = {noise_sd_[0], noise_sd_[1], noise_sd_[2], noise_sd_[3]};
+    float* const step_cost = cfg_.weighting == Weighting::kPerStep ? step_cost_.data() : nullptr;
     const float lam_ctrl = cfg_.lambda * cost.control_cost_scale();
     float inv_var[kControlDim];
     for (int c = 0; c < kControlDim; ++c) inv_var[c] = sd[c] > 0.f ? 1.f / (sd[c] * sd[c]) : 0.f;
@@ -270,6 +343,7 @@ class SamplingOptimizer final : public Optimizer {
         cst[j] = 0.f;
         crt[j] = 0;
       }
+      alignas(64) float stc[kTile];  // this step's costs (kPerStep keeps them)
       for (int t = 0; t < t_n; ++t) {
         const Control nom = warm_.nominal[t];
         float gain[kControlDim];  // the control-cost term's (nom - u_hover) / sigma^2
@@ -283,10 +357,12 @@ class SamplingOptimizer final : public Optimizer {
           if (use_tile) {
             // Learned models: sample the tile's controls, step the tile at once, then cost it.
             alignas(64) float ut[kControlDim][kTile];
+            alignas(64) float ctl[kTile];
             for (int j = 0; j < kTile; ++j) {
               float u[kControlDim];
-              cst[j] += lam_ctrl * sample_control(stream, k0 + j, t, t_n, hold, nom.v, sd, gain,
-                                                  model.params(), e, j, u);
+              ctl[j] = lam_ctrl * sample_control(stream, k0 + j, t, t_n, hold, nom.v, sd, gain,
+                                                 model.params(), e, j, u);
+              cst[j] += ctl[j];
               PI2RH_UNROLL
               for (int c = 0; c < kControlDim; ++c) ut[c][j] = u[c];
             }
@@ -298,9 +374,12 @@ class SamplingOptimizer final : public Optimizer {
               PI2RH_UNROLL
               for (int c = 0; c < kControlDim; ++c) u[c] = ut[c][j];
               int cr = crt[j];
-              cst[j] += cost.running(xs, u, &cr);
+              const float q = cost.running(xs, u, &cr);
+              cst[j] += q;
               crt[j] = cr;
+              stc[j] = q + ctl[j];
             }
+            if (step_cost) store_step_cost(step_cost, t, k0, stc);
             continue;
           }
         }
@@ -317,7 +396,19 @@ class SamplingOptimizer final : public Optimizer {
           int cr = crt[j];
           const float q = cost.running(xs, u, &cr);
           crt[j] = cr;
-          cst[j] += q + lam_ctrl * ctrl;
+          stc[j] = q + lam_ctrl * ctrl;
+          cst[j] += stc[j];
+        }
+        if (step_cost) store_step_cost(step_cost, t, k0, stc);
+      }
+      if constexpr (kHasTerminal) {
+        for (int j = 0; j < kTile; ++j) {
+          float xs[kStateDim];
+          PI2RH_UNROLL
+          for (int i = 0; i < kStateDim; ++i) xs[i] = xt[i][j];
+          const float phi = cost.terminal(xs);
+          cst[j] += phi;
+          if (step_cost) step_cost[static_cast<size_t>(t_n - 1) * st + k0 + j] += phi;
         }
       }
       for (int j = 0; j < kTile; ++j) cost_sum_[static_cast<size_t>(k0 + j)] = cst[j];
@@ -340,6 +431,10 @@ class SamplingOptimizer final : public Optimizer {
   size_t blocks_ = 0;            // update blocks of kBlock rollouts
   std::vector<float> partial_;   // [blocks_][horizon][kControlDim][kLanes] update lane sums
   std::vector<float> lane_sum_;  // [horizon][kControlDim][kLanes] over all blocks
+  std::vector<float> step_cost_;     // kPerStep: [horizon][stride_] step costs, then cost-to-go
+  std::vector<float> step_weights_;  // kPerStep: [horizon][stride_]
+  ProgressWatch stall_;
+  float noise_sd_[kControlDim] = {};  // the noise std of the current plan()
   OptimizerStats stats_;
 };
 

@@ -1,5 +1,6 @@
 #include "control/task.h"
 
+#include <algorithm>
 #include <cmath>
 #include <sstream>
 
@@ -71,6 +72,31 @@ std::string Task::validate() const {
   std::string s = e.str();
   if (!s.empty()) s.resize(s.size() - 2);
   return s;
+}
+
+std::string build_waypoint_fields(const Task& task, float grid_m, float clearance_m,
+                                  std::vector<DistanceField>* fields) {
+  fields->assign(static_cast<size_t>(task.n_waypoints), DistanceField{});
+  for (int i = 0; i < task.n_waypoints; ++i) {
+    const float* w = task.waypoints_m[i];
+    if (std::string e = (*fields)[static_cast<size_t>(i)].build(task.arena, w[0], w[1], grid_m,
+                                                                clearance_m);
+        !e.empty())
+      return "waypoint " + std::to_string(i) + ": " + e;
+  }
+  return {};
+}
+
+void attach_fields(const Task& task, const std::vector<DistanceField>& fields, float weight,
+                   NavigationCost* cost) {
+  cost->terminal_weight = weight;
+  cost->n_fields = std::min(static_cast<int>(fields.size()), task.n_waypoints);
+  for (int i = 0; i < cost->n_fields; ++i) {
+    cost->fields[i] = fields[static_cast<size_t>(i)].view();
+    cost->field_goal_m[i][0] = task.waypoints_m[i][0];
+    cost->field_goal_m[i][1] = task.waypoints_m[i][1];
+  }
+  cost->set_goal(cost->goal);
 }
 
 }  // namespace pi2rh

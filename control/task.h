@@ -5,8 +5,10 @@
 
 #include <string>
 #include <type_traits>
+#include <vector>
 
 #include "control/cost.h"
+#include "control/distance_field.h"
 #include "core/arena.h"
 #include "core/hd.h"
 #include "core/types.h"
@@ -73,19 +75,48 @@ class WaypointTracker {
   int legs_done_ = 0;
 };
 
-// The rollout cost of the navigation task: the paper's state cost toward the active waypoint.
-// Satisfies the cost contract of control/sampling_optimizer.h.
+// The rollout cost of the navigation task: the paper's state cost toward the active waypoint,
+// plus an optional terminal cost-to-go, terminal_weight times the geodesic distance
+// (control/distance_field.h) from the rollout's last state to the active waypoint. The paper's
+// terminal cost is 0 (terminal_weight 0, or no fields attached). Satisfies the cost contract of
+// control/sampling_optimizer.h. The fields are views: whoever attaches them keeps the
+// DistanceFields alive (control/cpu_optimizer.cc).
 struct NavigationCost {
   CostParams params;
   Arena arena;
   Goal goal;
+  float terminal_weight = 0.f;  // cost per metre of geodesic distance at the horizon's end
+  int n_fields = 0;             // one field per waypoint, matched to the goal by position
+  float field_goal_m[kMaxWaypoints][2] = {};
+  DistanceFieldView fields[kMaxWaypoints] = {};
+  DistanceFieldView active{};  // the goal's field; d == nullptr: no terminal cost
 
-  void set_goal(const Goal& g) noexcept { goal = g; }
+  // Selects the field whose waypoint lies within 1 mm of the goal in x-y (none: terminal 0).
+  void set_goal(const Goal& g) noexcept {
+    goal = g;
+    active = DistanceFieldView{};
+    for (int i = 0; i < n_fields; ++i) {
+      const float dx = g.position_m[0] - field_goal_m[i][0];
+      const float dy = g.position_m[1] - field_goal_m[i][1];
+      if (dx * dx + dy * dy <= 1e-6f) active = fields[i];
+    }
+  }
   PI2RH_HD float running(const float* x, const float* /*u*/, int* crashed) const {
     return state_cost(params, arena, x, goal.position_m, crashed);
+  }
+  PI2RH_HD float terminal(const float* x) const {
+    return active.d ? terminal_weight * field_lookup(active, x[kPx], x[kPy]) : 0.f;
   }
   PI2RH_HD float control_cost_scale() const { return params.control_cost_scale; }
 };
 static_assert(std::is_trivially_copyable_v<NavigationCost>);
+
+// One distance field per waypoint of the task (host, allocates; empty on success, else why).
+std::string build_waypoint_fields(const Task& task, float grid_m, float clearance_m,
+                                  std::vector<DistanceField>* fields);
+// Points cost at the fields (one per waypoint, from build_waypoint_fields) with the given weight;
+// the fields must outlive every copy of the cost.
+void attach_fields(const Task& task, const std::vector<DistanceField>& fields, float weight,
+                   NavigationCost* cost);
 
 }  // namespace pi2rh
