@@ -21,8 +21,10 @@ void run_optimizer_bench(const BenchOptions& opt, const Task& task, const Optimi
   const char* backend = to_string(opt.backend);
   js << std::fixed << std::setprecision(5) << "{\"benchmark\": \"" << backend
      << " optimizer\", \"backend\": \"" << backend << "\", \"model\": \"" << model_name
-     << "\", \"horizon\": " << opt.horizon << ", \"threads\": " << opt.threads << ", \"rows\": [";
+     << "\", \"horizon\": " << opt.horizon << ", \"weighting\": \"" << to_string(opt.weighting)
+     << "\", \"threads\": " << opt.threads << ", \"rows\": [";
   out << backend << " PI2-RH optimizer, " << model_name << " model, T = " << opt.horizon << ", "
+      << to_string(opt.weighting) << " weighting, "
       << (opt.backend == Backend::kCpu ? std::to_string(opt.threads) + " threads, " : "")
       << opt.iterations
       << " timed iterations per row (one plan() with 1 iteration each, upload and download "
@@ -36,6 +38,7 @@ void run_optimizer_bench(const BenchOptions& opt, const Task& task, const Optimi
     cfg.iterations = 1;
     cfg.threads = opt.threads;
     cfg.backend = opt.backend;
+    cfg.weighting = opt.weighting;
     std::string err;
     auto o = factory(cfg, &err);
     if (!o) throw std::runtime_error(err);
@@ -78,6 +81,7 @@ struct BenchCommand::Flags {
   BenchOptions bench;
   std::string model = "analytic";
   std::string backend = "cpu";
+  std::string weighting = "total";
   std::string lwpr_json = "runs/bench_lwpr.json";
   std::string cross_json = "runs/bench_lwpr_cross.json";
   std::uint64_t cross_seed = 1;
@@ -95,6 +99,8 @@ BenchCommand::BenchCommand(CLI::App& root) : f_(std::make_unique<Flags>()) {
   b->add_option("--rollouts", f.bench.rollouts, "rollout counts to time")->capture_default_str();
   b->add_option("--model", f.model, "dynamics model: analytic or lwpr:FILE")->capture_default_str();
   b->add_option("--backend", f.backend, "where rollouts run: cpu or cuda")->capture_default_str();
+  b->add_option("--weighting", f.weighting, "per_step (the paper's Eq. 2) or total (MPPI)")
+      ->capture_default_str();
   f.lwpr = b->add_subcommand(
       "lwpr", "LWPR update and prediction time per call (cross and quadrotor models)");
   f.lwpr->add_option("--json", f.lwpr_json, "also write the table as JSON here")
@@ -122,12 +128,15 @@ int BenchCommand::run() const {
   }
   BenchOptions b = f.bench;
   b.backend = backend_flag(f.backend);
+  b.weighting = weighting_flag(f.weighting);
   if (b.iterations < 200 || b.iterations > 100000)
     throw ConfigError("--iterations must be in [200, 100000]");
   if (b.rollouts.empty()) throw ConfigError("--rollouts needs at least one count");
   OptimizerConfig probe;
   probe.horizon = b.horizon;
   probe.threads = b.threads;
+  probe.backend = b.backend;
+  probe.weighting = b.weighting;
   for (int k : b.rollouts) {
     probe.rollouts = k;
     if (std::string e = probe.validate(); !e.empty()) throw ConfigError(e);

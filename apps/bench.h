@@ -22,6 +22,7 @@ struct BenchOptions {
   int iterations = 300;  // timed optimizer iterations per row (>= 200)
   int threads = 2;
   Backend backend = Backend::kCpu;
+  Weighting weighting = Weighting::kTotal;
   std::string json_path = "runs/bench_optimizer.json";
 };
 

@@ -65,8 +65,8 @@ std::string DistanceField::build(const Arena& a, float goal_x, float goal_y, flo
   for (int i = 0; i < a.n_obstacles; ++i) {
     Disc c{a.obs_x_m[i], a.obs_y_m[i],
            static_cast<double>(a.obs_radius_m[i]) + a.vehicle_radius_m + clearance_m};
-    // A disc that holds the goal shrinks to just exclude it.
-    c.r = std::min(c.r, std::hypot(gx - c.x, gy - c.y) * (1.0 - 1e-9));
+    // A disc that holds the goal shrinks to leave the goal's grid cell free.
+    c.r = std::min(c.r, std::max(0.0, std::hypot(gx - c.x, gy - c.y) - 1.5 * std::max(hx_, hy_)));
     discs.push_back(c);
   }
 

@@ -15,8 +15,8 @@
 // the slack of bending at grid nodes rather than on the discs (tests/control). Blocked and
 // unreachable nodes continue the field inward (plain 8-neighbour Dijkstra from the free nodes),
 // so the lookup keeps rising into a pole and stays >= the straight-line distance. A disc that
-// holds the goal itself shrinks to just exclude it (a waypoint may sit closer to a pole than the
-// clearance).
+// reaches within 1.5 cells of the goal shrinks to leave the goal's cell free (a waypoint may sit
+// closer to a pole than the clearance).
 #pragma once
 
 #include <cstdint>

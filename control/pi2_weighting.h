@@ -54,12 +54,29 @@ PI2RH_HD void pi2_cost_to_go(float* s, int t_n, size_t stride) {
   }
 }
 
+// pi2_cost_to_go for the rollouts [begin, end) at once, row by row from the last step back, so the
+// adds run across rollouts (vectorized on the CPU, where the per-rollout form strides through
+// memory): the same add per entry, so the same bits (tests/control/pi2_weighting_test.cc).
+PI2RH_HD void pi2_cost_to_go_rows(float* s, int t_n, size_t stride, int begin, int end) {
+  for (int t = t_n - 2; t >= 0; --t) {
+    float* row = &s[static_cast<size_t>(t) * stride];
+    const float* next = &s[static_cast<size_t>(t + 1) * stride];
+    for (int k = begin; k < end; ++k) row[k] = row[k] + next[k];
+  }
+  for (int k = begin; k < end; ++k) {
+    if (finite_f(s[k])) continue;
+    for (int t = 0; t < t_n; ++t) s[static_cast<size_t>(t) * stride + k] = NAN;
+  }
+}
+
 // Normalized weights of n costs: w_k = exp(-(S_k - S_min) / lambda) / sum_j (...), S_min the least
 // finite cost, sums in double, a non-finite S_k weighs exactly 0. Returns 1 / sum w^2 (the
-// effective sample count, >= 1), or 0 with every weight 0 when no cost is finite or lambda is not
-// a positive float with a finite reciprocal (the caller must not update then). Serial and in
-// index order: one call per weighting row (kTotal: one; kPerStep: one per step).
-PI2RH_HD float pi2_normalized_weights(const float* costs, int n, float lambda, float* weights) {
+// effective sample count, >= 1; with want_ess false, 1 without computing it), or 0 with every
+// weight 0 when no cost is finite or lambda is not a positive float with a finite reciprocal (the
+// caller must not update then). Serial and in index order: one call per weighting row (kTotal:
+// one; kPerStep: one per step).
+PI2RH_HD float pi2_normalized_weights(const float* costs, int n, float lambda, float* weights,
+                                      bool want_ess = true) {
   float s_min = INFINITY;
   for (int k = 0; k < n; ++k) s_min = finite_f(costs[k]) && costs[k] < s_min ? costs[k] : s_min;
   const float inv_lambda = 1.0f / lambda;
@@ -75,6 +92,10 @@ PI2RH_HD float pi2_normalized_weights(const float* costs, int n, float lambda, f
     sum += w;
   }
   const float inv_sum = static_cast<float>(1.0 / sum);  // the best rollout has w = 1: sum >= 1
+  if (!want_ess) {
+    for (int k = 0; k < n; ++k) weights[k] *= inv_sum;
+    return 1.f;
+  }
   double sum_sq = 0.0;
   for (int k = 0; k < n; ++k) {
     weights[k] *= inv_sum;

@@ -197,25 +197,15 @@ class SamplingOptimizer final : public Optimizer {
     for (int t = t_n * worker / n_workers; t < t_n * (worker + 1) / n_workers; ++t) {
       float* w = &self->step_weights_[static_cast<size_t>(t) * self->stride_];
       pi2_normalized_weights(&self->step_cost_[static_cast<size_t>(t) * self->stride_],
-                             self->cfg_.rollouts, self->cfg_.lambda, w);
+                             self->cfg_.rollouts, self->cfg_.lambda, w, /*want_ess=*/false);
       for (size_t k = static_cast<size_t>(self->cfg_.rollouts); k < self->stride_; ++k) w[k] = 0.f;
     }
   }
 
-  // pi2_cost_to_go for rollouts [begin, end), row by row so the adds vectorize across rollouts
-  // (the same adds, in the same order, as the per-rollout form).
+  // The cost-to-go of rollouts [begin, end) in place, row by row so the adds vectorize
+  // (pi2_cost_to_go_rows: the same adds as the CUDA backend's per-rollout pi2_cost_to_go).
   void cost_to_go_rows(int begin, int end) noexcept {
-    const size_t st = stride_;
-    float* s = step_cost_.data();
-    for (int t = cfg_.horizon - 2; t >= 0; --t) {
-      float* row = &s[static_cast<size_t>(t) * st];
-      const float* next = &s[static_cast<size_t>(t + 1) * st];
-      for (int k = begin; k < end; ++k) row[k] = row[k] + next[k];
-    }
-    for (int k = begin; k < end; ++k) {
-      if (finite_f(s[k])) continue;
-      for (int t = 0; t < cfg_.horizon; ++t) s[static_cast<size_t>(t) * st + k] = NAN;
-    }
+    pi2_cost_to_go_rows(step_cost_.data(), cfg_.horizon, stride_, begin, end);
   }
 
   // The noise std of this plan: noise_std, scaled while progress towards the goal stalls.
@@ -242,8 +232,10 @@ class SamplingOptimizer final : public Optimizer {
     stream_ = noise_stream(cfg_.seed, iteration_counter_++);
     pool_.run(&rollout_job, this);
     // Costs of padding lanes never count: only the first K take part in the weights.
+    // pi2_normalized_weights rather than compute_weights (optimizer.cc): the inline form rounds
+    // as this instantiation's per-step rows do, whatever flags optimizer.cc was built with.
     const float ess =
-        compute_weights(cost_sum_.data(), cfg_.rollouts, cfg_.lambda, weights_.data());
+        pi2_normalized_weights(cost_sum_.data(), cfg_.rollouts, cfg_.lambda, weights_.data());
     stats_.effective_samples = ess;
     float sum = 0.f, s_min = INFINITY;
     int finite = 0;

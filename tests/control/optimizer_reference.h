@@ -80,6 +80,7 @@ inline void rollout_control(const OptimizerConfig& c, std::uint32_t stream, int 
 struct ReferenceIteration {
   std::vector<double> cost;      // S_k (NaN where the cost was NaN)
   std::vector<double> abs_cost;  // sum of |terms| of S_k: the scale of its float rounding
+  std::vector<double> step_cost;  // [k][t], the terms of step t of S_k (NaN where u > nan_above)
   std::vector<double> eps;       // [k][t][c], clamped perturbations
   std::vector<double> weight;    // normalized; 0 for NaN rollouts
   std::vector<double> update;    // [t][c] = sum_k w_k eps_t,k
@@ -99,6 +100,7 @@ inline ReferenceIteration reference_iteration(const OptimizerConfig& c, std::uin
   r.cost.assign(K, 0.0);
   r.abs_cost.assign(K, 0.0);
   r.eps.assign(static_cast<size_t>(K) * T * kControlDim, 0.0);
+  r.step_cost.assign(static_cast<size_t>(K) * T, 0.0);
   const double ref[kControlDim] = {0.0, 0.0, 0.0, p.hover_thrust_n()};  // the control-cost origin
   for (int k = 0; k < K; ++k) {
     double x = p0, v = v0, s = 0.0, a_s = 0.0;
@@ -112,8 +114,11 @@ inline ReferenceIteration reference_iteration(const OptimizerConfig& c, std::uin
       nan |= u[kCmdP] > q.nan_above;
       const double a = u[kCmdP];
       const double terms[3] = {q.wp * x * x, q.qv * v * v, q.r * a * a};
+      double& step = r.step_cost[static_cast<size_t>(k) * T + t];
+      step = u[kCmdP] > q.nan_above ? std::numeric_limits<double>::quiet_NaN() : 0.0;
       for (double term : terms) {
         s += term;
+        step += term;
         a_s += std::abs(term);
       }
       for (int ch = 0; ch < kControlDim; ++ch) {
@@ -121,6 +126,7 @@ inline ReferenceIteration reference_iteration(const OptimizerConfig& c, std::uin
         const double sd = c.noise_std[ch];
         const double term = c.lambda * q.scale * (nominal[t][ch] - ref[ch]) * eps[ch] / (sd * sd);
         s += term;
+        step += term;
         a_s += std::abs(term);
       }
     }
