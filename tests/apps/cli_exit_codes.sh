@@ -66,6 +66,14 @@ if ! command -v nvidia-smi >/dev/null 2>&1; then
   expect_msg 2 'backend cuda: (no usable CUDA device|this build has no CUDA)' experiment \
     --controller "$tmp/cuda.yaml" --trials 1 --no-plots --out "$tmp/cuda_run"
 fi
+expect_msg 2 "unknown --weighting" experiment --weighting mppi
+expect_msg 2 "layouts must be random:N" experiment --layouts grid:3
+expect_msg 2 "terminal_weight" experiment --terminal-weight -1
+expect_msg 2 "not yet on the cuda backend" experiment --controller configs/controllers/paper_analytic.yaml \
+  --backend cuda --trials 1 --no-plots --out "$tmp/cuda_run"
+expect_msg 2 "unknown --weighting" bench --weighting mppi
+# A layout run whose layouts do not all complete (0.4 s each) is a runtime failure.
+expect 1 experiment --task "$tmp/short.yaml" --layouts random:1 --rollouts 64 --no-plots --out "$tmp/lay"
 printf 'backend: gpu\n' >"$tmp/badbackend.yaml"
 expect_msg 2 "key 'backend' must be cpu or cuda" experiment --controller "$tmp/badbackend.yaml"
 # A trial that does not complete (0.4 s is too short for the leg) is a runtime failure.

@@ -43,6 +43,13 @@ noise_std: [0.9, 0.8, 0.4, 0.04]
 noise_hold_steps: 4
 threads: 1
 seed: 42
+weighting: per_step
+terminal_weight: 5
+terminal_grid_m: 0.1
+terminal_clearance_m: 0.02
+stall_time_s: 3
+stall_progress_m: 0.3
+stall_noise_scale: 4
 )";
 
 TEST_CASE("without a file or flags the options are the defaults") {
@@ -65,6 +72,13 @@ TEST_CASE("a controller file sets every key it names when no flag is given") {
   CHECK(ex.optimizer.seed == 42u);
   CHECK(ex.optimizer.noise_std[0] == 0.9f);
   CHECK(ex.optimizer.noise_std[3] == 0.04f);
+  CHECK(ex.optimizer.weighting == Weighting::kPerStep);
+  CHECK(ex.optimizer.terminal_weight == 5.f);
+  CHECK(ex.optimizer.terminal_grid_m == 0.1f);
+  CHECK(ex.optimizer.terminal_clearance_m == 0.02f);
+  CHECK(ex.optimizer.stall_time_s == 3.f);
+  CHECK(ex.optimizer.stall_progress_m == 0.3f);
+  CHECK(ex.optimizer.stall_noise_scale == 4.f);
 }
 
 TEST_CASE("an explicit flag wins over the controller file, for every flag the file can set") {
@@ -78,7 +92,14 @@ TEST_CASE("an explicit flag wins over the controller file, for every flag the fi
                                         "--seed",       "9",
                                         "--noise-std",  "0.1",
                                         "0.2",          "0.3",
-                                        "0.01"});
+                                        "0.01",         "--weighting",
+                                        "total",        "--terminal-weight",
+                                        "6",            "--terminal-grid",
+                                        "0.2",          "--terminal-clearance",
+                                        "0.03",         "--stall-time",
+                                        "4",            "--stall-progress",
+                                        "0.4",          "--stall-noise-scale",
+                                        "5"});
   CHECK(ex.optimizer.rollouts == 256);
   CHECK(ex.optimizer.horizon == 45);
   CHECK(ex.optimizer.iterations == 1);
@@ -89,6 +110,13 @@ TEST_CASE("an explicit flag wins over the controller file, for every flag the fi
   CHECK(ex.optimizer.noise_std[0] == 0.1f);
   CHECK(ex.optimizer.noise_std[2] == 0.3f);
   CHECK(ex.optimizer.noise_std[3] == 0.01f);
+  CHECK(ex.optimizer.weighting == Weighting::kTotal);
+  CHECK(ex.optimizer.terminal_weight == 6.f);
+  CHECK(ex.optimizer.terminal_grid_m == 0.2f);
+  CHECK(ex.optimizer.terminal_clearance_m == 0.03f);
+  CHECK(ex.optimizer.stall_time_s == 4.f);
+  CHECK(ex.optimizer.stall_progress_m == 0.4f);
+  CHECK(ex.optimizer.stall_noise_scale == 5.f);
   // Keys the flags did not name keep the file's value.
   CHECK(ex.optimizer.dt_s == 0.02f);
 }
@@ -105,6 +133,26 @@ TEST_CASE("--latency-ms wins over the default; a sim file does not reset it") {
       resolve({"--latency-ms", "9", "--sim", write_tmp("s.yaml", "mocap: {latency_ms: 12}\n")});
   CHECK(ex.lockstep.compute_latency_ms == 9.0);
   CHECK(ex.lockstep.mocap.latency_ms == 12.0);
+}
+
+TEST_CASE("--trap-time defaults to 15 s in experiments; --layouts takes random:N") {
+  const ExperimentOptions d = resolve({});
+  CHECK(d.lockstep.trap_time_s == 15.0);
+  CHECK(d.layouts == 0);
+  const ExperimentOptions ex = resolve({"--trap-time", "0", "--trap-progress", "0.2", "--layouts",
+                                        "random:7", "--layout-seed", "9"});
+  CHECK(ex.lockstep.trap_time_s == 0.0);
+  CHECK(ex.lockstep.trap_progress_m == 0.2);
+  CHECK(ex.layouts == 7);
+  CHECK(ex.layout_seed == 9u);
+  for (const char* bad : {"7", "random:", "random:0", "random:1001", "random:3x", "grid:4"}) {
+    CAPTURE(bad);
+    CHECK_THROWS_WITH_AS(resolve({"--layouts", bad}), doctest::Contains("--layouts"), ConfigError);
+  }
+  CHECK_THROWS_WITH_AS(resolve({"--weighting", "mppi"}), doctest::Contains("--weighting"),
+                       ConfigError);
+  CHECK_THROWS_WITH_AS(resolve({"--trap-time", "-1"}), doctest::Contains("trap_time_s"),
+                       ConfigError);
 }
 
 TEST_CASE("flag values are validated after layering, with the key named") {

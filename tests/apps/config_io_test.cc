@@ -218,7 +218,14 @@ noise_std: [0.6, 0.7, 0.3, 0.02]
 noise_hold_steps: 3
 threads: 1
 seed: 12345678901
-backend: cuda
+backend: cpu
+weighting: per_step
+terminal_weight: 12.5
+terminal_grid_m: 0.04
+terminal_clearance_m: 0.07
+stall_time_s: 2.5
+stall_progress_m: 0.2
+stall_noise_scale: 3.5
 )"),
                         &oc);
   CHECK(oc.rollouts == 333);
@@ -233,7 +240,38 @@ backend: cuda
   CHECK(oc.noise_hold_steps == 3);
   CHECK(oc.threads == 1);
   CHECK(oc.seed == 12345678901ULL);
-  CHECK(oc.backend == Backend::kCuda);  // the default is kCpu
+  CHECK(oc.backend == Backend::kCpu);
+  CHECK(oc.weighting == Weighting::kPerStep);  // the default is kTotal
+  CHECK(oc.terminal_weight == 12.5f);
+  CHECK(oc.terminal_grid_m == 0.04f);
+  CHECK(oc.terminal_clearance_m == 0.07f);
+  CHECK(oc.stall_time_s == 2.5f);
+  CHECK(oc.stall_progress_m == 0.2f);
+  CHECK(oc.stall_noise_scale == 3.5f);
+  // backend: cuda reaches its field too (the CPU-only options above are off then).
+  OptimizerConfig cu;
+  load_optimizer_config(write_tmp("cuda_ctrl.yaml", "backend: cuda\n"), &cu);
+  CHECK(cu.backend == Backend::kCuda);  // the default is kCpu
+}
+
+TEST_CASE("weighting is per_step or total; the CPU-only options are refused on cuda") {
+  OptimizerConfig oc;
+  load_optimizer_config(write_tmp("w_total.yaml", "weighting: total\n"), &oc);
+  CHECK(oc.weighting == Weighting::kTotal);
+  CHECK_THROWS_WITH_AS(load_optimizer_config(write_tmp("w_bad.yaml", "weighting: step\n"), &oc),
+                       doctest::Contains("weighting"), ConfigError);
+  CHECK_THROWS_AS(load_optimizer_config(write_tmp("w_seq.yaml", "weighting: [total]\n"), &oc),
+                  ConfigError);
+  CHECK_THROWS_WITH_AS(
+      load_optimizer_config(write_tmp("w_cuda.yaml", "backend: cuda\nweighting: per_step\n"), &oc),
+      doctest::Contains("not yet on the cuda backend"), ConfigError);
+  CHECK_THROWS_WITH_AS(
+      load_optimizer_config(write_tmp("t_cuda.yaml", "backend: cuda\nterminal_weight: 1\n"), &oc),
+      doctest::Contains("not yet on the cuda backend"), ConfigError);
+  CHECK_THROWS_WITH_AS(load_optimizer_config(write_tmp("t_neg.yaml", "terminal_weight: -1\n"), &oc),
+                       doctest::Contains("terminal_weight"), ConfigError);
+  CHECK_THROWS_WITH_AS(load_optimizer_config(write_tmp("s_bad.yaml", "stall_noise_scale: 0.5\n"), &oc),
+                       doctest::Contains("stall_noise_scale"), ConfigError);
 }
 
 TEST_CASE("the controller's backend key takes cpu or cuda only") {

@@ -181,6 +181,30 @@ TEST_CASE("a compute latency longer than the horizon leaves only hover") {
   CHECK(r.hover_fallback_steps == static_cast<long>(3.0 / 0.002));
 }
 
+TEST_CASE("a vehicle that makes no progress ends the trial as trapped, exactly trap_time_s in") {
+  LockstepConfig c = one_lap();
+  c.task.max_time_s = 30.0f;
+  c.compute_latency_ms = 1100.0;  // only hover (as above): no progress towards waypoint 1
+  c.truth = TruthSimConfig::ideal();
+  c.trap_time_s = 2.0;
+  const TrialResult r = fly(c, 7);
+  CHECK(r.trapped);
+  CHECK_FALSE(r.completed);
+  CHECK_FALSE(r.timed_out);
+  CHECK(r.contact == Contact::kNone);
+  // The watch starts at t = 0 with the distance to waypoint 1 and fires at the first control
+  // step (every 20 ms) at least 2 s later.
+  CHECK(r.time_s == doctest::Approx(2.0).epsilon(1e-12));
+}
+
+TEST_CASE("a flight that keeps making progress is never trapped") {
+  LockstepConfig c = one_lap();
+  c.trap_time_s = 3.0;  // a leg takes ~1.5 s, the start-up hover ~1 s
+  const TrialResult r = fly(c, 3);
+  CHECK(r.completed);
+  CHECK_FALSE(r.trapped);
+}
+
 TEST_CASE("mean_of_smallest") {
   CHECK(mean_of_smallest({5, 1, 3, 2}, 2) == doctest::Approx(1.5));
   CHECK(mean_of_smallest({4}, 8) == doctest::Approx(4.0));

@@ -298,6 +298,21 @@ TEST_CASE("validate() bounds every value by its physical range and names the key
   check_range("lambda", &OptimizerConfig::lambda, 1.0f, 0.0f);
   check_range("lambda", &OptimizerConfig::lambda, 1.0f, nan);
   check_range("lambda", &OptimizerConfig::lambda, 1.0f, std::numeric_limits<float>::infinity());
+  check_range("terminal_weight", &OptimizerConfig::terminal_weight, 1e4f, 1.1e4f);
+  check_range("terminal_weight", &OptimizerConfig::terminal_weight, 0.f, -1.f);
+  check_range("terminal_weight", &OptimizerConfig::terminal_weight, 0.f, nan);
+  check_range("terminal_grid_m", &OptimizerConfig::terminal_grid_m, 0.005f, 0.004f);
+  check_range("terminal_grid_m", &OptimizerConfig::terminal_grid_m, 0.5f, 0.6f);
+  check_range("terminal_clearance_m", &OptimizerConfig::terminal_clearance_m, 1.f, 1.1f);
+  check_range("terminal_clearance_m", &OptimizerConfig::terminal_clearance_m, 0.f, -0.01f);
+  check_range("stall_time_s", &OptimizerConfig::stall_time_s, 60.f, 61.f);
+  check_range("stall_time_s", &OptimizerConfig::stall_time_s, 0.f, -1.f);
+  check_range("stall_progress_m", &OptimizerConfig::stall_progress_m, 0.01f, 0.005f);
+  check_range("stall_progress_m", &OptimizerConfig::stall_progress_m, 5.f, 6.f);
+  check_range("stall_noise_scale", &OptimizerConfig::stall_noise_scale, 1.f, 0.9f);
+  check_range("stall_noise_scale", &OptimizerConfig::stall_noise_scale, 10.f, 11.f);
+  check_range("weighting", &OptimizerConfig::weighting, Weighting::kPerStep,
+              static_cast<Weighting>(7));
   // Noise std up to the command range of its channel (models/quad_params.h).
   const QuadParams p;
   const float limit[kControlDim] = {p.max_rate_rp_rad_s, p.max_rate_rp_rad_s, p.max_rate_yaw_rad_s,
