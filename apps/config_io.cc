@@ -171,7 +171,7 @@ void read_optimizer_config(const std::string& path, const YAML::Node& root, Opti
              {"rollouts", "horizon", "dt_s", "iterations", "lambda", "noise_std",
               "noise_hold_steps", "threads", "seed", "backend", "weighting", "terminal_weight",
               "terminal_grid_m", "terminal_clearance_m", "stall_time_s", "stall_progress_m",
-              "stall_noise_scale"},
+              "stall_noise_scale", "stall_terminal_scale"},
              "");
   if (root["weighting"]) {
     const std::string w = get<std::string>(path, root["weighting"], "weighting");
@@ -187,6 +187,7 @@ void read_optimizer_config(const std::string& path, const YAML::Node& root, Opti
   set("stall_time_s", &cfg->stall_time_s);
   set("stall_progress_m", &cfg->stall_progress_m);
   set("stall_noise_scale", &cfg->stall_noise_scale);
+  set("stall_terminal_scale", &cfg->stall_terminal_scale);
   if (root["backend"]) {
     const std::string b = get<std::string>(path, root["backend"], "backend");
     if (!parse_backend(b, &cfg->backend))

@@ -23,7 +23,8 @@ Task load_task(const std::string& path);
 
 // Optional controller file: keys of OptimizerConfig (rollouts, horizon, dt_s, iterations, lambda,
 // noise_std [4], noise_hold_steps, threads, seed, backend, weighting, terminal_weight,
-// terminal_grid_m, terminal_clearance_m, stall_time_s, stall_progress_m, stall_noise_scale).
+// terminal_grid_m, terminal_clearance_m, stall_time_s, stall_progress_m, stall_noise_scale,
+// stall_terminal_scale).
 // Unknown keys are errors (catches typos).
 void load_optimizer_config(const std::string& path, OptimizerConfig* cfg);
 

@@ -290,6 +290,8 @@ ExperimentCommand::ExperimentCommand(CLI::App& root) : f_(std::make_unique<Flags
         "progress that resets the stall timer, m");
   o.add(a, "--stall-noise-scale", &OptimizerConfig::stall_noise_scale,
         "noise std factor while stalled");
+  o.add(a, "--stall-terminal-scale", &OptimizerConfig::stall_terminal_scale,
+        "terminal cost factor while stalled");
   f.lockstep.add(a, "--latency-ms", &LockstepConfig::compute_latency_ms,
                  "compute latency: a plan takes effect this long after its state");
   f.lockstep.add_with<double>(

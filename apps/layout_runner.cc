@@ -116,7 +116,8 @@ std::vector<LayoutRun> run_layouts(const ExperimentOptions& opt, const LayoutFac
   std::ostringstream label;
   label << opt.model_name << ", K " << oc0.rollouts << ", T " << oc0.horizon << ", "
         << to_string(oc0.weighting) << ", terminal " << oc0.terminal_weight << "/m, stall "
-        << oc0.stall_time_s << " s";
+        << oc0.stall_time_s << " s (noise x" << oc0.stall_noise_scale << ", terminal x"
+        << oc0.stall_terminal_scale << ")";
   out << "pi2rh experiment: " << opt.layouts << " random layouts (seed " << opt.layout_seed
       << ") from " << opt.task_name << ", " << label.str() << ", " << oc0.iterations
       << " iterations/step, lambda " << oc0.lambda << ", trapped after "

@@ -38,6 +38,9 @@ constexpr float kMinGridM = 0.005f, kMaxGridM = 0.5f;
 // every draw lands on the command limits.
 constexpr float kMaxStallS = 60.f, kMinStallProgressM = 0.01f, kMaxStallProgressM = 5.f,
                 kMaxStallScale = 10.f;
+// stall_terminal_scale: at most 100, so terminal_weight (<= 1e4) times it stays <= 1e6 per metre,
+// the bound every task cost weight keeps (control/task.cc).
+constexpr float kMaxStallTerminalScale = 100.f;
 
 }  // namespace
 
@@ -114,6 +117,9 @@ std::string OptimizerConfig::validate(const QuadParams& vehicle) const {
   if (!(stall_noise_scale >= 1.f && stall_noise_scale <= kMaxStallScale))
     e << "stall_noise_scale must be in [1, " << kMaxStallScale << "] (got " << stall_noise_scale
       << "); ";
+  if (!(stall_terminal_scale >= 1.f && stall_terminal_scale <= kMaxStallTerminalScale))
+    e << "stall_terminal_scale must be in [1, " << kMaxStallTerminalScale << "] (got "
+      << stall_terminal_scale << "); ";
   // Until the CUDA backend takes them (control/pi2_weighting.h, NavigationCost::terminal,
   // control/progress_watch.h), these run on the CPU backend only: refused rather than ignored.
   if (backend == Backend::kCuda &&

@@ -47,13 +47,15 @@ struct OptimizerConfig {
   float terminal_weight = 0.f;
   float terminal_grid_m = 0.05f;
   float terminal_clearance_m = 0.05f;
-  // More exploration where progress stalls: once the vehicle has come no closer than
-  // stall_progress_m to its best distance to the goal for stall_time_s (state stamps), the noise
-  // std is multiplied by stall_noise_scale (capped at each channel's command range) until it does;
-  // a new goal starts afresh. stall_time_s 0: off.
+  // Where progress stalls: once the vehicle has come no closer than stall_progress_m to its best
+  // distance to the goal for stall_time_s (state stamps), the noise std is multiplied by
+  // stall_noise_scale (capped at each channel's command range: more exploration) and the
+  // terminal cost by stall_terminal_scale (a stronger pull around the poles) until it does; a new
+  // goal starts afresh. stall_time_s 0: off.
   float stall_time_s = 0.f;
   float stall_progress_m = 0.1f;
   float stall_noise_scale = 2.f;
+  float stall_terminal_scale = 1.f;
   // Empty when every value lies in its physical range (the ranges and their reasons are in
   // optimizer.cc), else one message naming each bad key and its range. The noise bounds are the
   // vehicle's command limits: the Crazyflie 2.1 defaults (models/quad_params.h) unless given.

@@ -17,8 +17,9 @@
 // weights from the cost-to-go S_t,k (the per-step costs from t on, terminal included) and
 // u_t += sum_k w_t,k eps_t,k (control/pi2_weighting.h). Between plan() calls the plan is shifted by
 // the number of steps that actually elapsed (from the state stamps) and the tail is filled with
-// hover. With stall_time_s > 0 the noise std grows by stall_noise_scale while the vehicle makes no
-// progress towards the goal (control/progress_watch.h).
+// hover. With stall_time_s > 0 the noise std grows by stall_noise_scale and the terminal cost by
+// stall_terminal_scale while the vehicle makes no progress towards the goal
+// (control/progress_watch.h).
 //
 // Noise (the contract a second backend and the tests reproduce): the n-th iteration since
 // construction uses stream = noise_stream(seed, n) (control/noise.h); rollout k at step t takes
@@ -134,8 +135,10 @@ class SamplingOptimizer final : public Optimizer {
   const float* cost_to_go(int t) const noexcept {
     return &step_cost_[static_cast<size_t>(t) * stride_];
   }
-  // The noise std the last plan() sampled with (noise_std, times stall_noise_scale when stalled).
+  // The noise std the last plan() sampled with (noise_std, times stall_noise_scale when stalled)
+  // and the factor on the terminal cost (1, or stall_terminal_scale when stalled).
   const float* sampled_noise_std() const noexcept { return noise_sd_; }
+  float terminal_scale() const noexcept { return terminal_scale_; }
   const float* costs() const noexcept { return cost_sum_.data(); }
   const Control& nominal(int t) const noexcept { return warm_.nominal[t]; }
   void set_nominal(int t, const Control& u) noexcept { warm_.nominal[t] = u; }
@@ -218,6 +221,7 @@ class SamplingOptimizer final : public Optimizer {
     for (int c = 0; c < kControlDim; ++c)
       noise_sd_[c] = stalled ? std::min(cfg_.noise_std[c] * cfg_.stall_noise_scale, limit[c])
                              : cfg_.noise_std[c];
+    terminal_scale_ = stalled ? cfg_.stall_terminal_scale : 1.f;
   }
 
   static void update_job(void* ctx, int worker, int n_workers) {
@@ -316,6 +320,7 @@ class SamplingOptimizer final : public Optimizer {
     const int hold = cfg_.noise_hold_steps;
     const float sd[kControlDim] = {noise_sd_[0], noise_sd_[1], noise_sd_[2], noise_sd_[3]};
     float* const step_cost = cfg_.weighting == Weighting::kPerStep ? step_cost_.data() : nullptr;
+    const float terminal_scale = terminal_scale_;
     const float lam_ctrl = cfg_.lambda * cost.control_cost_scale();
     float inv_var[kControlDim];
     for (int c = 0; c < kControlDim; ++c) inv_var[c] = sd[c] > 0.f ? 1.f / (sd[c] * sd[c]) : 0.f;
@@ -398,7 +403,7 @@ class SamplingOptimizer final : public Optimizer {
           float xs[kStateDim];
           PI2RH_UNROLL
           for (int i = 0; i < kStateDim; ++i) xs[i] = xt[i][j];
-          const float phi = cost.terminal(xs);
+          const float phi = terminal_scale * cost.terminal(xs);
           cst[j] += phi;
           if (step_cost) step_cost[static_cast<size_t>(t_n - 1) * st + k0 + j] += phi;
         }
@@ -427,6 +432,7 @@ class SamplingOptimizer final : public Optimizer {
   std::vector<float> step_weights_;  // kPerStep: [horizon][stride_]
   ProgressWatch stall_;
   float noise_sd_[kControlDim] = {};  // the noise std of the current plan()
+  float terminal_scale_ = 1.f;        // the terminal cost's factor in the current plan()
   OptimizerStats stats_;
 };
 
