@@ -50,6 +50,7 @@ terminal_clearance_m: 0.02
 stall_time_s: 3
 stall_progress_m: 0.3
 stall_noise_scale: 4
+stall_terminal_scale: 8
 )";
 
 TEST_CASE("without a file or flags the options are the defaults") {
@@ -79,6 +80,7 @@ TEST_CASE("a controller file sets every key it names when no flag is given") {
   CHECK(ex.optimizer.stall_time_s == 3.f);
   CHECK(ex.optimizer.stall_progress_m == 0.3f);
   CHECK(ex.optimizer.stall_noise_scale == 4.f);
+  CHECK(ex.optimizer.stall_terminal_scale == 8.f);
 }
 
 TEST_CASE("an explicit flag wins over the controller file, for every flag the file can set") {
@@ -99,7 +101,8 @@ TEST_CASE("an explicit flag wins over the controller file, for every flag the fi
                                         "0.03",         "--stall-time",
                                         "4",            "--stall-progress",
                                         "0.4",          "--stall-noise-scale",
-                                        "5"});
+                                        "5",            "--stall-terminal-scale",
+                                        "9"});
   CHECK(ex.optimizer.rollouts == 256);
   CHECK(ex.optimizer.horizon == 45);
   CHECK(ex.optimizer.iterations == 1);
@@ -117,6 +120,7 @@ TEST_CASE("an explicit flag wins over the controller file, for every flag the fi
   CHECK(ex.optimizer.stall_time_s == 4.f);
   CHECK(ex.optimizer.stall_progress_m == 0.4f);
   CHECK(ex.optimizer.stall_noise_scale == 5.f);
+  CHECK(ex.optimizer.stall_terminal_scale == 9.f);
   // Keys the flags did not name keep the file's value.
   CHECK(ex.optimizer.dt_s == 0.02f);
 }

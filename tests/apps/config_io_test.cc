@@ -226,6 +226,7 @@ terminal_clearance_m: 0.07
 stall_time_s: 2.5
 stall_progress_m: 0.2
 stall_noise_scale: 3.5
+stall_terminal_scale: 7
 )"),
                         &oc);
   CHECK(oc.rollouts == 333);
@@ -248,6 +249,7 @@ stall_noise_scale: 3.5
   CHECK(oc.stall_time_s == 2.5f);
   CHECK(oc.stall_progress_m == 0.2f);
   CHECK(oc.stall_noise_scale == 3.5f);
+  CHECK(oc.stall_terminal_scale == 7.f);
   // backend: cuda reaches its field too (the CPU-only options above are off then).
   OptimizerConfig cu;
   load_optimizer_config(write_tmp("cuda_ctrl.yaml", "backend: cuda\n"), &cu);

@@ -311,6 +311,8 @@ TEST_CASE("validate() bounds every value by its physical range and names the key
   check_range("stall_progress_m", &OptimizerConfig::stall_progress_m, 5.f, 6.f);
   check_range("stall_noise_scale", &OptimizerConfig::stall_noise_scale, 1.f, 0.9f);
   check_range("stall_noise_scale", &OptimizerConfig::stall_noise_scale, 10.f, 11.f);
+  check_range("stall_terminal_scale", &OptimizerConfig::stall_terminal_scale, 1.f, 0.5f);
+  check_range("stall_terminal_scale", &OptimizerConfig::stall_terminal_scale, 100.f, 101.f);
   check_range("weighting", &OptimizerConfig::weighting, Weighting::kPerStep,
               static_cast<Weighting>(7));
   // Noise std up to the command range of its channel (models/quad_params.h).

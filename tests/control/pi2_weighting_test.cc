@@ -406,5 +406,40 @@ TEST_CASE("stall exploration: the noise grows after stall_time_s without progres
   CHECK(plan_at(0.94, 450'000'000) == base);
 }
 
+TEST_CASE("stall exploration: the terminal cost grows by stall_terminal_scale while stalled") {
+  OptimizerConfig c = small_config(64, Weighting::kPerStep);
+  c.stall_time_s = 0.09f;
+  c.stall_terminal_scale = 4.f;
+  c.stall_noise_scale = 1.f;
+  SamplingOptimizer<DoubleIntegrator, TerminalOnlyCost> o;
+  REQUIRE(o.configure(c, {}, {}).empty());
+  Goal g;
+  g.position_m[2] = 0.f;
+  Stamped<Plan> p;
+  for (int i = 0; i < 3; ++i) {  // 0, 50, 100 ms at the same place: stalled from 100 ms
+    REQUIRE(o.plan(at(1.0, 0.0, i * 50'000'000), g, &p) == Status::kOk);
+    CHECK(o.terminal_scale() == (i == 2 ? 4.f : 1.f));
+  }
+  // The next plan (150 ms, still stalled) shifts the nominal by one 50 ms step and flies it in
+  // rollout 0: its cost is 4 x the terminal cost of that nominal's last state, by hand (explicit
+  // Euler of the double integrator, position first, as DoubleIntegrator::step).
+  Control flown[kMaxHorizon];
+  for (int k = 0; k < c.horizon; ++k) {
+    flown[k] = k + 1 < c.horizon ? o.nominal(k + 1) : Control{};
+    if (k + 1 >= c.horizon) flown[k][kThrust] = kP.hover_thrust_n();
+  }
+  REQUIRE(o.plan(at(1.0, 0.0, 150'000'000), g, &p) == Status::kOk);
+  double x = 1.0, v = 0.0;
+  for (int k = 0; k < c.horizon; ++k) {
+    x += c.dt_s * v;
+    v += c.dt_s * static_cast<double>(flown[k][kCmdP]);
+  }
+  const double phi = x * x + 0.1 * v * v;
+  CHECK(phi > 0.1);
+  // A float Euler rollout of 10 steps and the cost's few roundings against double: 1e-5 relative.
+  CHECK(o.costs()[0] == doctest::Approx(4.0 * phi).epsilon(1e-5));
+  CHECK(o.cost_to_go(0)[0] == doctest::Approx(4.0 * phi).epsilon(1e-5));
+}
+
 }  // namespace
 }  // namespace pi2rh
