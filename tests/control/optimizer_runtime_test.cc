@@ -255,6 +255,39 @@ TEST_CASE("plan() allocates nothing after configure: analytic model") {
   check_plan_allocates_nothing(AnalyticModel{}, false);
 }
 
+TEST_CASE("plan() allocates nothing: per-step weighting, terminal cost, stall exploration") {
+  // Through the factory, which builds the distance fields (allocates) before the loop.
+  Task task = one_pole_task();
+  task.n_waypoints = 2;
+  task.waypoints_m[0][2] = 1.f;
+  task.waypoints_m[1][0] = 1.5f;
+  task.waypoints_m[1][2] = 1.f;
+  OptimizerConfig c;
+  c.weighting = Weighting::kPerStep;
+  c.terminal_weight = 30.f;
+  c.stall_time_s = 0.05f;
+  c.stall_noise_scale = 2.f;
+  c.stall_terminal_scale = 10.f;
+  std::string err;
+  auto o = make_cpu_optimizer(c, AnalyticModel{}, task, &err);
+  REQUIRE(o);
+  Stamped<State> s;
+  s.value[kPz] = 1.0;
+  Goal g;
+  g.position_m[0] = 1.5f;  // waypoint 1: its field is the terminal cost
+  Stamped<Plan> p;
+  REQUIRE(o->plan(s, g, &p) == Status::kOk);
+  bool all_ok = true;
+  const long before = test::allocations();
+  for (int i = 0; i < 10; ++i) {  // the vehicle does not move: stalled after 50 ms
+    s.measured_ns += 20'000'000;
+    all_ok &= o->plan(s, g, &p) == Status::kOk;
+  }
+  const long allocated = test::allocations() - before;
+  CHECK(allocated == 0);
+  CHECK(all_ok);
+}
+
 TEST_CASE("plan() allocates nothing after configure: LWPR model on the tile path") {
   const LwprRolloutModel r = make_lwpr_rollout_model(small_lwpr(), QuadParams{});
   REQUIRE(r.model4.is_tile_capable());
