@@ -2,7 +2,7 @@
 """One sheet of small plots: every generated layout of a `pi2rh experiment --layouts` run with
 the path flown on it.
 
-usage: /usr/bin/python3 tools/plot_layouts.py RUN_DIR [--out PNG] [--cols N]
+usage: /usr/bin/python3 tools/plot_layouts.py RUN_DIR [--out PNG] [--cols N] [--dpi D]
 
 RUN_DIR holds layouts.json (rows with layout, pattern, outcome, time_s, closest_passes_mean_m),
 layout_NN.json (the task, task_to_json's form) and layout_NN.csv (the flight log). Writes
@@ -89,16 +89,19 @@ def main(argv):
     p.add_argument("run_dir", metavar="RUN_DIR")
     p.add_argument("--out", metavar="PNG")
     p.add_argument("--cols", type=int, default=10, help="plots per row (default 10)")
+    p.add_argument("--dpi", type=int, default=150, help="resolution (default 150)")
     args = p.parse_args(argv)
     if not os.path.isdir(args.run_dir):
         raise PlotError(f"{args.run_dir}: no such run folder")
     if args.cols < 1:
         raise PlotError("--cols must be at least 1")
+    if not 30 <= args.dpi <= 600:
+        raise PlotError("--dpi must be in [30, 600]")
     label, summary, rows = load_rows(args.run_dir)
     cols = min(args.cols, len(rows))
     nrows = math.ceil(len(rows) / cols)
-    fig, axes = plt.subplots(nrows, cols, figsize=(1.55 * cols, 1.75 * nrows + 0.5), dpi=150,
-                             squeeze=False)
+    fig, axes = plt.subplots(nrows, cols, figsize=(1.55 * cols, 1.75 * nrows + 0.5),
+                             dpi=args.dpi, squeeze=False)
     for k, row in enumerate(rows):
         ax = axes[k // cols][k % cols]
         base = os.path.join(args.run_dir, f"layout_{row['layout']:02d}")
@@ -119,7 +122,7 @@ def main(argv):
     fig.tight_layout(rect=(0, 0, 1, 0.97), pad=0.3, h_pad=0.4, w_pad=0.2)
     out = args.out or os.path.join(args.run_dir, "layouts.png")
     try:
-        fig.savefig(out, dpi=150)
+        fig.savefig(out, dpi=args.dpi)
     except OSError as e:
         raise PlotError(f"{out}: cannot write: {e}")
     finally:

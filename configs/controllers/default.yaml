@@ -19,10 +19,11 @@ seed: 1
 terminal_weight: 30
 terminal_grid_m: 0.05
 terminal_clearance_m: 0.05
-# Addition 2: after 2 s without 0.1 m of progress towards the waypoint, the terminal cost x 10
-# (300 per metre) until progress resumes. With it 50 of 50 complete; 300 per metre all the time
-# also completes 50 of 50 but flies 11 % slower than the paper's settings.
+# Addition 2: after 2 s without 0.1 m of progress towards the waypoint, the terminal cost x 30
+# (900 per metre) until progress resumes. With it 50 of 50 complete, as with x 10, and the
+# paper task's 0.70 m gates, which trap x 10; 300 per metre all the time also completes 50 of 50
+# but flies 11 % slower than the paper's settings.
 stall_time_s: 2.0
 stall_progress_m: 0.1
 stall_noise_scale: 1.0
-stall_terminal_scale: 10.0
+stall_terminal_scale: 30.0

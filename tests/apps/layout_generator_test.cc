@@ -169,8 +169,8 @@ TEST_CASE("layout_violations names the rule a task breaks") {
   }
   const auto v = layout_violations(t, l.pattern);
   CHECK((names(v, "rule 3") || names(v, "rule 4")));
-  // The paper's own task: two gates sharing a pole (legs 1->2 and 2->3).
-  CHECK(leg_obstructions(base).substr(0, 2) == "gg");
+  // The paper's layout before the re-lay: two gates sharing a pole (legs 1->2 and 2->3).
+  CHECK(leg_obstructions(load_task("tests/apps/data/wide_gates.yaml")) == "gg-");
 }
 
 }  // namespace

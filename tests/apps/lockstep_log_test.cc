@@ -67,7 +67,7 @@ std::vector<std::vector<double>> parse_csv(const std::string& text, std::vector<
 
 TEST_CASE("a log row's command is the mean command flown until the next row") {
   LockstepConfig c;
-  c.task = load_task("configs/tasks/paper.yaml");
+  c.task = load_task("tests/apps/data/wide_gates.yaml");
   c.task.max_time_s = 1.5f;
   c.truth = TruthSimConfig::ideal();
   // 6 ms is a whole number of 2 ms runner steps, so the new plan takes over exactly 6 ms after

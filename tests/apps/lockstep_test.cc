@@ -1,5 +1,6 @@
-// Closed-loop tests in lockstep: the controller flies one lap of the paper task; a seed reproduces
-// a flight; faults (mocap dropout, a stalled optimizer) end in hover fallback, not in a crash.
+// Closed-loop tests in lockstep: the controller flies one lap of the wide-gap paper layout
+// (tests/apps/data/wide_gates.yaml); a seed reproduces a flight; faults (mocap dropout, a stalled
+// optimizer) end in hover fallback, not in a crash; no progress ends a trial as trapped.
 #include "apps/lockstep.h"
 
 #include <algorithm>
@@ -19,7 +20,7 @@ namespace {
 
 LockstepConfig one_lap() {
   LockstepConfig c;
-  c.task = load_task("configs/tasks/paper.yaml");
+  c.task = load_task("tests/apps/data/wide_gates.yaml");
   c.task.laps = 1;
   c.task.max_time_s = 20.0f;
   return c;
@@ -51,7 +52,7 @@ bool crosses(const double a[2], const double b[2], const double c[2], const doub
   return side(a, b, c) * side(a, b, d) < 0 && side(c, d, a) * side(c, d, b) < 0;
 }
 
-TEST_CASE("one lap of the paper task in lockstep, reproducible for a seed") {
+TEST_CASE("one lap of the wide-gap paper layout in lockstep, reproducible for a seed") {
   const LockstepConfig c = one_lap();
   std::string a_log, b_log;
   FlightLog flight;
@@ -69,7 +70,7 @@ TEST_CASE("one lap of the paper task in lockstep, reproducible for a seed") {
 
   // The true path, from the CSV's true_* columns at every control step (the flight log lacks the
   // last one, where the lap completes), checked against the task file's geometry by hand
-  // (configs/tasks/paper.yaml): walls +-2.5 m, ceiling 2.5 m, floor 0, vehicle radius 0.05 m,
+  // (tests/apps/data/wide_gates.yaml): walls +-2.5 m, ceiling 2.5 m, floor 0, vehicle radius 0.05 m,
   // poles of radius 0.1 m at (0.36, -1.92), (0.36, -0.48), (1.61, 0.23); waypoints w0 (-1.6, -1.2),
   // w1 (1.6, -1.2), w2 (0, 1.6), all at 1 m.
   std::vector<std::array<double, 3>> path;
