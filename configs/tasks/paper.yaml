@@ -1,10 +1,13 @@
 # The paper's navigation task (Williams, Rombokas & Daniel 2014, §5): 3 waypoints, 3 pole
-# obstacles, 4 laps. Layout chosen here: the legs 0->1 and 1->2 each pass between two poles 0.75 m
-# apart (centre to centre), the middle pole shared, so every lap crosses between obstacles twice
-# (8 crossings in 4 laps, as the paper counts). The shared pole sits on the bisector of the corner
-# at waypoint 1, 0.45 m from both legs and 0.90 m from the waypoint; the outer poles 0.30 m beyond
-# each leg. Flown through the middle of the gates, the closest passes come to about 0.37 m (the
-# paper's vehicle: 0.19-0.33 m). Units: metres; world frame z up.
+# obstacles, 4 laps. Layout chosen here: every lap crosses between obstacles twice (8 crossings
+# in 4 laps, as the paper counts), both crossings next to waypoint 2 (the second listed):
+# - leg 1 -> 2 passes between poles 0.75 m apart (centre to centre), the inner one on the
+#   bisector of the corner at waypoint 2, 0.45 m from both legs and 0.90 m from the waypoint,
+#   the outer one 0.30 m beyond the leg; flown through the middle, these are the closest passes,
+#   about 0.37 m (the paper's vehicle: 0.19-0.33 m);
+# - leg 2 -> 3 passes between that inner pole and a third 1.45 m from it, 0.3 m from the wall,
+#   so that going around the outside of it is no way out.
+# Units: metres; world frame z up.
 name: paper
 laps: 4
 switch_radius_m: 0.25        # the paper's goal-switching distance
@@ -23,7 +26,7 @@ waypoints_m:                 # the vehicle starts hovering at the first one
 obstacles:                   # vertical poles
   - {x_m: 0.825, y_m: -1.500, radius_m: 0.1}
   - {x_m: 0.825, y_m: -0.750, radius_m: 0.1}
-  - {x_m: 1.476, y_m: -0.378, radius_m: 0.1}
+  - {x_m: 2.200, y_m: -0.300, radius_m: 0.1}
 cost:                        # DESIGN.md "The paper, in numbers"
   w_xy: 1.0
   w_z: 10.0

@@ -1,5 +1,6 @@
 #include "apps/config_io.h"
 
+#include <cmath>
 #include <filesystem>
 #include <fstream>
 #include <string>
@@ -41,6 +42,27 @@ TEST_CASE("the paper task file loads with its layout and weights") {
   CHECK(t.cost.w_z == doctest::Approx(10.0f));
   CHECK(t.cost.w_obstacle == doctest::Approx(100.0f));
   CHECK(t.cost.control_cost_scale == 0.0f);
+  // The layout its comment states: leg 0 -> 1 crosses the segment between poles 0 and 1 (0.75 m
+  // apart), leg 1 -> 2 the segment between poles 1 and 2 (proper crossings, by orientation signs);
+  // no pole within 0.7 m of a waypoint; pole 2 within 0.3 m of the wall at x = 2.5.
+  auto orient = [](const float* a, const float* b, const float* c) {
+    return (b[0] - a[0]) * (c[1] - a[1]) - (b[1] - a[1]) * (c[0] - a[0]);
+  };
+  float pole[3][2];
+  for (int i = 0; i < 3; ++i) {
+    pole[i][0] = t.arena.obs_x_m[i];
+    pole[i][1] = t.arena.obs_y_m[i];
+  }
+  auto crosses = [&](const float* a, const float* b, const float* c, const float* d) {
+    return orient(a, b, c) * orient(a, b, d) < 0 && orient(c, d, a) * orient(c, d, b) < 0;
+  };
+  CHECK(crosses(t.waypoints_m[0], t.waypoints_m[1], pole[0], pole[1]));
+  CHECK(crosses(t.waypoints_m[1], t.waypoints_m[2], pole[1], pole[2]));
+  CHECK(std::hypot(pole[1][0] - pole[0][0], pole[1][1] - pole[0][1]) == doctest::Approx(0.75));
+  for (int i = 0; i < 3; ++i)
+    for (int w = 0; w < 3; ++w)
+      CHECK(std::hypot(pole[i][0] - t.waypoints_m[w][0], pole[i][1] - t.waypoints_m[w][1]) >= 0.7);
+  CHECK(t.arena.x_max_m - pole[2][0] <= 0.3f + 1e-6f);
 }
 
 TEST_CASE("a small task file loads; unspecified values keep their defaults") {
