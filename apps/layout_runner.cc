@@ -115,9 +115,13 @@ std::vector<LayoutRun> run_layouts(const ExperimentOptions& opt, const LayoutFac
   const OptimizerConfig& oc0 = opt.optimizer;
   std::ostringstream label;
   label << opt.model_name << ", K " << oc0.rollouts << ", T " << oc0.horizon << ", "
-        << to_string(oc0.weighting) << ", terminal " << oc0.terminal_weight << "/m, stall "
-        << oc0.stall_time_s << " s (noise x" << oc0.stall_noise_scale << ", terminal x"
-        << oc0.stall_terminal_scale << ")";
+        << to_string(oc0.weighting) << ", terminal " << oc0.terminal_weight << "/m, stall ";
+  if (oc0.stall_time_s > 0.f) {
+    label << oc0.stall_time_s << " s (noise x" << oc0.stall_noise_scale << ", terminal x"
+          << oc0.stall_terminal_scale << ")";
+  } else {
+    label << "off";
+  }
   out << "pi2rh experiment: " << opt.layouts << " random layouts (seed " << opt.layout_seed
       << ") from " << opt.task_name << ", " << label.str() << ", " << oc0.iterations
       << " iterations/step, lambda " << oc0.lambda << ", trapped after "
