@@ -20,9 +20,9 @@ terminal_weight: 30
 terminal_grid_m: 0.05
 terminal_clearance_m: 0.05
 # Addition 2: after 2 s without 0.1 m of progress towards the waypoint, the terminal cost x 30
-# (900 per metre) until progress resumes. With it 50 of 50 complete, as with x 10, and the
-# paper task's 0.70 m gates, which trap x 10; 300 per metre all the time also completes 50 of 50
-# but flies 11 % slower than the paper's settings.
+# (900 per metre) until progress resumes. With it 50 of 50 complete, no crash, as with x 10; on
+# the paper task x 30 completes 5 of 5 (31.3 s), x 10 4 of 5 (one trapped). 300 per metre all
+# the time also completes the 50 but flies 11 % slower than the paper's settings where both do.
 stall_time_s: 2.0
 stall_progress_m: 0.1
 stall_noise_scale: 1.0
