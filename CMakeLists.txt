@@ -13,6 +13,7 @@ option(PI2RH_NATIVE "Tune the CPU rollouts for this machine (-march=native)" ON)
 option(PI2RH_SANITIZE "Build with AddressSanitizer + UndefinedBehaviorSanitizer" OFF)
 option(PI2RH_TSAN "Build with ThreadSanitizer (clang; tools/run_tests.sh builds only the rt tests so)" OFF)
 option(PI2RH_TESTS "Build the tests" ON)
+option(PI2RH_FUZZ "Build the libFuzzer targets (clang; tools/run_tests.sh runs them from build-fuzz)" OFF)
 
 include(cmake/pi2rh.cmake)
 

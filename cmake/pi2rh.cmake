@@ -2,6 +2,17 @@
 if(PI2RH_SANITIZE AND PI2RH_TSAN)
   message(FATAL_ERROR "PI2RH_SANITIZE (ASan) and PI2RH_TSAN cannot be combined; use two build dirs")
 endif()
+# libFuzzer build (tests/fuzz/): every target gets coverage instrumentation plus ASan and UBSan;
+# the fuzz executables add libFuzzer's main with -fsanitize=fuzzer.
+if(PI2RH_FUZZ)
+  if(NOT CMAKE_CXX_COMPILER_ID STREQUAL "Clang")
+    message(FATAL_ERROR "PI2RH_FUZZ needs clang (libFuzzer): -DCMAKE_CXX_COMPILER=clang++-16")
+  endif()
+  add_compile_options($<$<COMPILE_LANGUAGE:CXX>:-fsanitize=fuzzer-no-link,address,undefined>
+                      $<$<COMPILE_LANGUAGE:CXX>:-fno-omit-frame-pointer>
+                      $<$<COMPILE_LANGUAGE:CXX>:-fno-sanitize-recover=all>)
+  add_link_options(-fsanitize=address,undefined)
+endif()
 function(pi2rh_warnings target)
   get_target_property(type ${target} TYPE)
   if(type STREQUAL "INTERFACE_LIBRARY")

@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # README command 2: install what is missing, build, and run every test — in a release build and
 # again under AddressSanitizer + UndefinedBehaviorSanitizer — then the rt/ concurrency tests under
-# ThreadSanitizer. GPU-labelled tests are skipped here (this machine has no GPU;
+# ThreadSanitizer, then a 45 s libFuzzer run of the Vicon parser. GPU-labelled tests are skipped here (this machine has no GPU;
 # tools/device_tests.sh runs them on the GPU machine).
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -22,3 +22,20 @@ cmake -S . -B build-tsan -G Ninja -DCMAKE_BUILD_TYPE=RelWithDebInfo -DCMAKE_CXX_
 cmake --build build-tsan --target rt_test -j"$jobs"
 TSAN_OPTIONS=halt_on_error=1:external_symbolizer_path=/usr/bin/addr2line \
   ctest --test-dir build-tsan --output-on-failure -R '^rt_test$'
+# libFuzzer (realtime.md §7: fuzz the mocap parser in CI, briefly): the Vicon datagram parser and
+# frame sequencer under ASan + UBSan with their invariants (tests/fuzz/vicon_fuzz.cc), built by
+# clang-16 in its own build dir, 45 s from a generated seed corpus. A crash, a sanitizer report or
+# a broken invariant fails the run; the log's tail and the crashing input are kept in build-fuzz/.
+cmake -S . -B build-fuzz -G Ninja -DCMAKE_BUILD_TYPE=RelWithDebInfo -DCMAKE_CXX_COMPILER=clang++-16 \
+  -DCMAKE_CUDA_COMPILER= -DPI2RH_FUZZ=ON >/dev/null
+cmake --build build-fuzz --target vicon_fuzz -j"$jobs"
+rm -rf build-fuzz/vicon_corpus
+python3 tests/fuzz/vicon_seeds.py build-fuzz/vicon_corpus
+if ! build-fuzz/tests/fuzz/vicon_fuzz -max_total_time=45 -max_len=4096 -timeout=10 \
+    -print_final_stats=1 -artifact_prefix=build-fuzz/ build-fuzz/vicon_corpus \
+    2>build-fuzz/vicon_fuzz.log; then
+  tail -n 60 build-fuzz/vicon_fuzz.log
+  echo "vicon_fuzz failed (log: build-fuzz/vicon_fuzz.log)" >&2
+  exit 1
+fi
+grep -E '^(Done|stat::)' build-fuzz/vicon_fuzz.log
