@@ -42,12 +42,12 @@ struct FrameSequencerConfig {
 };
 
 struct FrameSequencerCounters {
-  std::uint64_t duplicate = 0;     // d == 0, dropped
-  std::uint64_t out_of_order = 0;  // d < 0, dropped (restart candidates included)
-  std::uint64_t gap_frames = 0;    // frame numbers skipped between consecutive accepted frames
-  std::uint64_t wraps = 0;         // accepted steps through 2^32
-  std::uint64_t restarts = 0;      // jumps accepted as a counter restart
-  std::uint64_t occluded = 0;      // frames handed out with the body missing
+  std::uint64_t duplicate = 0;      // d == 0, dropped
+  std::uint64_t out_of_order = 0;   // d < 0, dropped (restart candidates included)
+  std::uint64_t gap_frames = 0;     // frame numbers skipped between consecutive accepted frames
+  std::uint64_t wraps = 0;          // accepted steps through 2^32
+  std::uint64_t restarts = 0;       // jumps accepted as a counter restart
+  std::uint64_t occluded = 0;       // frames handed out with the body missing
   std::uint64_t continuations = 0;  // occluded frames completed by a later datagram
 };
 

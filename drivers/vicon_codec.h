@@ -29,11 +29,11 @@
 
 namespace pi2rh::vicon {
 
-inline constexpr std::size_t kHeaderBytes = 5;             // FrameNumber + ItemsInBlock (§1.2)
-inline constexpr std::size_t kItemHeaderBytes = 3;         // ItemID + ItemDataSize (§1.2)
-inline constexpr std::size_t kObjectPayloadBytes = 72;     // 24 + 6 x 8 (§1.2)
-inline constexpr std::size_t kNameBytes = 24;              // ItemName (§1.2)
-inline constexpr std::size_t kMaxDatagramBytes = 1024;     // largest Data Block Size (§1.3)
+inline constexpr std::size_t kHeaderBytes = 5;          // FrameNumber + ItemsInBlock (§1.2)
+inline constexpr std::size_t kItemHeaderBytes = 3;      // ItemID + ItemDataSize (§1.2)
+inline constexpr std::size_t kObjectPayloadBytes = 72;  // 24 + 6 x 8 (§1.2)
+inline constexpr std::size_t kNameBytes = 24;           // ItemName (§1.2)
+inline constexpr std::size_t kMaxDatagramBytes = 1024;  // largest Data Block Size (§1.3)
 // floor((1024 - 5) / 75) = 13 objects fit the largest block (§1.3); an object item is >= 75 bytes.
 inline constexpr int kMaxObjects =
     static_cast<int>((kMaxDatagramBytes - kHeaderBytes) / (kItemHeaderBytes + kObjectPayloadBytes));
@@ -49,7 +49,7 @@ enum class ParseStatus : std::uint8_t {
   kOk = 0,     // well formed; objects[] holds every object item
   kTruncated,  // shorter than its header or its items say
   kOversized,  // longer than kMaxDatagramBytes
-  kGarbage,    // an object item with a non-finite or implausible value, or an empty or repeated name
+  kGarbage,    // an object item with a non-finite/implausible value or an empty/repeated name
 };
 std::string_view to_string(ParseStatus s) noexcept;
 
@@ -79,7 +79,7 @@ static_assert(std::is_trivially_copyable_v<ViconDatagram>);
 // be dropped whole (a corrupt item makes its frame number untrustworthy too).
 ParseStatus parse_datagram(std::span<const std::uint8_t> bytes, ViconDatagram& out) noexcept;
 
-// One object to encode: position in metres, attitude in pi2rh's convention (roll, pitch, yaw Z-Y-X).
+// One object to encode: position in metres, attitude roll, pitch, yaw (Z-Y-X) as in pi2rh.
 struct ViconObjectPose {
   std::string_view name;  // 1..24 bytes, no NUL
   double position_m[3] = {};

@@ -96,8 +96,11 @@ void ViconReceiver::open(const ViconReceiverConfig& config) {
     const int err = errno;
     ::close(fd);
     const std::string where = endpoint(config.bind_address, config.port);
-    if (err == EADDRINUSE) fail("UDP port " + std::to_string(config.port) + " is in use (bind " +
-                                    where + "); is another receiver running?", 0);
+    if (err == EADDRINUSE) {
+      fail("UDP port " + std::to_string(config.port) + " is in use (bind " + where +
+               "); is another receiver running?",
+           0);
+    }
     if (err == EADDRNOTAVAIL) fail("bind " + where + ": no local interface has that address", 0);
     fail("bind " + where, err);
   }
@@ -216,7 +219,7 @@ Status ViconReceiver::wait_readable(TimeNs deadline_ns) noexcept {
 Status ViconReceiver::receive(MocapFrame& frame, TimeNs timeout_ns) noexcept {
   if (fd_ < 0) return Status::kIoError;
   const TimeNs deadline_ns = clock_ns(CLOCK_MONOTONIC) + std::max<TimeNs>(timeout_ns, 0);
-  for (;;) {
+  for (int reads = 1;; ++reads) {
     const ReadResult r = read_one();
     if (r == ReadResult::kError) return Status::kIoError;
     if (r == ReadResult::kEmpty) {
@@ -241,8 +244,10 @@ Status ViconReceiver::receive(MocapFrame& frame, TimeNs timeout_ns) noexcept {
         return Status::kOk;
       }
     }
-    // A dropped datagram: keep reading, but never past the deadline (a flood cannot hold us).
-    if (clock_ns(CLOCK_MONOTONIC) >= deadline_ns) return Status::kTimeout;
+    // A dropped datagram: keep reading, past the deadline only for the first few.
+    if (reads >= kMinReadsPerCall && clock_ns(CLOCK_MONOTONIC) >= deadline_ns) {
+      return Status::kTimeout;
+    }
   }
 }
 

@@ -19,10 +19,11 @@
 // Frames are handed out one per datagram in arrival order, never coalesced: the caller's thread
 // must drain the socket faster than the stream rate (§2.2: queueing is where latency grows).
 //
-// Real-time: receive() is noexcept, allocates nothing, and returns within timeout_ns plus one
-// datagram's processing even under a flood. open() and wait_for_object() are set-up calls: they
-// allocate and open() throws std::runtime_error with a message naming the address and port.
-// Not thread-safe: one owner thread.
+// Real-time: receive() is noexcept and allocates nothing. It returns by timeout_ns, except that
+// it always works through up to kMinReadsPerCall queued datagrams (so a zero timeout still gets
+// past a few bad ones); a flood cannot hold it longer. open() and wait_for_object() are set-up
+// calls: they allocate, and open() throws std::runtime_error with a message naming the address
+// and port. Not thread-safe: one owner thread.
 #pragma once
 
 #include <cstdint>
@@ -64,6 +65,8 @@ struct ViconObjectCheck {
 
 class ViconReceiver final : public MocapSource {
  public:
+  static constexpr int kMinReadsPerCall = 16;
+
   ViconReceiver() = default;
   ~ViconReceiver() override;
   ViconReceiver(const ViconReceiver&) = delete;

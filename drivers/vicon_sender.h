@@ -20,9 +20,9 @@ namespace pi2rh {
 
 struct ViconSenderConfig {
   std::string destination_address = "127.0.0.1";  // IPv4 literal
-  std::uint16_t destination_port = 51001;          // Vicon's default (mocap-udp.md §1.1)
-  std::string source_address = "0.0.0.0";          // local IPv4 address to send from
-  std::uint16_t source_port = 0;                   // 0: an ephemeral port (see bound_port())
+  std::uint16_t destination_port = 51001;         // Vicon's default (mocap-udp.md §1.1)
+  std::string source_address = "0.0.0.0";         // local IPv4 address to send from
+  std::uint16_t source_port = 0;                  // 0: an ephemeral port (see bound_port())
   std::size_t block_bytes = 1024;  // Data Block Size: 256, 512 or 1024 (§1.1, §1.3)
 
   std::string validate() const;  // empty when valid

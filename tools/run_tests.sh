@@ -1,8 +1,8 @@
 #!/usr/bin/env bash
 # README command 2: install what is missing, build, and run every test — in a release build and
 # again under AddressSanitizer + UndefinedBehaviorSanitizer — then the rt/ concurrency tests under
-# ThreadSanitizer, then a 45 s libFuzzer run of the Vicon parser. GPU-labelled tests are skipped here (this machine has no GPU;
-# tools/device_tests.sh runs them on the GPU machine).
+# ThreadSanitizer, then a 45 s libFuzzer run of the Vicon parser. GPU-labelled tests are skipped
+# here (this machine has no GPU; tools/device_tests.sh runs them on the GPU machine).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 bash tools/deps.sh

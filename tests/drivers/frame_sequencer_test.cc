@@ -49,16 +49,21 @@ TEST_CASE("consecutive frames: all new, nothing counted") {
 
 TEST_CASE("gaps count the skipped frame numbers") {
   FrameSequencer s;
-  run(s, {{10}, {13}, {14}, {20}}, {{V::kFirst, true}, {V::kNew, true}, {V::kNew, true},
-                                    {V::kNew, true}});
+  run(s, {{10}, {13}, {14}, {20}},
+      {{V::kFirst, true}, {V::kNew, true}, {V::kNew, true}, {V::kNew, true}});
   CHECK(s.counters().gap_frames == 2 + 0 + 5);  // 11, 12; 15..19
 }
 
 TEST_CASE("duplicates and out-of-order frames are dropped and do not move the last frame") {
   FrameSequencer s;
   run(s, {{10}, {10}, {9}, {8}, {11}, {10}, {12}},
-      {{V::kFirst, true}, {V::kDuplicate, false}, {V::kOutOfOrder, false},
-       {V::kOutOfOrder, false}, {V::kNew, true}, {V::kOutOfOrder, false}, {V::kNew, true}});
+      {{V::kFirst, true},
+       {V::kDuplicate, false},
+       {V::kOutOfOrder, false},
+       {V::kOutOfOrder, false},
+       {V::kNew, true},
+       {V::kOutOfOrder, false},
+       {V::kNew, true}});
   const FrameSequencerCounters& c = s.counters();
   CHECK(c.duplicate == 1);
   CHECK(c.out_of_order == 3);
@@ -96,7 +101,10 @@ TEST_CASE("crossing 2^31 is an ordinary step (a signed frame number would turn n
 TEST_CASE("a body missing from an accepted frame is handed out occluded and counted") {
   FrameSequencer s;
   run(s, {{1, true}, {2, false}, {3, false}, {4, true}, {4, false}},
-      {{V::kFirst, true}, {V::kNew, true, true}, {V::kNew, true, true}, {V::kNew, true},
+      {{V::kFirst, true},
+       {V::kNew, true, true},
+       {V::kNew, true, true},
+       {V::kNew, true},
        {V::kDuplicate, false}});
   CHECK(s.counters().occluded == 2);
   CHECK(s.counters().duplicate == 1);
@@ -105,8 +113,11 @@ TEST_CASE("a body missing from an accepted frame is handed out occluded and coun
 TEST_CASE("a frame split across datagrams: the later datagram completes an occluded frame") {
   FrameSequencer s;
   run(s, {{5, false}, {5, true}, {5, true}, {5, false}, {6, true}},
-      {{V::kFirst, true, true}, {V::kContinuation, true}, {V::kDuplicate, false},
-       {V::kDuplicate, false}, {V::kNew, true}});
+      {{V::kFirst, true, true},
+       {V::kContinuation, true},
+       {V::kDuplicate, false},
+       {V::kDuplicate, false},
+       {V::kNew, true}});
   CHECK(s.counters().occluded == 1);
   CHECK(s.counters().continuations == 1);
   CHECK(s.counters().duplicate == 2);
@@ -118,8 +129,12 @@ TEST_CASE("a frame split across datagrams: the later datagram completes an occlu
 TEST_CASE("a far backward jump confirmed by the next frame is a restart; one frame is lost") {
   FrameSequencer s;  // window 100
   run(s, {{5000}, {5001}, {0}, {1}, {2}, {4}},
-      {{V::kFirst, true}, {V::kNew, true}, {V::kOutOfOrder, false}, {V::kRestart, true},
-       {V::kNew, true}, {V::kNew, true}});
+      {{V::kFirst, true},
+       {V::kNew, true},
+       {V::kOutOfOrder, false},
+       {V::kRestart, true},
+       {V::kNew, true},
+       {V::kNew, true}});
   const FrameSequencerCounters& c = s.counters();
   CHECK(c.restarts == 1);
   CHECK(c.out_of_order == 1);  // the candidate 0
@@ -130,7 +145,10 @@ TEST_CASE("a far backward jump confirmed by the next frame is a restart; one fra
 TEST_CASE("a lone stale straggler far behind is never handed out") {
   FrameSequencer s;
   run(s, {{5000}, {4800}, {5001}, {4801}, {5002}},
-      {{V::kFirst, true}, {V::kOutOfOrder, false}, {V::kNew, true}, {V::kOutOfOrder, false},
+      {{V::kFirst, true},
+       {V::kOutOfOrder, false},
+       {V::kNew, true},
+       {V::kOutOfOrder, false},
        {V::kNew, true}});
   CHECK(s.counters().restarts == 0);  // 4801 follows 4800, but 5001 came between: no restart
   CHECK(s.counters().out_of_order == 2);
@@ -138,8 +156,11 @@ TEST_CASE("a lone stale straggler far behind is never handed out") {
   // A candidate is confirmed only by a frame 1..window after it, not by one older or far ahead.
   FrameSequencer t;
   run(t, {{5000}, {100}, {99}, {300}, {301}},
-      {{V::kFirst, true}, {V::kOutOfOrder, false}, {V::kOutOfOrder, false},
-       {V::kOutOfOrder, false}, {V::kRestart, true}});
+      {{V::kFirst, true},
+       {V::kOutOfOrder, false},
+       {V::kOutOfOrder, false},
+       {V::kOutOfOrder, false},
+       {V::kRestart, true}});
   CHECK(t.counters().restarts == 1);
   CHECK(t.last_frame() == 301);
 }
@@ -153,8 +174,11 @@ TEST_CASE("within the reorder window a backward step is out of order, past it a 
   // 100 -> 90 is exactly the window: reordering. 89 is past it: a candidate. 91 follows the
   // candidate, but it lies within the window of 100, so it is out of order before anything else.
   run(s, {{100}, {90}, {89}, {91}, {101}},
-      {{V::kFirst, true}, {V::kOutOfOrder, false}, {V::kOutOfOrder, false},
-       {V::kOutOfOrder, false}, {V::kNew, true}});
+      {{V::kFirst, true},
+       {V::kOutOfOrder, false},
+       {V::kOutOfOrder, false},
+       {V::kOutOfOrder, false},
+       {V::kNew, true}});
   CHECK(s.counters().restarts == 0);
 }
 

@@ -149,7 +149,7 @@ TEST_CASE("several objects are picked by name; each name is read at its own item
 
 TEST_CASE("thirteen objects fill a 1024-byte block") {
   Bytes b = datagram(1024, 1, 13);
-  const char* names[13] = {"o0", "o1", "o2", "o3", "o4", "o5", "o6",
+  const char* names[13] = {"o0", "o1", "o2", "o3",  "o4",  "o5", "o6",
                            "o7", "o8", "o9", "o10", "o11", "o12"};
   for (int k = 0; k < 13; ++k) put_object(b, k, {names[k], {100.0 * k, 0, 0}, {0, 0, 0}});
   ViconDatagram d;
@@ -335,9 +335,9 @@ TEST_CASE("rotation: single axes and a product worked by hand") {
 TEST_CASE("rotation: Vicon XYZ -> Z-Y-X gives the same matrix as Eigen, gimbal edges included") {
   const double h = kPi / 2;
   // Pitch (RotY) near and at +-90 degrees, where roll and yaw couple.
-  const double pitches[] = {0.0,       0.3,       -1.2,      h - 1e-3,  -(h - 1e-3), h - 1e-6,
-                            h - 1e-9,  h,         -h,        h + 1e-9,  -(h - 1e-9), 2.0,
-                            -2.9,      kPi,       -kPi,      h + 0.5};
+  const double pitches[] = {0.0,      0.3, -1.2, h - 1e-3, -(h - 1e-3), h - 1e-6,
+                            h - 1e-9, h,   -h,   h + 1e-9, -(h - 1e-9), 2.0,
+                            -2.9,     kPi, -kPi, h + 0.5};
   const double others[] = {0.0, 0.4, -0.9, 1.7, -2.6, 3.1, kPi, -kPi};
   int n = 0;
   for (double ry : pitches) {
@@ -408,8 +408,8 @@ TEST_CASE("encoder: the bytes land at the documented offsets, zero padded to the
   CHECK(out[2] == 0x00);
   CHECK(out[3] == 0x80);
   CHECK(out[4] == 2);
-  CHECK(out[5 + 75] == 0);     // ItemID of item 1
-  CHECK(out[6 + 75] == 72);    // ItemDataSize, LE
+  CHECK(out[5 + 75] == 0);   // ItemID of item 1
+  CHECK(out[6 + 75] == 72);  // ItemDataSize, LE
   CHECK(out[7 + 75] == 0);
   CHECK(std::memcmp(&out[8 + 75], "cf1\0\0", 5) == 0);
   double v = 0;

@@ -6,11 +6,13 @@
 #include <time.h>
 
 #include <bit>
+#include <chrono>
 #include <cstring>
 #include <limits>
 #include <random>
 #include <stdexcept>
 #include <string>
+#include <thread>
 #include <vector>
 
 #include <doctest/doctest.h>
@@ -24,7 +26,7 @@ namespace {
 static_assert(std::endian::native == std::endian::little, "the byte builders assume LE");
 
 using Bytes = std::vector<std::uint8_t>;
-constexpr TimeNs kWait = 2 * kNsPerS;          // long enough never to matter on loopback
+constexpr TimeNs kWait = 2 * kNsPerS;           // long enough never to matter on loopback
 constexpr TimeNs kNothingMore = 50 * kNsPerMs;  // "nothing else is queued" probes
 
 TimeNs now_ns() {
@@ -183,7 +185,7 @@ TEST_CASE("malformed and foreign datagrams are counted and dropped; good frames 
   for (auto& byte : noise) byte = static_cast<std::uint8_t>(gen());
   noise[4] = 200;  // 200 items need >= 600 bytes: truncated whatever the other bytes are
   REQUIRE(rig.tracker.send_raw(noise) == Status::kOk);
-  REQUIRE(rig.foreign.send_raw(raw_datagram(53, {kCf1})) == Status::kOk);  // wrong port
+  REQUIRE(rig.foreign.send_raw(raw_datagram(53, {kCf1})) == Status::kOk);    // wrong port
   REQUIRE(other_address.send_raw(raw_datagram(54, {kCf1})) == Status::kOk);  // wrong address
   // A non-object item (ItemID 1) next to the tracked object: skipped, the frame still good.
   Bytes with_other = raw_datagram(3, {kWand, kCf1});
@@ -234,7 +236,7 @@ TEST_CASE("a wrap through 2^32 and a restart over the socket") {
   Rig rig;
   rig.send(0xFFFFFFFEu, {kCf1});
   rig.send(0xFFFFFFFFu, {kCf1});
-  rig.send(0, {kCf1});           // wrap
+  rig.send(0, {kCf1});            // wrap
   rig.send(0xFFFFFFFFu, {kCf1});  // from before the wrap: out of order
   rig.send(1, {kCf1});
   rig.send(0x10000000u, {kCf1});  // 2^28 ahead, beyond max_gap 2^24: a restart
@@ -256,6 +258,15 @@ TEST_CASE("receive times out with nothing queued, and a zero timeout only looks"
   CHECK(rig.rx.receive(f, -5) == Status::kTimeout);
   ViconReceiver closed;
   CHECK(closed.receive(f, 0) == Status::kIoError);
+
+  // A zero timeout still works through a few bad datagrams to the good one behind them.
+  for (int i = 0; i < 5; ++i) REQUIRE(rig.tracker.send_raw(Bytes{1, 2, 3}) == Status::kOk);
+  rig.send(1, {kCf1});
+  // Loopback queues a datagram within sendto() in practice; the pause only makes that certain.
+  std::this_thread::sleep_for(std::chrono::milliseconds(100));
+  REQUIRE(rig.rx.receive(f, 0) == Status::kOk);
+  CHECK(f.frame_number == 1);
+  CHECK(rig.rx.stats().truncated == 5);
 }
 
 TEST_CASE("receive and send allocate nothing") {

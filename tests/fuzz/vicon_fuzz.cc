@@ -86,7 +86,8 @@ void check_round_trip(const ViconDatagram& d) {
     check(a.name_view() == b.name_view());
     for (int j = 0; j < 3; ++j) {
       // m -> mm -> m: two roundings, relative error a few ulp.
-      check(std::abs(a.position_m[j] - b.position_m[j]) <= 1e-15 * (1.0 + std::abs(a.position_m[j])));
+      check(std::abs(a.position_m[j] - b.position_m[j]) <=
+            1e-15 * (1.0 + std::abs(a.position_m[j])));
     }
     double ra[3][3], rb[3][3];
     zyx_matrix(a.attitude_rad, ra);
@@ -154,8 +155,14 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
         check(had_last && dist == 0 && present);
         ++tally.continuations;
         break;
-      case V::kDuplicate: check(had_last && dist == 0); ++tally.duplicate; break;
-      case V::kOutOfOrder: check(had_last && dist < 0); ++tally.out_of_order; break;
+      case V::kDuplicate:
+        check(had_last && dist == 0);
+        ++tally.duplicate;
+        break;
+      case V::kOutOfOrder:
+        check(had_last && dist < 0);
+        ++tally.out_of_order;
+        break;
     }
     if (step.deliver && step.verdict != V::kContinuation) {
       check(seq.last_frame() == d.frame_number);
