@@ -287,8 +287,8 @@ ViconObjectCheck ViconReceiver::wait_for_object(TimeNs timeout_ns) {
     std::snprintf(waited, sizeof(waited), "%.1f", ns_to_s(std::max<TimeNs>(timeout_ns, 0)));
     check.message = "no well-formed datagram from " + config_.source_address + " on UDP port " +
                     std::to_string(bound_port_) + " within " + waited + " s (" +
-                    std::to_string(s.datagrams) + " read, " + std::to_string(s.foreign_source) +
-                    " from other senders)";
+                    std::to_string(s.datagrams) + " read since open, " +
+                    std::to_string(s.foreign_source) + " from other senders)";
     return check;
   }
   check.message = "object '" + config_.object_name + "' not in the stream; seen: ";

@@ -371,7 +371,7 @@ TEST_CASE("wait_for_object with no datagram from the source says so") {
   CHECK(c.datagrams == 0);
   const std::string expect = "no well-formed datagram from 127.0.0.1 on UDP port " +
                              std::to_string(rig.rx.bound_port()) +
-                             " within 0.1 s (1 read, 1 from other senders)";
+                             " within 0.1 s (1 read since open, 1 from other senders)";
   CHECK(c.message == expect);
 }
 
