@@ -5,3 +5,5 @@ pi2rh_test(NAME drivers_vicon_codec_test SOURCES vicon_codec_test.cc frame_seque
   LIBS pi2rh_drivers Eigen3::Eigen)
 pi2rh_test(NAME drivers_vicon_receiver_test SOURCES vicon_receiver_test.cc
   LIBS pi2rh_drivers pi2rh_test_alloc_counter)
+# CRTP encoder: the note's frames, thrust map, signs, round trips.
+pi2rh_test(NAME drivers_crtp_test SOURCES crtp_test.cc LIBS pi2rh_drivers)
