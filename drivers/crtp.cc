@@ -137,7 +137,7 @@ double units_to_thrust(std::uint16_t units, const ThrustScale& scale) noexcept {
 }
 
 CrtpPacket pack_rpyt(const RpytFields& f) noexcept {
-  RpytWire w;
+  RpytWire w{};
   w.roll = f.roll;
   w.pitch = f.pitch;
   w.yaw = f.yaw;
@@ -146,7 +146,7 @@ CrtpPacket pack_rpyt(const RpytFields& f) noexcept {
 }
 
 CrtpPacket pack_manual(const ManualFields& f) noexcept {
-  ManualWire w;
+  ManualWire w{};
   w.type = kGenericTypeManual;
   w.roll = f.roll;
   w.pitch = f.pitch;
@@ -157,7 +157,7 @@ CrtpPacket pack_manual(const ManualFields& f) noexcept {
 }
 
 bool unpack_rpyt(const CrtpPacket& p, RpytFields& out) noexcept {
-  RpytWire w;
+  RpytWire w{};
   if (!is_port(p, Port::kSetpoint, 0) || !read_wire(p, w)) return false;
   out.roll = w.roll;
   out.pitch = w.pitch;
@@ -167,7 +167,7 @@ bool unpack_rpyt(const CrtpPacket& p, RpytFields& out) noexcept {
 }
 
 bool unpack_manual(const CrtpPacket& p, ManualFields& out) noexcept {
-  ManualWire w;
+  ManualWire w{};
   if (!is_port(p, Port::kSetpointGeneric, 0) || !read_wire(p, w)) return false;
   if (w.type != kGenericTypeManual) return false;
   out.roll = w.roll;
@@ -243,7 +243,7 @@ CrtpPacket stop_setpoint() noexcept {
 }
 
 CrtpPacket notify_setpoint_stop(std::uint32_t remain_valid_ms) noexcept {
-  NotifyStopWire w;
+  NotifyStopWire w{};
   w.type = kMetaNotifyStop;
   w.remain_valid_ms = remain_valid_ms;
   return make_packet(make_header(Port::kSetpointGeneric, 1), w);
@@ -276,7 +276,7 @@ CrtpPacket emergency_stop_watchdog(SupervisorPath path) noexcept {
 
 Status encode_ext_position(const double position_m[3], CrtpPacket& out) noexcept {
   if (!all_finite(position_m, 3)) return Status::kNonFinite;
-  ExtPositionWire w;
+  ExtPositionWire w{};
   w.x = static_cast<float>(position_m[0]);
   w.y = static_cast<float>(position_m[1]);
   w.z = static_cast<float>(position_m[2]);
@@ -289,7 +289,7 @@ Status encode_ext_pose(const double position_m[3], const double attitude_rad[3],
   if (!all_finite(position_m, 3) || !all_finite(attitude_rad, 3)) return Status::kNonFinite;
   double q[4];
   quaternion_from_euler(attitude_rad, q);
-  ExtPoseWire w;
+  ExtPoseWire w{};
   w.type = kLocExtPose;
   w.x = static_cast<float>(position_m[0]);
   w.y = static_cast<float>(position_m[1]);
@@ -313,7 +313,7 @@ Status encode_ext_pose_packed(std::uint8_t id, const double position_m[3],
   }
   double q[4];
   quaternion_from_euler(attitude_rad, q);
-  ExtPosePackedWire w;
+  ExtPosePackedWire w{};
   w.type = kLocExtPosePacked;
   w.item.id = id;
   w.item.x_mm = mm[0];
@@ -325,7 +325,7 @@ Status encode_ext_pose_packed(std::uint8_t id, const double position_m[3],
 }
 
 bool decode_ext_position(const CrtpPacket& p, double position_m[3]) noexcept {
-  ExtPositionWire w;
+  ExtPositionWire w{};
   if (!is_port(p, Port::kLocalization, 0) || !read_wire(p, w)) return false;
   position_m[0] = w.x;
   position_m[1] = w.y;
@@ -334,7 +334,7 @@ bool decode_ext_position(const CrtpPacket& p, double position_m[3]) noexcept {
 }
 
 bool decode_ext_pose(const CrtpPacket& p, double position_m[3], double quat_xyzw[4]) noexcept {
-  ExtPoseWire w;
+  ExtPoseWire w{};
   if (!is_port(p, Port::kLocalization, 1) || !read_wire(p, w) || w.type != kLocExtPose)
     return false;
   position_m[0] = w.x;

@@ -62,13 +62,13 @@ constexpr int header_link_bits(std::uint8_t h) { return (h >> 2) & 0x03; }
 constexpr bool is_null_header(std::uint8_t h) { return (h & 0xF3) == 0xF3; }
 
 // Payload sizes (each is static_assert'ed against its packed wire struct in crtp.cc).
-inline constexpr int kRpytPayload = 14;             // §5.1: f32 roll, pitch, yaw, u16 thrust
-inline constexpr int kManualPayload = 1 + 15;       // §5.2: type 11, f32 x3, u16, u8
-inline constexpr int kStopPayload = 1;              // §5.2: type 0
-inline constexpr int kNotifyStopPayload = 5;        // §5.3: 0x00, u32 remainValidMillisecs
-inline constexpr int kExtPositionPayload = 12;      // §6: f32 x, y, z
-inline constexpr int kExtPosePayload = 1 + 28;      // §6: type 8, f32 x, y, z, qx, qy, qz, qw
-inline constexpr int kExtPosePackedItem = 11;       // §6: u8 id, i16 x, y, z mm, u32 quat
+inline constexpr int kRpytPayload = 14;         // §5.1: f32 roll, pitch, yaw, u16 thrust
+inline constexpr int kManualPayload = 1 + 15;   // §5.2: type 11, f32 x3, u16, u8
+inline constexpr int kStopPayload = 1;          // §5.2: type 0
+inline constexpr int kNotifyStopPayload = 5;    // §5.3: 0x00, u32 remainValidMillisecs
+inline constexpr int kExtPositionPayload = 12;  // §6: f32 x, y, z
+inline constexpr int kExtPosePayload = 1 + 28;  // §6: type 8, f32 x, y, z, qx, qy, qz, qw
+inline constexpr int kExtPosePackedItem = 11;   // §6: u8 id, i16 x, y, z mm, u32 quat
 inline constexpr int kExtPosePackedPayload = 1 + kExtPosePackedItem;  // type 9, one item
 
 // Generic setpoint types (§5.2) and the other command bytes used here.
@@ -82,7 +82,7 @@ inline constexpr std::uint8_t kLocEmergencyStopWatchdog = 4;
 inline constexpr std::uint8_t kSupervisorArm = 1;  // §5.6, 9:1
 inline constexpr std::uint8_t kSupervisorEmergencyStop = 3;
 inline constexpr std::uint8_t kSupervisorEmergencyStopWatchdog = 4;
-inline constexpr std::uint8_t kPlatformArm = 1;   // §5.6, 13:0 (deprecated)
+inline constexpr std::uint8_t kPlatformArm = 1;     // §5.6, 13:0 (deprecated)
 inline constexpr std::uint8_t kParamSetByName = 0;  // §7, 2:3 misc
 inline constexpr std::uint8_t kParamTypeU8 = 0x08;  // §7 type byte
 
@@ -150,8 +150,8 @@ CrtpPacket null_packet() noexcept;  // FF: poll for downlink (§1.8, §2.2)
 // Arming and emergency stop (§5.6): port 9 on firmware >= 2026.04 (protocol 12), otherwise the
 // deprecated forms, 13:0 for arming and 6:1 for the e-stop and its watchdog.
 enum class SupervisorPath : std::uint8_t { kSupervisorPort, kLegacy };
-CrtpPacket arm_request(bool arm, SupervisorPath path) noexcept;   // 9D 01 xx / DC 01 xx
-CrtpPacket emergency_stop(SupervisorPath path) noexcept;          // 9D 03 / 6D 03, latching
+CrtpPacket arm_request(bool arm, SupervisorPath path) noexcept;    // 9D 01 xx / DC 01 xx
+CrtpPacket emergency_stop(SupervisorPath path) noexcept;           // 9D 03 / 6D 03, latching
 CrtpPacket emergency_stop_watchdog(SupervisorPath path) noexcept;  // 9D 04 / 6D 04, >= 1 Hz
 
 // External position / pose for the Kalman estimator (§6), world frame z up, metres.

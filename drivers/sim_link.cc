@@ -32,7 +32,7 @@ void bump(std::atomic<std::uint64_t>& c) noexcept {
 }
 
 TimeNs mono_ns() noexcept {
-  timespec ts;
+  timespec ts{};
   clock_gettime(CLOCK_MONOTONIC, &ts);
   return static_cast<TimeNs>(ts.tv_sec) * kNsPerS + ts.tv_nsec;
 }
@@ -191,15 +191,19 @@ SimLink::Wait SimLink::wait_ack(std::uint8_t seq, TimeNs deadline_mono_ns,
 
 void SimLink::record(bool acked, int failed_attempts, int attempts) noexcept {
   const std::size_t w = send_ring_.size();
-  if (send_fill_ == w) send_ok_ -= send_ring_[send_pos_];
-  else ++send_fill_;
+  if (send_fill_ == w)
+    send_ok_ -= send_ring_[send_pos_];
+  else
+    ++send_fill_;
   send_ring_[send_pos_] = acked ? 1 : 0;
   send_ok_ += send_ring_[send_pos_];
   send_pos_ = (send_pos_ + 1) % w;
   for (int i = 0; i < attempts; ++i) {
     const std::uint8_t failed = i < failed_attempts ? 1 : 0;
-    if (attempt_fill_ == w) attempt_fail_ -= attempt_ring_[attempt_pos_];
-    else ++attempt_fill_;
+    if (attempt_fill_ == w)
+      attempt_fail_ -= attempt_ring_[attempt_pos_];
+    else
+      ++attempt_fill_;
     attempt_ring_[attempt_pos_] = failed;
     attempt_fail_ += failed;
     attempt_pos_ = (attempt_pos_ + 1) % w;
@@ -347,8 +351,8 @@ Status SimVehicleLink::receive(VehicleRx& rx, TimeNs timeout_ns) noexcept {
   for (;;) {
     sockaddr_in from{};
     socklen_t from_len = sizeof from;
-    const ssize_t n = recvfrom(fd_, buf, sizeof buf, MSG_DONTWAIT,
-                               reinterpret_cast<sockaddr*>(&from), &from_len);
+    const ssize_t n =
+        recvfrom(fd_, buf, sizeof buf, MSG_DONTWAIT, reinterpret_cast<sockaddr*>(&from), &from_len);
     if (n < 0) {
       if (errno == EINTR) continue;
       if (errno != EAGAIN && errno != EWOULDBLOCK && errno != ECONNREFUSED) return Status::kIoError;
@@ -383,8 +387,8 @@ Status SimVehicleLink::receive(VehicleRx& rx, TimeNs timeout_ns) noexcept {
         std::memcpy(ack + 2, d.data, d.size);
         len += 1u + d.size;
       }
-      const ssize_t s = sendto(fd_, ack, len, 0, reinterpret_cast<const sockaddr*>(&from),
-                               from_len);
+      const ssize_t s =
+          sendto(fd_, ack, len, 0, reinterpret_cast<const sockaddr*>(&from), from_len);
       if (s < 0) {
         bump(counters_.send_errors);
       } else {

@@ -11,15 +11,16 @@
 //     Byte 0 is a CRTP null header (port 15, channel 3, §2.2) whose link bits repeat the
 //     acknowledged datagram's; the rest, when present, is one downlink packet, as in the nRF's ack
 //     payload (§1.5, §2.2). An empty ack is that one byte. cflib-style clients drop the whole ack
-//     as a null packet (§12.5); cflib's scan probe 0xFF comes back as 0xFF, like CrazySim's (§12.1).
+//     as a null packet (§12.5); cflib's scan probe 0xFF comes back as 0xFF, like CrazySim's
+//     (§12.1).
 //   Acks whose sequence number is not the current send's are stale and counted (2 bits: an ack
 //   more than three sends late would be mistaken; stale acks are drained before every send).
 //
 // Station side (SimLink, the Link of drivers/link.h): send() sends, waits up to ack_timeout_ns
 // for the ack, resends up to max_retries times (ARC, §1.3); an unreachable vehicle (ICMP port
 // unreachable) fails an attempt at once. It returns within (max_retries + 1) x ack_timeout_ns plus
-// the system calls. Stats: ack_rate = acked / sent over the last `window` sends; rssi_dbm, a stand-in
-// for the radio's RSSI, = -40 - 60 f dBm, f the fraction of failed attempts over the last
+// the system calls. Stats: ack_rate = acked / sent over the last `window` sends; rssi_dbm, a
+// stand-in for the radio's RSSI, = -40 - 60 f dBm, f the fraction of failed attempts over the last
 // `window` attempts (-40 dBm: no loss; -100 dBm: nothing gets through).
 //
 // Vehicle side (SimVehicleLink): binds a port, learns the station's address from every datagram
@@ -50,10 +51,10 @@ inline constexpr std::uint16_t kSimLinkDefaultPort = 19850;  // CrazySim/cflib: 
 struct SimLinkConfig {
   std::string vehicle_host = "127.0.0.1";  // IPv4, dotted quad
   std::uint16_t vehicle_port = kSimLinkDefaultPort;
-  std::uint16_t local_port = 0;                 // 0: any free port
+  std::uint16_t local_port = 0;           // 0: any free port
   TimeNs ack_timeout_ns = 10 * kNsPerMs;  // per attempt, <= 10 s; link-cpp's IN timeout (§1.5)
-  int max_retries = 3;                          // resends after the first try; ARC 3 (§1.3)
-  int window = 100;                             // sends / attempts in the ack-rate, RSSI windows
+  int max_retries = 3;                    // resends after the first try; ARC 3 (§1.3)
+  int window = 100;                       // sends / attempts in the ack-rate, RSSI windows
 
   // Empty when usable, else the first offending field.
   std::string validate() const;
@@ -108,10 +109,10 @@ class SimLink final : public Link {
 };
 
 struct SimVehicleLinkConfig {
-  std::string bind_host = "127.0.0.1";  // IPv4, dotted quad; "0.0.0.0" for any interface
+  std::string bind_host = "127.0.0.1";       // IPv4, dotted quad; "0.0.0.0" for any interface
   std::uint16_t port = kSimLinkDefaultPort;  // 0: any free port (see port())
-  double uplink_loss = 0.0;  // probability that a datagram is lost on the way up
-  double ack_loss = 0.0;     // probability that a delivered datagram's ack is lost
+  double uplink_loss = 0.0;                  // probability that a datagram is lost on the way up
+  double ack_loss = 0.0;                     // probability that a delivered datagram's ack is lost
   bool link_down = false;
   std::uint64_t seed = 1;
   int downlink_queue = 8;  // packets; the nRF's TX queue holds 8 (§2.1)
@@ -120,8 +121,8 @@ struct SimVehicleLinkConfig {
 };
 
 struct VehicleRx {
-  CrtpPacket packet;     // as sent, with the link bits (the sequence number) cleared
-  TimeNs arrival_ns = 0;  // monotonic clock at receipt
+  CrtpPacket packet;       // as sent, with the link bits (the sequence number) cleared
+  TimeNs arrival_ns = 0;   // monotonic clock at receipt
   bool duplicate = false;  // same sequence number and bytes as the previous delivered packet:
                            // a resend after a lost ack (or a client that repeats itself)
 };
@@ -136,9 +137,9 @@ struct SimVehicleCounters {
   std::uint64_t dropped_uplink = 0;     // lost by uplink_loss
   std::uint64_t dropped_acks = 0;       // acks lost by ack_loss
   std::uint64_t acks_sent = 0;
-  std::uint64_t downlink_sent = 0;      // downlink packets that left with an ack
-  std::uint64_t downlink_full = 0;      // queue_downlink() refusals
-  std::uint64_t send_errors = 0;        // ack sendto() failures
+  std::uint64_t downlink_sent = 0;  // downlink packets that left with an ack
+  std::uint64_t downlink_full = 0;  // queue_downlink() refusals
+  std::uint64_t send_errors = 0;    // ack sendto() failures
 };
 
 class SimVehicleLink {

@@ -11,9 +11,9 @@ namespace pi2rh {
 namespace {
 
 // Watchdogs and thresholds (crazyflie-protocol.md §5.5).
-constexpr TimeNs kWdtStabilizeNs = 500 * kNsPerMs;      // COMMANDER_WDT_TIMEOUT_STABILIZE
-constexpr TimeNs kWdtShutdownNs = 2000 * kNsPerMs;      // COMMANDER_WDT_TIMEOUT_SHUTDOWN
-constexpr TimeNs kEstopWatchdogNs = 1000 * kNsPerMs;    // DEFAULT_EMERGENCY_STOP_WATCHDOG_TIMEOUT
+constexpr TimeNs kWdtStabilizeNs = 500 * kNsPerMs;       // COMMANDER_WDT_TIMEOUT_STABILIZE
+constexpr TimeNs kWdtShutdownNs = 2000 * kNsPerMs;       // COMMANDER_WDT_TIMEOUT_SHUTDOWN
+constexpr TimeNs kEstopWatchdogNs = 1000 * kNsPerMs;     // DEFAULT_EMERGENCY_STOP_WATCHDOG_TIMEOUT
 constexpr TimeNs kFlyingHysteresisNs = 2000 * kNsPerMs;  // IS_FLYING_HYSTERESIS_THRESHOLD
 // RPYT thrust (§5.1).
 constexpr unsigned kMinThrust = 1000;   // MIN_THRUST
@@ -22,11 +22,11 @@ constexpr unsigned kMaxThrust = 60000;  // MAX_THRUST
 constexpr int kVersionManualSetpoint = 202509;
 constexpr int kVersionSupervisorPort = 202604;
 // Payload sizes as the firmware's structs have them.
-constexpr int kRpytBytes = 14;       // 3 x float + uint16 (§5.1)
-constexpr int kManualBytes = 16;     // type + 3 x float + uint16 + uint8 (§5.2)
-constexpr int kNotifyBytes = 5;      // type + uint32 (§5.3)
-constexpr int kExtPosBytes = 12;     // 3 x float (§6)
-constexpr int kExtPoseBytes = 29;    // type + 7 x float (§6)
+constexpr int kRpytBytes = 14;        // 3 x float + uint16 (§5.1)
+constexpr int kManualBytes = 16;      // type + 3 x float + uint16 + uint8 (§5.2)
+constexpr int kNotifyBytes = 5;       // type + uint32 (§5.3)
+constexpr int kExtPosBytes = 12;      // 3 x float (§6)
+constexpr int kExtPoseBytes = 29;     // type + 7 x float (§6)
 constexpr int kPackedItemBytes = 11;  // id + 3 x int16 + uint32 (§6)
 // Errno values the param service answers with (newlib, as on Linux).
 constexpr std::uint8_t kEnoent = 2;
@@ -214,8 +214,8 @@ Status CrazyflieFirmware::advance_to(TimeNs t_ns) noexcept {
       next_tick_ns_ += cfg_.supervisor_period_ns;
       if (state_ == FwSupervisorState::kLocked && next_tick_ns_ <= t_ns) {
         // Locked is final: skip the remaining ticks.
-        next_tick_ns_ += ((t_ns - next_tick_ns_) / cfg_.supervisor_period_ns + 1) *
-                         cfg_.supervisor_period_ns;
+        next_tick_ns_ +=
+            ((t_ns - next_tick_ns_) / cfg_.supervisor_period_ns + 1) * cfg_.supervisor_period_ns;
       }
     }
   }
@@ -360,9 +360,7 @@ FwPacketKind CrazyflieFirmware::on_localization(const CrtpPacket& p, int channel
   }
   if (channel != 1 || p.size < 1) return FwPacketKind::kUnsupported;
   switch (p.data[0]) {
-    case 3:
-      estop_requested_ = true;
-      return FwPacketKind::kEmergencyStop;
+    case 3: estop_requested_ = true; return FwPacketKind::kEmergencyStop;
     case 4:
       estop_wdt_on_ = true;
       estop_wdt_ns_ = t;
@@ -413,9 +411,7 @@ FwPacketKind CrazyflieFirmware::on_supervisor(const CrtpPacket& p, int channel,
     case 1:
       if (p.size < 2) return FwPacketKind::kMalformed;
       return arm(p.data[1] != 0, fw_header(9, 1), 0x81, rx);
-    case 3:
-      estop_requested_ = true;
-      return FwPacketKind::kEmergencyStop;
+    case 3: estop_requested_ = true; return FwPacketKind::kEmergencyStop;
     case 4:
       estop_wdt_on_ = true;
       estop_wdt_ns_ = now_ns_;

@@ -69,8 +69,8 @@ TEST_CASE("the note's example frames, byte for byte") {
   // §5.2: p 10, q 5, r 20 deg/s, thrust 30000: roll 10, pitch -5, yawrate +20, rate 1.
   CHECK(hex(pack_manual({10.0f, -5.0f, 20.0f, 30000, 1})) ==
         "7C 0B 00 00 20 41 00 00 A0 C0 00 00 A0 41 30 75 01");
-  CHECK(hex(stop_setpoint()) == "7C 00");                          // §5.2 type 0
-  CHECK(hex(notify_setpoint_stop()) == "7D 00 00 00 00 00");       // §5.3
+  CHECK(hex(stop_setpoint()) == "7C 00");                               // §5.2 type 0
+  CHECK(hex(notify_setpoint_stop()) == "7D 00 00 00 00 00");            // §5.3
   CHECK(hex(notify_setpoint_stop(0x01020304)) == "7D 00 04 03 02 01");  // u32 little-endian
   // §5.6.
   CHECK(hex(arm_request(true, SupervisorPath::kSupervisorPort)) == "9D 01 01");
@@ -186,8 +186,7 @@ TEST_CASE("encode_rate_setpoint: packets, and non-finite controls refused") {
       CrtpPacket untouched = stop_setpoint();
       CHECK(encode_rate_setpoint(u, RateSetpointFormat::kManual, s, untouched) ==
             Status::kNonFinite);
-      CHECK(encode_rate_setpoint(u, RateSetpointFormat::kRpyt, s, untouched) ==
-            Status::kNonFinite);
+      CHECK(encode_rate_setpoint(u, RateSetpointFormat::kRpyt, s, untouched) == Status::kNonFinite);
       CHECK(hex(untouched) == "7C 00");
     }
   }
@@ -199,9 +198,12 @@ TEST_CASE("rate setpoints: encode -> decode round trips within the wire's quanti
   // rounding of the decoded value (<= 0.48 x 2^-24 = 2.9e-8 N).
   const ThrustScale s;
   const double thrust_tol = 0.5 * kLsb + 0.48 * kF32;
-  const Control cases[] = {ctl(0, 0, 0, 0),          ctl(1.5, -2.5, 0.75, 0.29),
-                           ctl(-6.0, 6.0, -3.0, 0.1), ctl(1e-4, -1e-5, 3e-6, 0.3333),
-                           ctl(20.0, -20.0, 15.0, 0.47), ctl(-0.01, 0.02, -0.03, 0.0102),
+  const Control cases[] = {ctl(0, 0, 0, 0),
+                           ctl(1.5, -2.5, 0.75, 0.29),
+                           ctl(-6.0, 6.0, -3.0, 0.1),
+                           ctl(1e-4, -1e-5, 3e-6, 0.3333),
+                           ctl(20.0, -20.0, 15.0, 0.47),
+                           ctl(-0.01, 0.02, -0.03, 0.0102),
                            ctl(0.5, 0.5, 0.5, 0.005)};
   for (RateSetpointFormat fmt : {RateSetpointFormat::kManual, RateSetpointFormat::kRpyt}) {
     for (const Control& u : cases) {
@@ -225,7 +227,8 @@ TEST_CASE("rate setpoints: encode -> decode round trips within the wire's quanti
   // Clamped thrust decodes to the clamp: manual full scale 0.48 N, RPYT 60000 units = 0.43946 N.
   Control d;
   CrtpPacket p;
-  REQUIRE(encode_rate_setpoint(ctl(0, 0, 0, 2.0), RateSetpointFormat::kManual, s, p) == Status::kOk);
+  REQUIRE(encode_rate_setpoint(ctl(0, 0, 0, 2.0), RateSetpointFormat::kManual, s, p) ==
+          Status::kOk);
   REQUIRE(decode_rate_setpoint(p, RateSetpointFormat::kManual, s, d) == Status::kOk);
   CHECK(d[kThrust] == doctest::Approx(0.48).epsilon(kF32));
   REQUIRE(encode_rate_setpoint(ctl(0, 0, 0, 2.0), RateSetpointFormat::kRpyt, s, p) == Status::kOk);
@@ -336,7 +339,8 @@ TEST_CASE("quaternion compression round trip within its 9-bit quantization (§6.
   const double neg[4] = {0.0, 0.0, 0.0, -1.0};
   CHECK(compress_quaternion(neg) == 0xC0000000u);
   // Sign bits: (x, y, z, w) = (-0.5, 0.5, -0.5, 0.5): largest |.| ties, index 0 wins; q0 < 0 so
-  // all flip: y -> -0.5 (sign 1), z -> 0.5, w -> -0.5 (sign 1); mag = round(511 x 0.5/0.7071) = 361.
+  // all flip: y -> -0.5 (sign 1), z -> 0.5, w -> -0.5 (sign 1); mag = round(511 x 0.5/0.7071) =
+  // 361.
   const double mixed[4] = {-0.5, 0.5, -0.5, 0.5};
   const std::uint32_t m = 361;
   CHECK(compress_quaternion(mixed) == ((((0u << 10 | 512u | m) << 10) | m) << 10 | 512u | m));

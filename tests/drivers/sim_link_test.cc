@@ -86,8 +86,7 @@ SimVehicleLinkConfig vehicle_cfg() {
 }
 // Where a test needs every ack in time, the timeout is 2 s: only a vehicle thread stalled that
 // long could fail it.
-SimLinkConfig station_cfg(std::uint16_t port, TimeNs timeout_ns = 2 * kNsPerS,
-                          int retries = 3) {
+SimLinkConfig station_cfg(std::uint16_t port, TimeNs timeout_ns = 2 * kNsPerS, int retries = 3) {
   SimLinkConfig c;
   c.vehicle_port = port;
   c.ack_timeout_ns = timeout_ns;
@@ -155,7 +154,8 @@ TEST_CASE("configs are validated and open() names what is wrong") {
   CHECK_FALSE(second.is_open());
 }
 
-TEST_CASE("no loss: every send acked at the first try; the vehicle gets the packets byte for byte") {
+TEST_CASE(
+    "no loss: every send acked at the first try; the vehicle gets the packets byte for byte") {
   SimVehicleLink veh;
   veh.open(vehicle_cfg());
   SimLink link;
@@ -171,7 +171,7 @@ TEST_CASE("no loss: every send acked at the first try; the vehicle gets the pack
     REQUIRE(crtp::encode_rate_setpoint(u, crtp::RateSetpointFormat::kManual, scale, p) ==
             Status::kOk);
     if (i % 50 == 7) p = packet(0x6C, {});  // an empty payload
-    if (i % 50 == 8) {                       // a full one
+    if (i % 50 == 8) {                      // a full one
       p = packet(0x2F, {});
       for (int k = 0; k < kCrtpMaxPayload; ++k) p.data[p.size++] = static_cast<std::uint8_t>(k);
     }
@@ -243,7 +243,7 @@ TEST_CASE("downlink packets ride on acks, one per ack, and survive a lost ack") 
   vt.stop();
   CHECK(veh.counters().downlink_sent == 2);
   CHECK(veh.counters().polls == 5);  // 2 + 2 attempts of the lost one + 1
-  CHECK(vt.count() == 2);             // polls are not delivered
+  CHECK(vt.count() == 2);            // polls are not delivered
 
   SimVehicleLinkConfig small = vehicle_cfg();
   small.downlink_queue = 2;
@@ -368,8 +368,8 @@ TEST_CASE("link down: every send lost after its full retry budget; ack rate 0; r
     CHECK(r.acked);
   }
   st = link.stats();
-  CHECK(st.ack_rate == 0.5);     // 5 of the last 10 sends
-  CHECK(st.rssi_dbm == -70.0);   // 5 of the last 10 attempts failed
+  CHECK(st.ack_rate == 0.5);    // 5 of the last 10 sends
+  CHECK(st.rssi_dbm == -70.0);  // 5 of the last 10 attempts failed
   for (int i = 0; i < 5; ++i) {
     LinkResult r;
     REQUIRE(link.send(crtp::stop_setpoint(), r, 0) == Status::kOk);
@@ -502,8 +502,8 @@ TEST_CASE("the wire: sequence numbers in the link bits, kept on resends; stale a
   CHECK(link.counters().stale_acks == 1);
   // Sequence 1, 2 (twice: the resend keeps it), 3, 0, 1 in bits 3..2; the rest as given.
   REQUIRE(seen.size() == 6);
-  const std::vector<std::vector<std::uint8_t>> want = {
-      {0x34, 1, 2}, {0x78, 0}, {0x78, 0}, {0x6C, 9}, {0x60, 9}, {0x64, 9}};
+  const std::vector<std::vector<std::uint8_t>> want = {{0x34, 1, 2}, {0x78, 0}, {0x78, 0},
+                                                       {0x6C, 9},    {0x60, 9}, {0x64, 9}};
   for (std::size_t i = 0; i < want.size(); ++i) CHECK(seen[i] == want[i]);
 }
 

@@ -38,9 +38,9 @@ Control ctl(double p, double q, double r, double f) {
 // Negative rates, tiny and large rates, hover, full scale, past full scale, negative thrust, and
 // thrust below RPYT's MIN_THRUST (0.005 N = 683 units) or past its MAX_THRUST (0.45 N).
 const Control kCases[] = {
-    ctl(0.5, -0.3, 1.2, 0.029 * 9.81), ctl(-6.0, 6.0, -3.0, 0.1),   ctl(20.0, -20.0, 10.0, 0.45),
+    ctl(0.5, -0.3, 1.2, 0.029 * 9.81), ctl(-6.0, 6.0, -3.0, 0.1),     ctl(20.0, -20.0, 10.0, 0.45),
     ctl(1e-6, -1e-6, 1e-6, 0.3),       ctl(-0.01, 0.02, -0.03, 0.48), ctl(3.0, 3.0, 3.0, 0.6),
-    ctl(-2.0, 1.0, 0.5, -0.1),         ctl(0.7, -0.7, 0.7, 0.005),  ctl(0.0, 0.0, 0.0, 0.25),
+    ctl(-2.0, 1.0, 0.5, -0.1),         ctl(0.7, -0.7, 0.7, 0.005),    ctl(0.0, 0.0, 0.0, 0.25),
     ctl(-1.25, -2.5, -0.125, 0.0102),
 };
 

@@ -190,8 +190,8 @@ TEST_CASE("param service: stored values, ENOENT, EINVAL, malformed") {
   p.data[p.size - 2] = 0x09;  // uint16 type for a uint8 param
   rx = fw.receive(0, p);
   REQUIRE(rx.has_reply);
-  CHECK(rx.reply.data[rx.reply.size - 1] == 22);  // EINVAL
-  CHECK(fw.stab_mode(0) == FwAxisMode::kAngle);   // unchanged
+  CHECK(rx.reply.data[rx.reply.size - 1] == 22);      // EINVAL
+  CHECK(fw.stab_mode(0) == FwAxisMode::kAngle);       // unchanged
   rx = fw.receive(0, bytes(0x2F, {0x00, 'a', 'b'}));  // no NUL after the group
   CHECK(rx.kind == FwPacketKind::kMalformed);
   CHECK_FALSE(rx.has_reply);
@@ -242,7 +242,8 @@ TEST_CASE("stop setpoint: motors off, watchdog fed, not latching (§5.2)") {
   CHECK(fw.supervisor_state() == FwSupervisorState::kLanded);
 }
 
-TEST_CASE("supervisor (>= 2023.06): level-out after 500 ms, back on a fresh setpoint, lock at 2 s") {
+TEST_CASE(
+    "supervisor (>= 2023.06): level-out after 500 ms, back on a fresh setpoint, lock at 2 s") {
   // Ticks every 40 ms from boot at 0; a packet at a tick's instant comes after that tick.
   CrazyflieFirmware fw = boot();
   fw.receive(0, manual(10, -5, 20, 30000));
@@ -251,7 +252,7 @@ TEST_CASE("supervisor (>= 2023.06): level-out after 500 ms, back on a fresh setp
   go(fw, ms(40));  // motors running at a tick: flying
   CHECK(fw.supervisor_state() == FwSupervisorState::kFlying);
   CHECK(fw.command_at(ms(519)).output == FwOutput::kSetpoint);  // 480 ms tick: age 480
-  check_level(fw.command_at(ms(520)), kT30000);                   // 520 ms tick: age 520 > 500
+  check_level(fw.command_at(ms(520)), kT30000);                 // 520 ms tick: age 520 > 500
   CHECK(fw.supervisor_state() == FwSupervisorState::kWarningLevelOut);
   fw.receive(ms(600), manual(10, -5, 20, 30000));
   check_level(fw.command_at(ms(639)), kT30000);  // still levelling until the next tick
@@ -321,7 +322,7 @@ TEST_CASE("notify-stop: priority relaxed, the idle high-level commander holds th
   CHECK(fw.supervisor_state() == FwSupervisorState::kLanded);
   go(fw, ms(10000));
   CHECK(fw.supervisor_state() == FwSupervisorState::kLanded);  // fed: no lock
-  fw.receive(ms(10000), manual(10, -5, 20, 30000));              // CRTP takes over again
+  fw.receive(ms(10000), manual(10, -5, 20, 30000));            // CRTP takes over again
   check_rates(fw.command(), deg(10), deg(5), deg(20), kT30000);
   CHECK(fw.priority() == CrazyflieFirmware::kPriorityCrtp);
 
@@ -378,8 +379,9 @@ TEST_CASE("emergency stop: latching; port 9 at the next tick, port 6 on old firm
 
   CrazyflieFirmware no_port9 = boot(version(202512));  // manual setpoint yes, port 9 no
   no_port9.receive(0, manual(1, 0, 0, 30000));
-  CHECK(no_port9.receive(ms(50), crtp::emergency_stop(crtp::SupervisorPath::kSupervisorPort))
-            .kind == FwPacketKind::kUnsupported);
+  CHECK(
+      no_port9.receive(ms(50), crtp::emergency_stop(crtp::SupervisorPath::kSupervisorPort)).kind ==
+      FwPacketKind::kUnsupported);
   CHECK(no_port9.command_at(ms(200)).output == FwOutput::kSetpoint);
 
   CrazyflieFirmware old = boot(version(202302));
@@ -416,7 +418,8 @@ TEST_CASE("arming: required arming, 9:1 and 13:0 with replies, disarmed is motor
   CHECK_FALSE(fw.armed());
   fw.receive(0, manual(1, 0, 0, 30000));
   check_off(fw.command());
-  FirmwareRx rx = fw.receive(ms(10), crtp::arm_request(true, crtp::SupervisorPath::kSupervisorPort));
+  FirmwareRx rx =
+      fw.receive(ms(10), crtp::arm_request(true, crtp::SupervisorPath::kSupervisorPort));
   CHECK(rx.kind == FwPacketKind::kArm);
   CHECK(hex(rx.reply) == "91 81 01 01");  // the firmware's header: link bits 0
   CHECK(fw.command().output == FwOutput::kSetpoint);
