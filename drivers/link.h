@@ -45,7 +45,7 @@ class Link {
   virtual ~Link() = default;
   // Sends one packet and waits at most the link's retry budget for the ack. Never blocks
   // unboundedly. kOk when the packet went out (acked or not: see result.acked); kIoError when the
-  // link itself failed (socket error).
+  // link itself failed (socket error); kInvalidArgument for a packet.size over kCrtpMaxPayload.
   virtual Status send(const CrtpPacket& packet, LinkResult& result, TimeNs now_ns) = 0;
   virtual LinkStats stats() const = 0;
 };

@@ -36,6 +36,7 @@
 // rate_demand() stands in for the attitude PID), yaw-rate integration into a heading setpoint
 // (§5.4), pre-flight checks, tumble/crash detection, THRUST_MIN per motor, the controller choice.
 //
+// Floats are taken as sent (the firmware does not check them either): a NaN field comes out NaN.
 // Times are the caller's clock (ns), non-decreasing; reset(boot_ns) is power-on.
 // Real-time: receive(), advance_to() and command() are noexcept and allocation-free; advance_to()
 // runs one supervisor tick per period elapsed.
