@@ -36,32 +36,56 @@ static_assert(std::is_trivially_copyable_v<CostParams>);
 
 // The obstacle term alone (used for contour plots and tests).
 // Loops run to the fixed kMaxObstacles with inactive slots masked out, so the loop unrolls and the
-// rollout loop around it vectorizes.
+// rollout loop around it vectorizes. kActiveOnly (GPU threads, which do not vectorize) loops over
+// the active slots only: the same value bit for bit, since a masked slot adds exactly 0 * e = 0 to
+// a sum of non-negative terms.
+template <bool kActiveOnly = false>
 PI2RH_HD float obstacle_cost(const CostParams& c, const Arena& a, float x, float y) {
   float s = 0.0f;
-  PI2RH_UNROLL
-  for (int i = 0; i < kMaxObstacles; ++i) {
-    const float dx = x - a.obs_x_m[i];
-    const float dy = y - a.obs_y_m[i];
-    const float on = i < a.n_obstacles ? 1.0f : 0.0f;
-    s += on * fast_exp(-c.obstacle_sharpness * (dx * dx + dy * dy));
+  if constexpr (kActiveOnly) {
+    for (int i = 0; i < a.n_obstacles; ++i) {
+      const float dx = x - a.obs_x_m[i];
+      const float dy = y - a.obs_y_m[i];
+      s += fast_exp(-c.obstacle_sharpness * (dx * dx + dy * dy));
+    }
+  } else {
+    PI2RH_UNROLL
+    for (int i = 0; i < kMaxObstacles; ++i) {
+      const float dx = x - a.obs_x_m[i];
+      const float dy = y - a.obs_y_m[i];
+      const float on = i < a.n_obstacles ? 1.0f : 0.0f;
+      s += on * fast_exp(-c.obstacle_sharpness * (dx * dx + dy * dy));
+    }
   }
   return c.w_obstacle * s;
 }
 
-// Running cost of state x (kStateDim floats) with goal (x, y, z). *crashed is the rollout's sticky
-// crash flag: read and updated here.
-PI2RH_HD float state_cost(const CostParams& c, const Arena& a, const float* x, const float* goal,
-                          int* crashed) {
+// The running cost of state x without the crash term.
+template <bool kActiveOnly = false>
+PI2RH_HD float state_cost_base(const CostParams& c, const Arena& a, const float* x,
+                               const float* goal) {
   const float ex = x[kPx] - goal[0];
   const float ey = x[kPy] - goal[1];
   const float ez = x[kPz] - goal[2];
   float q = c.w_xy * (ex * ex + ey * ey) + c.w_z * ez * ez;
   q += c.w_attitude * (x[kRoll] * x[kRoll] + x[kPitch] * x[kPitch] + x[kYaw] * x[kYaw]);
   q += c.w_velocity * (x[kVx] * x[kVx] + x[kVy] * x[kVy] + x[kVz] * x[kVz]);
-  q += obstacle_cost(c, a, x[kPx], x[kPy]);
+  q += obstacle_cost<kActiveOnly>(c, a, x[kPx], x[kPy]);
+  return q;
+}
+
+// The running cost once the sticky crash flag is known: base + w_crash while crashed.
+PI2RH_HD float with_crash(const CostParams& c, float base, int crashed) {
+  return base + (crashed ? c.w_crash : 0.0f);
+}
+
+// Running cost of state x (kStateDim floats) with goal (x, y, z). *crashed is the rollout's sticky
+// crash flag: read and updated here.
+PI2RH_HD float state_cost(const CostParams& c, const Arena& a, const float* x, const float* goal,
+                          int* crashed) {
+  const float q = state_cost_base(c, a, x, goal);
   *crashed |= static_cast<int>(arena_hit(a, x[kPx], x[kPy], x[kPz]));
-  return q + (*crashed ? c.w_crash : 0.0f);
+  return with_crash(c, q, *crashed);
 }
 
 }  // namespace pi2rh

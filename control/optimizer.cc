@@ -27,8 +27,32 @@ constexpr float kMinLambda = 1e-6f, kMaxLambda = 1e6f;
 // station holds. iterations: 100 iterations of the smallest problem already exceed a 20 ms
 // control period. threads: far above any ground station's core count.
 constexpr int kMaxRollouts = 1'000'000, kMaxIterations = 100, kMaxThreads = 256;
+// Sub-rollout noise is counter-based (control/subrollout.h): sub-rollout step i = (k M + m) T + t
+// hashes the counters 4 i .. 4 i + 3, which must stay below 2^32 to be distinct.
+constexpr double kMaxSubrolloutSteps = 1073741824.0;  // 2^30
 
 }  // namespace
+
+const char* to_string(SubrolloutVariance v) {
+  switch (v) {
+    case SubrolloutVariance::kAuto: return "auto";
+    case SubrolloutVariance::kMean: return "mean";
+    case SubrolloutVariance::kMixture: return "mixture";
+    case SubrolloutVariance::kConfidence: return "confidence";
+  }
+  return "?";
+}
+
+bool parse_variance(const std::string& name, SubrolloutVariance* out) {
+  for (SubrolloutVariance v : {SubrolloutVariance::kAuto, SubrolloutVariance::kMean,
+                               SubrolloutVariance::kMixture, SubrolloutVariance::kConfidence}) {
+    if (name == to_string(v)) {
+      *out = v;
+      return true;
+    }
+  }
+  return false;
+}
 
 bool parse_backend(const std::string& name, Backend* out) {
   if (name == "cpu") {
@@ -74,6 +98,20 @@ std::string OptimizerConfig::validate(const QuadParams& vehicle) const {
     e << "backend must be cpu or cuda (got " << static_cast<int>(backend) << "); ";
   if (threads < 1 || threads > kMaxThreads)
     e << "threads must be in [1, " << kMaxThreads << "] (got " << threads << "); ";
+  if (subrollouts < 1 || subrollouts > kMaxSubrollouts) {
+    e << "subrollouts must be in [1, " << kMaxSubrollouts << "] (got " << subrollouts << "); ";
+  } else if (static_cast<double>(rollouts) * subrollouts * horizon > kMaxSubrolloutSteps) {
+    e << "rollouts x subrollouts x horizon must be at most 2^30 (the sub-rollout noise counter) "
+         "(got "
+      << static_cast<double>(rollouts) * subrollouts * horizon << "); ";
+  }
+  if (variance != SubrolloutVariance::kAuto && variance != SubrolloutVariance::kMean &&
+      variance != SubrolloutVariance::kMixture && variance != SubrolloutVariance::kConfidence)
+    e << "variance must be auto, mean, mixture or confidence (got " << static_cast<int>(variance)
+      << "); ";
+  else if (variance == SubrolloutVariance::kMean && subrollouts > 1)
+    e << "variance mean with subrollouts > 1 flies " << subrollouts
+      << " identical copies of each rollout: use subrollouts 1, or mixture or confidence; ";
   std::string s = e.str();
   if (!s.empty()) s.resize(s.size() - 2);
   return s;

@@ -21,6 +21,21 @@ constexpr const char* to_string(Backend b) { return b == Backend::kCuda ? "cuda"
 // "cpu" | "cuda"; false (and *out untouched) for anything else.
 bool parse_backend(const std::string& name, Backend* out);
 
+// The sigma^2 of a learned model's accelerations that sampled sub-rollouts draw from (models/
+// lwpr_accel.h): kMean draws nothing (the mean model); kMixture is the paper's Eq. 1 mixture
+// variance, sum_k (w_k / sum w) ((y_k - y)^2 + s2_k), which stays bounded away from the data;
+// kConfidence is LWPR's confidence bound squared, the same sum over (sum w)^2, which grows as the
+// receptive fields' support thins out (capped at the no-support variance). kAuto: kMean when
+// subrollouts == 1 (the LWPR mean model, as before sub-rollouts existed), kMixture when > 1.
+enum class SubrolloutVariance : int { kAuto = 0, kMean, kMixture, kConfidence };
+const char* to_string(SubrolloutVariance v);
+// "auto" | "mean" | "mixture" | "confidence"; false (and *out untouched) for anything else.
+bool parse_variance(const std::string& name, SubrolloutVariance* out);
+
+// Most sub-rollouts per rollout: the CUDA backend keeps a rollout's sub-rollouts inside one block
+// and their cost mean is a fixed tree over at most 32 values; the paper's largest M is 32.
+inline constexpr int kMaxSubrollouts = 32;
+
 struct OptimizerConfig {
   Backend backend = Backend::kCpu;
   int rollouts = 1000;  // K (the paper: 1000 with the analytic model)
@@ -35,6 +50,19 @@ struct OptimizerConfig {
   int noise_hold_steps = 5;
   int threads = 2;  // CPU worker threads, caller included
   std::uint64_t seed = 1;
+  // Sub-rollouts (the paper's §3.2; control/subrollout.h): the M sub-rollouts of a rollout fly its
+  // sampled control sequence, each drawing its own accelerations from N(mean, sigma^2) of the
+  // learned model at every step; the rollout's cost is the mean of theirs. Deterministic models
+  // (the analytic one) take M = 1 and no sampling only (the optimizer factories say so).
+  int subrollouts = 1;  // M
+  SubrolloutVariance variance = SubrolloutVariance::kAuto;
+  // The variance actually drawn from (kAuto resolved by subrollouts).
+  SubrolloutVariance effective_variance() const {
+    if (variance != SubrolloutVariance::kAuto) return variance;
+    return subrollouts > 1 ? SubrolloutVariance::kMixture : SubrolloutVariance::kMean;
+  }
+  // Whether sub-rollouts draw model noise (any M with mixture or confidence, M = 1 included).
+  bool samples_model() const { return effective_variance() != SubrolloutVariance::kMean; }
   // Empty when every value lies in its physical range (the ranges and their reasons are in
   // optimizer.cc), else one message naming each bad key and its range. The noise bounds are the
   // vehicle's command limits: the Crazyflie 2.1 defaults (models/quad_params.h) unless given.

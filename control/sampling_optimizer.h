@@ -21,6 +21,13 @@
 // (g2, g3) = gaussian_pair(stream, 2 i + 1), so eps_t,k,c = clamp(u_t + sigma g) - u_t
 // (control/rollout_sample.h, shared with the CUDA backend gpu/cuda_optimizer.h).
 //
+// Sub-rollouts (OptimizerConfig::subrollouts, variance; control/subrollout.h): when the config
+// samples the model (variance mixture or confidence, any M; auto with M > 1), each rollout's
+// cost S_k is the mean of its M sub-rollouts' costs, each drawing its own accelerations from the
+// learned model's N(mean, sigma^2) at every step (control/subrollout_tile.h). Otherwise
+// (M = 1, variance mean or auto) rollouts use the model's mean, as below. Models without noise
+// inputs (kNoiseDim 0, the analytic model) accept only the latter.
+//
 // Determinism: a plan is a pure function of (config, model, cost, state, goal, warm start,
 // iterations run so far), bit-identical for any thread count within one binary (other compiler
 // flags, e.g. -march=native against a portable build, may round differently). Each rollout's
@@ -48,9 +55,12 @@
 #include "control/noise.h"
 #include "control/optimizer.h"
 #include "control/rollout_sample.h"
+#include "control/subrollout.h"
+#include "control/subrollout_tile.h"
 #include "control/warm_start.h"
 #include "control/worker_pool.h"
 #include "models/dynamics.h"
+#include "models/lwpr_accel.h"
 
 namespace pi2rh {
 
@@ -60,8 +70,19 @@ class SamplingOptimizer final : public Optimizer {
   // Allocates everything; returns a non-empty error message on a bad config.
   std::string configure(const OptimizerConfig& cfg, const Model& model, const Cost& cost) {
     if (std::string e = cfg.validate(model.params()); !e.empty()) return e;
+    if constexpr (Model::kNoiseDim == 0) {
+      if (cfg.subrollouts != 1 || cfg.samples_model())
+        return "this dynamics model is deterministic (no predicted variance): subrollouts must be 1 "
+               "and variance auto or mean (got subrollouts " +
+               std::to_string(cfg.subrollouts) + ", variance " + to_string(cfg.variance) + ")";
+    }
     cfg_ = cfg;
     model_ = model;
+    if constexpr (kHasVarianceChoice) {
+      model_.variance = cfg.effective_variance() == SubrolloutVariance::kConfidence
+                            ? LwprVariance::kConfidence
+                            : LwprVariance::kMixture;
+    }
     cost_ = cost;
     const size_t k = static_cast<size_t>(cfg.rollouts);
     const size_t t = static_cast<size_t>(cfg.horizon);
@@ -123,6 +144,12 @@ class SamplingOptimizer final : public Optimizer {
     if constexpr (kTileModel) return model_.is_tile_capable();
     return false;
   }
+  // Whether sampled sub-rollouts share one model evaluation per rollout step
+  // (control/subrollout_tile.h: the shared path) rather than stepping each through the model.
+  bool uses_shared_subrollouts() const noexcept {
+    if constexpr (kSharedModel) return model_.is_tile_capable() && model_.shared_prediction();
+    return false;
+  }
   // Sets lambda without validate(): lets tests reach plan()'s own check of its output.
   void set_lambda_unchecked(float lambda) noexcept { cfg_.lambda = lambda; }
 
@@ -138,6 +165,18 @@ class SamplingOptimizer final : public Optimizer {
     m.template step_tile<kTile>(x, u, 0.02f);
     { m.is_tile_capable() } -> std::convertible_to<bool>;
   };
+
+  // Learned models whose sub-rollouts can share one prediction per rollout step.
+  static constexpr bool kSharedModel =
+      requires(const Model& m, const float (&x)[kStateDim][kTile],
+               const float (&u)[kControlDim][kTile], float (&xd)[kStateDim][kTile],
+               float (&v)[3][kTile]) {
+    m.template accel_tile<kTile>(x, u, xd, v);
+    { m.shared_prediction() } -> std::convertible_to<bool>;
+    { m.is_tile_capable() } -> std::convertible_to<bool>;
+  };
+  // Models with a choice of sigma^2 (OptimizerConfig::variance).
+  static constexpr bool kHasVarianceChoice = requires(Model& m) { m.variance = LwprVariance{}; };
 
   void shift_warm_start(TimeNs t0_ns, TimeNs dt_ns) noexcept {
     stats_.shift_steps =
@@ -155,7 +194,11 @@ class SamplingOptimizer final : public Optimizer {
     auto* self = static_cast<SamplingOptimizer*>(ctx);
     int begin, end;
     self->worker_range(worker, n_workers, &begin, &end);
-    self->rollouts(begin, end);
+    if (self->cfg_.samples_model()) {
+      if constexpr (Model::kNoiseDim > 0) self->sampled_rollouts(begin, end);
+    } else {
+      self->rollouts(begin, end);
+    }
   }
 
   static void update_job(void* ctx, int worker, int n_workers) {
@@ -321,6 +364,46 @@ class SamplingOptimizer final : public Optimizer {
         }
       }
       for (int j = 0; j < kTile; ++j) cost_sum_[static_cast<size_t>(k0 + j)] = cst[j];
+    }
+  }
+
+  // Sampled sub-rollouts (control/subrollout.h) of rollouts [begin, end), tile by tile:
+  // cost_sum_[k] = subrollout_mean of the tile path's sub-rollout costs.
+  void sampled_rollouts(int begin, int end) noexcept {
+    SubrolloutTileArgs a;
+    a.stream = stream_;
+    a.sub_stream = subrollout_stream(stream_);
+    a.t_n = cfg_.horizon;
+    a.hold = cfg_.noise_hold_steps;
+    a.m_n = cfg_.subrollouts;
+    a.dt = cfg_.dt_s;
+    a.lam_ctrl = cfg_.lambda * cost_.control_cost_scale();
+    for (int c = 0; c < kControlDim; ++c) {
+      a.sd[c] = cfg_.noise_std[c];
+      a.inv_var[c] = a.sd[c] > 0.f ? 1.f / (a.sd[c] * a.sd[c]) : 0.f;
+      a.hover[c] = 0.f;
+    }
+    a.hover[kThrust] = model_.params().hover_thrust_n();
+    for (int i = 0; i < kStateDim; ++i) a.x0[i] = x0_[i];
+    a.nominal = warm_.nominal;
+    a.eps = eps_.data();
+    a.stride = stride_;
+    const Model model = model_;
+    const Cost cost = cost_;
+    const bool shared = uses_shared_subrollouts();
+    for (int k0 = begin; k0 < end; k0 += kTile) {
+      alignas(64) float cst[kMaxSubrollouts][kTile];
+      if constexpr (kSharedModel) {
+        if (shared) {
+          shared_subrollout_tile<Model, Cost, kTile>(model, cost, a, k0, cst);
+        } else {
+          generic_subrollout_tile<Model, Cost, kTile>(model, cost, a, k0, cst);
+        }
+      } else {
+        generic_subrollout_tile<Model, Cost, kTile>(model, cost, a, k0, cst);
+      }
+      for (int j = 0; j < kTile; ++j)
+        cost_sum_[static_cast<size_t>(k0 + j)] = subrollout_mean(&cst[0][j], a.m_n, kTile);
     }
   }
 

@@ -48,19 +48,29 @@ PI2RH_HD Contact arena_contact(const Arena& a, T x, T y, T z) {
 }
 
 // Branch-free "touches anything" for rollouts (vectorizes across rollouts); agrees with
-// arena_contact(...) != Contact::kNone.
-template <typename T>
+// arena_contact(...) != Contact::kNone. kActiveOnly (GPU threads) loops over the active obstacles
+// only, with the same result.
+template <typename T, bool kActiveOnly = false>
 PI2RH_HD bool arena_hit(const Arena& a, T x, T y, T z) {
   const T r = static_cast<T>(a.vehicle_radius_m);
   bool hit = (z - r < static_cast<T>(a.floor_z_m)) | (x < static_cast<T>(a.x_min_m)) |
              (x > static_cast<T>(a.x_max_m)) | (y < static_cast<T>(a.y_min_m)) |
              (y > static_cast<T>(a.y_max_m)) | (z > static_cast<T>(a.z_max_m));
-  PI2RH_UNROLL
-  for (int i = 0; i < kMaxObstacles; ++i) {  // fixed trip count: unrolls, then vectorizes
-    const T dx = x - static_cast<T>(a.obs_x_m[i]);
-    const T dy = y - static_cast<T>(a.obs_y_m[i]);
-    const T rr = static_cast<T>(a.obs_radius_m[i]) + r;
-    hit = hit | ((i < a.n_obstacles) & (dx * dx + dy * dy < rr * rr));
+  if constexpr (kActiveOnly) {
+    for (int i = 0; i < a.n_obstacles; ++i) {
+      const T dx = x - static_cast<T>(a.obs_x_m[i]);
+      const T dy = y - static_cast<T>(a.obs_y_m[i]);
+      const T rr = static_cast<T>(a.obs_radius_m[i]) + r;
+      hit = hit | (dx * dx + dy * dy < rr * rr);
+    }
+  } else {
+    PI2RH_UNROLL
+    for (int i = 0; i < kMaxObstacles; ++i) {  // fixed trip count: unrolls, then vectorizes
+      const T dx = x - static_cast<T>(a.obs_x_m[i]);
+      const T dy = y - static_cast<T>(a.obs_y_m[i]);
+      const T rr = static_cast<T>(a.obs_radius_m[i]) + r;
+      hit = hit | ((i < a.n_obstacles) & (dx * dx + dy * dy < rr * rr));
+    }
   }
   return hit;
 }

@@ -4,8 +4,11 @@
 // attitude kinematics and the body-rate response stay analytic (r_dot = 25 (r_des - r)).
 // Propagated with explicit Euler like the analytic model. Host/device; satisfies DynamicsModel.
 //
-// kNoiseDim = 3: for sampled sub-rollouts, noise (3 standard normals) perturbs each acceleration
-// by its predicted standard deviation (the paper's Eq. 1 variance); null noise = mean prediction.
+// kNoiseDim = 3: for sampled sub-rollouts (control/subrollout.h), noise (3 standard normals)
+// perturbs each acceleration by its predicted standard deviation, sigma^2 the Eq. 1 mixture
+// variance or the confidence bound squared (`variance`; models/lwpr_accel.h); null noise = mean
+// prediction. Every path (step, step_tile, accel_tile, the CUDA kernels) evaluates the receptive
+// fields with the expressions of models/lwpr_accel.h in the same order, so they agree bit for bit.
 // The model refers to the flat export through a pointer, which must outlive it (on the GPU: a
 // device pointer).
 #pragma once
@@ -16,6 +19,7 @@
 #include "core/fast_math.h"
 #include "core/hd.h"
 #include "learning/lwpr_flat.h"
+#include "models/lwpr_accel.h"
 #include "models/dynamics.h"
 #include "models/quad_params.h"
 #include "models/rigid_body.h"
@@ -58,28 +62,45 @@ struct LwprModelT {
   QuadParams p;
   LwprInputSet inputs;
   const Flat* flat = nullptr;
+  LwprVariance variance = LwprVariance::kMixture;  // sigma^2 of sampled steps
 
   PI2RH_HD const QuadParams& params() const { return p; }
 
   // Where no receptive field supports the input (sum of weights 0: outside the training data)
   // the analytic acceleration stands in, with this variance ((m/s^2)^2), rather than LWPR's
   // zero mean and 1e20 variance.
-  static constexpr float kUnsupportedVariance = 4.0f;
+  static constexpr float kUnsupportedVariance = kLwprUnsupportedVariance;
 
-  // Mean (and, when var is not null, variance) of the three accelerations at (x, u); prior holds
-  // the analytic model's accelerations.
-  PI2RH_HD void acceleration(const float* x, const float* u, const float prior[3], float mean[3],
-                             float* var) const {
+  // True when no input is a velocity: the accelerations then depend on attitude and thrust only,
+  // which the M sub-rollouts of a rollout share at every step (their controls are the rollout's
+  // and the attitude kinematics do not see the accelerations), so one prediction per rollout step
+  // serves all of them (the CPU sub-rollout tile path and the CUDA fast kernel use this).
+  PI2RH_HD bool shared_prediction() const {
+    for (int i = 0; i < inputs.n; ++i) {
+      const LwprFeature f = inputs.feature[i];
+      if (f == LwprFeature::kVx || f == LwprFeature::kVy || f == LwprFeature::kVz) return false;
+    }
+    return true;
+  }
+
+  // Normalized LWPR input at (x, u): Flat::kMaxIn values, unused ones 0.
+  PI2RH_HD void normalized_input(const float* x, const float* u, float* xn) const {
     float in[Flat::kMaxIn] = {};
     lwpr_features(inputs, x, u, in);
-    float xn[Flat::kMaxIn];
     lwpr_flat_normalize(*flat, in, xn);
+  }
+
+  // Mean (and, when var is not null, sigma^2 by `variance`) of the three accelerations at (x, u);
+  // prior holds the analytic model's accelerations (the mean where no RF is active).
+  PI2RH_HD void acceleration(const float* x, const float* u, const float prior[3], float mean[3],
+                             float* var) const {
+    float xn[Flat::kMaxIn];
+    normalized_input(x, u, xn);
     for (int o = 0; o < 3; ++o) {
-      float v = 0.f;
-      const float sum_w = lwpr_flat_predict_one(*flat, o, xn, &mean[o], var ? &v : nullptr);
-      const bool supported = sum_w > 0.f;
-      mean[o] = supported ? mean[o] : prior[o];
-      if (var) var[o] = supported ? v : kUnsupportedVariance;
+      if (var)
+        lwpr_output<true>(*flat, o, xn, prior[o], variance, &mean[o], &var[o]);
+      else
+        lwpr_output<false>(*flat, o, xn, prior[o], variance, &mean[o], nullptr);
     }
   }
 
@@ -92,7 +113,7 @@ struct LwprModelT {
     float a[3], v[3];
     acceleration(x, u, prior, a, noise ? v : nullptr);
     if (noise) {
-      for (int i = 0; i < 3; ++i) a[i] += sqrtf(v[i] > 0.f ? v[i] : 0.f) * noise[i];
+      for (int i = 0; i < 3; ++i) a[i] += sqrtf(v[i]) * noise[i];
     }
     xdot[kVx] = a[0];
     xdot[kVy] = a[1];
@@ -200,6 +221,103 @@ struct LwprModelT {
     }
     for (int i = 0; i < kStateDim; ++i) {
       for (int j = 0; j < W; ++j) x[i][j] += dt_s * xdot[i][j];
+    }
+  }
+  // The tile form of acceleration() for sampled sub-rollouts (host; Gaussian kernels, as
+  // step_tile): xdot = the rigid-body derivative of each lane with the learned mean accelerations,
+  // var[o][j] = sigma^2 by `variance`. Receptive fields outside, lanes inside (vectorizes); each
+  // lane's arithmetic is lwpr_add_rf's, so the values equal acceleration()'s bit for bit.
+  template <int W>
+  void accel_tile(const float (&x)[kStateDim][W], const float (&u)[kControlDim][W],
+                  float (&xdot)[kStateDim][W], float (&var)[3][W]) const noexcept {
+    constexpr int I = Flat::kMaxIn;
+    const Flat& f = *flat;
+    for (int j = 0; j < W; ++j) {
+      float xs[kStateDim], us[kControlDim], xd[kStateDim];
+      PI2RH_UNROLL
+      for (int i = 0; i < kStateDim; ++i) xs[i] = x[i][j];
+      PI2RH_UNROLL
+      for (int c = 0; c < kControlDim; ++c) us[c] = u[c][j];
+      rigid_body_derivative<float>(xs, us, us[kThrust], p.mass_kg, p.gravity_m_s2,
+                                   p.rate_gain_per_s, nullptr, xd);
+      PI2RH_UNROLL
+      for (int i = 0; i < kStateDim; ++i) xdot[i][j] = xd[i];
+    }
+    alignas(64) float xn[I][W];
+    for (int j = 0; j < W; ++j) {
+      float xs[kStateDim], us[kControlDim], xl[I];
+      PI2RH_UNROLL
+      for (int i = 0; i < kStateDim; ++i) xs[i] = x[i][j];
+      PI2RH_UNROLL
+      for (int c = 0; c < kControlDim; ++c) us[c] = u[c][j];
+      normalized_input(xs, us, xl);
+      for (int i = 0; i < I; ++i) xn[i][j] = xl[i];
+    }
+    const bool diag = f.diag_only != 0;
+    for (int o = 0; o < 3; ++o) {
+      alignas(64) float sw[W] = {}, swy[W] = {}, swd[W] = {}, swdd[W] = {}, swv[W] = {};
+      alignas(64) float shift[W];
+      const float norm_out = f.norm_out[o];
+      for (int j = 0; j < W; ++j) shift[j] = xdot[kVx + o][j] / norm_out;
+      const int n = f.n_rf[o];
+      for (int k = 0; k < n; ++k) {
+        float cc[I], mean_x[I], slope[I], m[Flat::kTri], tt[Flat::kTri];
+        for (int i = 0; i < I; ++i) {
+          cc[i] = f.c[o][i][k];
+          mean_x[i] = f.mean_x[o][i][k];
+          slope[i] = f.slope[o][i][k];
+        }
+        for (int t = 0; t < Flat::kTri; ++t) {
+          m[t] = f.m[o][t][k];
+          tt[t] = f.t[o][t][k];
+        }
+        const float beta0 = f.beta0[o][k], noise = f.noise[o][k], cutoff = f.cutoff;
+        for (int j = 0; j < W; ++j) {
+          float q = 0.f, y = beta0, xr[I];
+          PI2RH_UNROLL
+          for (int i = 0; i < I; ++i) {
+            if (diag) {
+              const float z = m[lwpr_flat_detail::tri_index<I>(i, i)] * (xn[i][j] - cc[i]);
+              q += z * z;
+            } else {
+              float z = 0.f;
+              PI2RH_UNROLL
+              for (int l = i; l < I; ++l)
+                z += m[lwpr_flat_detail::tri_index<I>(i, l)] * (xn[l][j] - cc[l]);
+              q += z * z;
+            }
+            xr[i] = xn[i][j] - mean_x[i];
+            y += slope[i] * xr[i];
+          }
+          float w = fast_exp(-0.5f * q);
+          w = w > cutoff ? w : 0.f;
+          float qv = 0.f;
+          PI2RH_UNROLL
+          for (int i = 0; i < I; ++i) {
+            float z = 0.f;
+            PI2RH_UNROLL
+            for (int l = i; l < I; ++l) z += tt[lwpr_flat_detail::tri_index<I>(i, l)] * xr[l];
+            qv += z * z;
+          }
+          const float v = noise * (1.0f + w * qv);
+          const float d = y - shift[j];
+          sw[j] += w;
+          swy[j] += w * y;
+          swd[j] += w * d;
+          swdd[j] += w * d * d;
+          swv[j] += w * v;
+        }
+      }
+      for (int j = 0; j < W; ++j) {
+        LwprSums sums;
+        sums.sw = sw[j];
+        sums.swy = swy[j];
+        sums.swd = swd[j];
+        sums.swdd = swdd[j];
+        sums.swv = swv[j];
+        const float prior = xdot[kVx + o][j];
+        lwpr_finish<true>(sums, norm_out, prior, variance, &xdot[kVx + o][j], &var[o][j]);
+      }
     }
   }
 };
