@@ -190,6 +190,69 @@ TEST_CASE("sampled noise moves each velocity by exactly dt * sigma * n") {
   }
 }
 
+TEST_CASE("sigma^2: the mixture variance is Lwpr::predict's Eq. 1 variance, the bound squared its "
+          "conf^2, which grows away from the data; the tile form gives the same values") {
+  const LwprDynamics d = train_on_analytic(20000);
+  const LwprRolloutModel r = make_lwpr_rollout_model(d, QuadParams{});
+  const AnalyticModel a;
+  bool thin_seen = false;
+  int supported = 0;
+  // Along a ray in roll from inside the training box (|roll| <= 0.4) out of it.
+  for (int step = 0; step <= 40; ++step) {
+    float x[kStateDim] = {}, xd[kStateDim];
+    x[kRoll] = 0.05f + 0.02f * static_cast<float>(step);
+    x[kPitch] = -0.1f;
+    x[kYaw] = 0.05f;
+    const float u[kControlDim] = {0.f, 0.f, 0.f, 0.3f};
+    a.derivative(x, u, xd);
+    const float prior[3] = {xd[kVx], xd[kVy], xd[kVz]};
+    LwprModel4 mix = r.model4, conf = r.model4;
+    mix.variance = LwprVariance::kMixture;
+    conf.variance = LwprVariance::kConfidence;
+    float mean_m[3], var_m[3], mean_c[3], var_c[3];
+    mix.acceleration(x, u, prior, mean_m, var_m);
+    conf.acceleration(x, u, prior, mean_c, var_c);
+    const double in[4] = {x[kRoll], x[kPitch], x[kYaw], u[kThrust]};
+    LwprPrediction pred[3];
+    REQUIRE(d.model.predict(in, pred) == Status::kOk);
+    for (int o = 0; o < 3; ++o) {
+      CAPTURE(step);
+      CAPTURE(o);
+      CHECK(mean_m[o] == mean_c[o]);
+      if (pred[o].sum_w == 0.0) {  // no support: the analytic prior with the fixed variance
+        CHECK(mean_m[o] == prior[o]);
+        CHECK(var_m[o] == kLwprUnsupportedVariance);
+        CHECK(var_c[o] == kLwprUnsupportedVariance);
+        continue;
+      }
+      ++supported;
+      // Float against double, one pass about the prior against two passes: relative 1e-4 (the
+      // sums' float rounding over ~20 fields), absolute 1e-7 for spreads that nearly cancel.
+      CHECK(var_m[o] == doctest::Approx(pred[o].variance).epsilon(1e-4).scale(1e-3));
+      const double conf2 = std::min(pred[o].conf * pred[o].conf,
+                                    static_cast<double>(kLwprUnsupportedVariance));
+      CHECK(var_c[o] == doctest::Approx(conf2).epsilon(1e-4).scale(1e-3));
+      if (pred[o].sum_w < 0.3 && conf2 < kLwprUnsupportedVariance) {
+        thin_seen = true;
+        CHECK(var_c[o] > 3.0 * var_m[o]);  // conf^2 = mixture / sum w
+      }
+    }
+    // The tile form, lane 0 of a 4-lane tile, gives the same bits.
+    float xt[kStateDim][4], ut[kControlDim][4], xdot[kStateDim][4], vt[3][4];
+    for (int i = 0; i < kStateDim; ++i)
+      for (int j = 0; j < 4; ++j) xt[i][j] = x[i];
+    for (int c = 0; c < kControlDim; ++c)
+      for (int j = 0; j < 4; ++j) ut[c][j] = u[c];
+    conf.accel_tile<4>(xt, ut, xdot, vt);
+    for (int o = 0; o < 3; ++o) {
+      CHECK(xdot[kVx + o][0] == mean_c[o]);
+      CHECK(vt[o][3] == var_c[o]);
+    }
+  }
+  CHECK(supported > 30);
+  CHECK(thin_seen);
+}
+
 TEST_CASE("the tile step equals the per-rollout step") {
   for (const char* in : {"roll,pitch,yaw,thrust", "roll,pitch,yaw,thrust,vx,vy,vz"}) {
     LwprDynamics d;
@@ -249,9 +312,9 @@ TEST_CASE("the tile step equals the per-rollout step") {
         worst = std::max(worst, std::abs(static_cast<double>(xs[j][k]) - xt[k][j]) /
                                     std::max(1.0, std::abs(static_cast<double>(xs[j][k]))));
     MESSAGE(std::string(in) << ": worst relative difference after 10 steps " << worst);
-    // One exp (fast_exp), two summation orders (16-lane blocks vs sequential): a few float ulps
-    // per step.
-    CHECK(worst < 1e-6);  // measured 0 and 1.0e-7: a margin of 10 over summation-order rounding
+    // Both evaluate the receptive fields with the same expressions in the same order
+    // (models/lwpr_accel.h): the same bits.
+    CHECK(worst == 0.0);
   }
 }
 
