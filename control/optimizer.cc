@@ -26,7 +26,8 @@ constexpr float kMinLambda = 1e-6f, kMaxLambda = 1e6f;
 // rollouts: 1e6 x 50 steps x 4 channels of float perturbations is 800 MB, the most a ground
 // station holds. iterations: 100 iterations of the smallest problem already exceed a 20 ms
 // control period. threads: far above any ground station's core count.
-constexpr int kMaxRollouts = 1'000'000, kMaxIterations = 100, kMaxThreads = 256;
+constexpr int kMaxRollouts = 1'000'000, kMaxIterations = kMaxOptimizerIterations,
+              kMaxThreads = 256;
 // Sub-rollout noise is counter-based (control/subrollout.h): sub-rollout step i = (k M + m) T + t
 // hashes the counters 4 i .. 4 i + 3, which must stay below 2^32 to be distinct.
 constexpr double kMaxSubrolloutSteps = 1073741824.0;  // 2^30
@@ -48,6 +49,25 @@ bool parse_variance(const std::string& name, SubrolloutVariance* out) {
                                SubrolloutVariance::kMixture, SubrolloutVariance::kConfidence}) {
     if (name == to_string(v)) {
       *out = v;
+      return true;
+    }
+  }
+  return false;
+}
+
+const char* to_string(CudaKernel k) {
+  switch (k) {
+    case CudaKernel::kAuto: return "auto";
+    case CudaKernel::kPlain: return "plain";
+    case CudaKernel::kFast: return "fast";
+  }
+  return "?";
+}
+
+bool parse_cuda_kernel(const std::string& name, CudaKernel* out) {
+  for (CudaKernel k : {CudaKernel::kAuto, CudaKernel::kPlain, CudaKernel::kFast}) {
+    if (name == to_string(k)) {
+      *out = k;
       return true;
     }
   }
@@ -112,6 +132,9 @@ std::string OptimizerConfig::validate(const QuadParams& vehicle) const {
   else if (variance == SubrolloutVariance::kMean && subrollouts > 1)
     e << "variance mean with subrollouts > 1 flies " << subrollouts
       << " identical copies of each rollout: use subrollouts 1, or mixture or confidence; ";
+  if (cuda_kernel != CudaKernel::kAuto && cuda_kernel != CudaKernel::kPlain &&
+      cuda_kernel != CudaKernel::kFast)
+    e << "cuda_kernel must be auto, plain or fast (got " << static_cast<int>(cuda_kernel) << "); ";
   std::string s = e.str();
   if (!s.empty()) s.resize(s.size() - 2);
   return s;

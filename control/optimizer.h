@@ -32,6 +32,17 @@ const char* to_string(SubrolloutVariance v);
 // "auto" | "mean" | "mixture" | "confidence"; false (and *out untouched) for anything else.
 bool parse_variance(const std::string& name, SubrolloutVariance* out);
 
+// Which CUDA rollout kernel runs (gpu/cuda_optimizer.h; ignored by the CPU backend): kFast, the
+// factored kernel (parallel over steps within a rollout; analytic and LWPR models without velocity
+// inputs), kPlain, one thread per sub-rollout (every model), kAuto: kFast where it applies. Both
+// compute the CPU backend's function bit for bit.
+enum class CudaKernel : int { kAuto = 0, kPlain, kFast };
+const char* to_string(CudaKernel k);
+bool parse_cuda_kernel(const std::string& name, CudaKernel* out);
+
+// Most iterations per plan() call (validate()): the GPU backend keeps one noise stream each.
+inline constexpr int kMaxOptimizerIterations = 100;
+
 // Most sub-rollouts per rollout: the CUDA backend keeps a rollout's sub-rollouts inside one block
 // and their cost mean is a fixed tree over at most 32 values; the paper's largest M is 32.
 inline constexpr int kMaxSubrollouts = 32;
@@ -63,6 +74,7 @@ struct OptimizerConfig {
   }
   // Whether sub-rollouts draw model noise (any M with mixture or confidence, M = 1 included).
   bool samples_model() const { return effective_variance() != SubrolloutVariance::kMean; }
+  CudaKernel cuda_kernel = CudaKernel::kAuto;
   // Empty when every value lies in its physical range (the ranges and their reasons are in
   // optimizer.cc), else one message naming each bad key and its range. The noise bounds are the
   // vehicle's command limits: the Crazyflie 2.1 defaults (models/quad_params.h) unless given.

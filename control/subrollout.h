@@ -56,14 +56,20 @@ PI2RH_HD void subrollout_normals(std::uint32_t sub_stream, int k, int m, int t, 
 //   for h = P/2, P/4, .., 1:  a[i] = a[i] + a[i + h]  (i < h)
 // (the order of a warp's xor-shuffle reduction over P lanes), then divided by M. M = 1 returns
 // s[0] itself.
+// (Loops of fixed trip count, so that GPU threads keep a[] in registers.)
 PI2RH_HD float subrollout_mean(const float* s, int m_n, int stride = 1) {
   if (m_n <= 1) return s[0];
   int p = 1;
   while (p < m_n) p *= 2;
   float a[32];
-  for (int i = 0; i < p; ++i) a[i] = i < m_n ? s[i * stride] : 0.0f;
-  for (int h = p / 2; h >= 1; h /= 2) {
-    for (int i = 0; i < h; ++i) a[i] = a[i] + a[i + h];
+  PI2RH_UNROLL
+  for (int i = 0; i < 32; ++i) a[i] = i < m_n ? s[i * stride] : 0.0f;
+  PI2RH_UNROLL
+  for (int h = 16; h >= 1; h /= 2) {
+    if (h < p) {
+      PI2RH_UNROLL
+      for (int i = 0; i < h; ++i) a[i] = a[i] + a[i + h];
+    }
   }
   return a[0] / static_cast<float>(m_n);
 }

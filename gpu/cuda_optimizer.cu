@@ -1,207 +1,30 @@
-// The CUDA backend of PI^2-RH (gpu/cuda_optimizer.h). The CPU twin of every kernel is
-// control/sampling_optimizer.h; tests/gpu/cuda_optimizer_test.cc checks that they agree.
+// The CUDA backend of PI^2-RH (gpu/cuda_optimizer.h): the host side. Kernels: gpu/cuda_kernels.cuh
+// (plain rollouts, weights, update) and gpu/cuda_fast_kernel.cuh (the factored rollout). Their CPU
+// twins are control/sampling_optimizer.h and control/subrollout_tile.h; tests/gpu checks that the
+// backends agree.
 #include <cuda_runtime.h>
 
 #include <algorithm>
 #include <cmath>
 #include <cstdint>
 #include <string>
+#include <type_traits>
 
 #include "control/noise.h"
-#include "control/rollout_sample.h"
 #include "control/warm_start.h"
+#include "gpu/cuda_fast_kernel.cuh"
+#include "gpu/cuda_kernels.cuh"
 #include "gpu/cuda_optimizer.h"
 
 namespace pi2rh {
 namespace {
 
-constexpr int kRolloutBlock = 128;  // threads per block of the rollout kernel
-constexpr int kWeightThreads = 1024;
-constexpr int kUpdateThreads = 256;
+using cuda::DevBlock;
 
-// The device-side state of one plan(): uploaded whole (x0, failure flag cleared, nominal) and
-// downloaded whole (nominal, statistics, failure flag). ~2 KB each way.
-struct DevBlock {
-  float x0[kStateDim];
-  int failed_iteration;  // 0: none; i + 1: iteration i had no usable weights (later ones skip)
-  float min_cost, mean_cost, effective_samples;
-  float nominal[kMaxHorizon][kControlDim];
-};
-static_assert(std::is_trivially_copyable_v<DevBlock>);
-
-// Per-iteration constants of the rollout kernel, passed by value.
-struct RolloutArgs {
-  int k, t_n, hold;
-  float dt;
-  std::uint32_t stream;
-  float sd[kControlDim], inv_var[kControlDim], hover[kControlDim];
-  float lam_ctrl;
-  int iteration;  // index within this plan()
-};
-
-// One thread per rollout; mirrors SamplingOptimizer::rollouts() for one lane (the tile path when
-// kTile, else the step() path), so the arithmetic per rollout is the CPU's.
-template <class Model, class Cost, bool kTile>
-__global__ void rollout_kernel(Model model, Cost cost, RolloutArgs a, DevBlock* blk, float* eps,
-                               float* cost_out) {
-  const int k = blockIdx.x * blockDim.x + threadIdx.x;
-  if (k >= a.k || blk->failed_iteration != 0) return;
-  float x[kStateDim];
-  PI2RH_UNROLL
-  for (int i = 0; i < kStateDim; ++i) x[i] = blk->x0[i];
-  float cst = 0.f;
-  int cr = 0;
-  const size_t kk = static_cast<size_t>(a.k);
-  for (int t = 0; t < a.t_n; ++t) {
-    float nom[kControlDim], gain[kControlDim];
-    PI2RH_UNROLL
-    for (int c = 0; c < kControlDim; ++c) {
-      nom[c] = blk->nominal[t][c];
-      gain[c] = (nom[c] - a.hover[c]) * a.inv_var[c];
-    }
-    const size_t row = static_cast<size_t>(t) * kControlDim * kk + static_cast<size_t>(k);
-    float* const e[kControlDim] = {&eps[row], &eps[row + kk], &eps[row + 2 * kk],
-                                   &eps[row + 3 * kk]};
-    float u[kControlDim];
-    if constexpr (kTile) {
-      cst += a.lam_ctrl * sample_control(a.stream, k, t, a.t_n, a.hold, nom, a.sd, gain,
-                                         model.params(), e, 0, u);
-      float xt[kStateDim][1], ut[kControlDim][1];
-      PI2RH_UNROLL
-      for (int i = 0; i < kStateDim; ++i) xt[i][0] = x[i];
-      PI2RH_UNROLL
-      for (int c = 0; c < kControlDim; ++c) ut[c][0] = u[c];
-      model.template step_tile<1>(xt, ut, a.dt);
-      PI2RH_UNROLL
-      for (int i = 0; i < kStateDim; ++i) x[i] = xt[i][0];
-      cst += cost.running(x, u, &cr);
-    } else {
-      const float ctrl =
-          sample_control(a.stream, k, t, a.t_n, a.hold, nom, a.sd, gain, model.params(), e, 0, u);
-      model.step(x, u, a.dt, nullptr);
-      const float q = cost.running(x, u, &cr);
-      cst += q + a.lam_ctrl * ctrl;
-    }
-  }
-  cost_out[k] = cst;
-}
-
-// One block: S_min over the finite costs, w_k = exp(-(S_k - S_min)/lambda) normalized (sums in
-// double), the statistics; as compute_weights (control/optimizer.cc). No usable weights: the
-// iteration is marked failed and every later kernel of the plan() skips.
-__global__ void weights_kernel(const float* costs, int n, float lambda, int iteration,
-                               DevBlock* blk, float* w) {
-  __shared__ float s_min[kWeightThreads];
-  __shared__ double s_sum[kWeightThreads];
-  __shared__ int s_cnt[kWeightThreads];
-  if (blk->failed_iteration != 0) return;
-  const int tid = threadIdx.x;
-  float m = INFINITY;
-  double fs = 0.0;
-  int cnt = 0;
-  for (int k = tid; k < n; k += kWeightThreads) {
-    const float c = costs[k];
-    if (isfinite(c)) {
-      m = c < m ? c : m;
-      fs += c;
-      ++cnt;
-    }
-  }
-  s_min[tid] = m;
-  s_sum[tid] = fs;
-  s_cnt[tid] = cnt;
-  __syncthreads();
-  for (int h = kWeightThreads / 2; h > 0; h /= 2) {
-    if (tid < h) {
-      s_min[tid] = fminf(s_min[tid], s_min[tid + h]);
-      s_sum[tid] += s_sum[tid + h];
-      s_cnt[tid] += s_cnt[tid + h];
-    }
-    __syncthreads();
-  }
-  const float smin = s_min[0];
-  const double finite_sum = s_sum[0];
-  const int finite = s_cnt[0];
-  __syncthreads();
-  const float inv_lambda = 1.0f / lambda;
-  const bool usable = isfinite(smin) && lambda > 0.f && isfinite(inv_lambda);
-  if (!usable) {
-    for (int k = tid; k < n; k += kWeightThreads) w[k] = 0.f;
-    if (tid == 0) {
-      blk->min_cost = smin;
-      blk->mean_cost = finite > 0 ? static_cast<float>(finite_sum / finite) : NAN;
-      blk->effective_samples = 0.f;
-      blk->failed_iteration = iteration + 1;
-    }
-    return;
-  }
-  double sum = 0.0;
-  for (int k = tid; k < n; k += kWeightThreads) {
-    const float c = costs[k];
-    const float wk = isfinite(c) ? fast_exp(-(c - smin) * inv_lambda) : 0.f;
-    w[k] = wk;
-    sum += wk;
-  }
-  s_sum[tid] = sum;
-  __syncthreads();
-  for (int h = kWeightThreads / 2; h > 0; h /= 2) {
-    if (tid < h) s_sum[tid] += s_sum[tid + h];
-    __syncthreads();
-  }
-  const float inv_sum = static_cast<float>(1.0 / s_sum[0]);  // >= 1: the best rollout has w = 1
-  __syncthreads();
-  double sq = 0.0;
-  for (int k = tid; k < n; k += kWeightThreads) {
-    const float wk = w[k] * inv_sum;
-    w[k] = wk;
-    sq += static_cast<double>(wk) * wk;
-  }
-  s_sum[tid] = sq;
-  __syncthreads();
-  for (int h = kWeightThreads / 2; h > 0; h /= 2) {
-    if (tid < h) s_sum[tid] += s_sum[tid + h];
-    __syncthreads();
-  }
-  if (tid == 0) {
-    blk->min_cost = smin;
-    blk->mean_cost = static_cast<float>(finite_sum / finite);
-    blk->effective_samples = static_cast<float>(1.0 / s_sum[0]);
-  }
-}
-
-// One block per step t: u_t,c += sum_k w_k eps_t,k,c for the four channels, then clamp.
-__global__ void update_kernel(const float* eps, const float* w, int n, QuadParams params,
-                              DevBlock* blk) {
-  __shared__ float s[kControlDim][kUpdateThreads];
-  if (blk->failed_iteration != 0) return;
-  const int t = blockIdx.x, tid = threadIdx.x;
-  const size_t nn = static_cast<size_t>(n);
-  const float* row = eps + static_cast<size_t>(t) * kControlDim * nn;
-  float acc[kControlDim] = {0.f, 0.f, 0.f, 0.f};
-  for (int k = tid; k < n; k += kUpdateThreads) {
-    const float wk = w[k];
-    PI2RH_UNROLL
-    for (int c = 0; c < kControlDim; ++c) acc[c] += wk * row[c * nn + static_cast<size_t>(k)];
-  }
-  PI2RH_UNROLL
-  for (int c = 0; c < kControlDim; ++c) s[c][tid] = acc[c];
-  __syncthreads();
-  for (int h = kUpdateThreads / 2; h > 0; h /= 2) {
-    if (tid < h) {
-      PI2RH_UNROLL
-      for (int c = 0; c < kControlDim; ++c) s[c][tid] += s[c][tid + h];
-    }
-    __syncthreads();
-  }
-  if (tid == 0) {
-    float u[kControlDim];
-    PI2RH_UNROLL
-    for (int c = 0; c < kControlDim; ++c) u[c] = blk->nominal[t][c] + s[c][0];
-    clamp_control(params, u);
-    PI2RH_UNROLL
-    for (int c = 0; c < kControlDim; ++c) blk->nominal[t][c] = u[c];
-  }
-}
+// Rollout blocks of the update above which its block partials run in a grid of their own.
+constexpr int kFewUpdateBlocks = 8;
+// Shared memory a block gets without opting in.
+constexpr size_t kDefaultSmemBytes = 48 * 1024;
 
 bool device_usable(std::string* why) {
   int n = 0;
@@ -220,16 +43,27 @@ bool device_usable(std::string* why) {
   return true;
 }
 
+int next_pow2(int m) {
+  int p = 1;
+  while (p < m) p *= 2;
+  return p;
+}
+
 // Model is AnalyticModel or an LwprModelT whose flat pointer is a device pointer here.
-template <class Model, bool kTile>
+template <class Model>
 class CudaOptimizerT final : public CudaOptimizer {
+  static constexpr bool kLearned = !std::is_same_v<Model, AnalyticModel>;
+
  public:
   ~CudaOptimizerT() override {
     if (stream_) cudaStreamSynchronize(stream_);
+    if (exec_) cudaGraphExecDestroy(exec_);
+    if (graph_) cudaGraphDestroy(graph_);
     cudaFree(d_blk_);
     cudaFree(d_eps_);
     cudaFree(d_cost_);
     cudaFree(d_w_);
+    cudaFree(d_part_);
     cudaFree(d_flat_);
     cudaFreeHost(h_up_);
     cudaFreeHost(h_down_);
@@ -240,12 +74,22 @@ class CudaOptimizerT final : public CudaOptimizer {
   std::string configure(const OptimizerConfig& cfg, const Model& model, const NavigationCost& cost,
                         const void* flat, size_t flat_bytes) {
     if (std::string e = cfg.validate(model.params()); !e.empty()) return e;
+    if constexpr (Model::kNoiseDim == 0) {
+      if (cfg.subrollouts != 1 || cfg.samples_model())
+        return "this dynamics model is deterministic (no predicted variance): subrollouts must be 1 "
+               "and variance auto or mean (got subrollouts " +
+               std::to_string(cfg.subrollouts) + ", variance " + to_string(cfg.variance) + ")";
+    }
     std::string why;
     if (!device_usable(&why)) return why;
     cfg_ = cfg;
     model_ = model;
     cost_ = cost;
-    const size_t k = static_cast<size_t>(cfg.rollouts), t = static_cast<size_t>(cfg.horizon);
+    if constexpr (kLearned) {
+      model_.variance = cfg.effective_variance() == SubrolloutVariance::kConfidence
+                            ? LwprVariance::kConfidence
+                            : LwprVariance::kMixture;
+    }
     std::string err;
     const auto ok = [&err](cudaError_t e, const char* what) {
       if (e == cudaSuccess) return true;
@@ -253,6 +97,16 @@ class CudaOptimizerT final : public CudaOptimizer {
       cudaGetLastError();
       return false;
     };
+    int device = 0, sms = 1, smem_optin = 0;
+    if (!ok(cudaGetDevice(&device), "cudaGetDevice") ||
+        !ok(cudaDeviceGetAttribute(&sms, cudaDevAttrMultiProcessorCount, device),
+            "cudaDeviceGetAttribute(SMs)") ||
+        !ok(cudaDeviceGetAttribute(&smem_optin, cudaDevAttrMaxSharedMemoryPerBlockOptin, device),
+            "cudaDeviceGetAttribute(shared memory)"))
+      return err;
+    if (std::string e = choose_kernel(sms, static_cast<size_t>(smem_optin)); !e.empty()) return e;
+    const size_t k = static_cast<size_t>(cfg.rollouts), t = static_cast<size_t>(cfg.horizon);
+    update_blocks_ = (cfg.rollouts + cuda::kUpdateBlock - 1) / cuda::kUpdateBlock;
     if (!ok(cudaStreamCreateWithFlags(&stream_, cudaStreamNonBlocking), "cudaStreamCreate") ||
         !ok(cudaMalloc(&d_blk_, sizeof(DevBlock)), "cudaMalloc(block)") ||
         !ok(cudaMalloc(&d_eps_, t * kControlDim * k * sizeof(float)), "cudaMalloc(eps)") ||
@@ -261,17 +115,27 @@ class CudaOptimizerT final : public CudaOptimizer {
         !ok(cudaMallocHost(&h_up_, sizeof(DevBlock)), "cudaMallocHost(up)") ||
         !ok(cudaMallocHost(&h_down_, sizeof(DevBlock)), "cudaMallocHost(down)"))
       return err;
+    if (update_blocks_ > kFewUpdateBlocks &&
+        !ok(cudaMalloc(&d_part_, t * static_cast<size_t>(update_blocks_) * cuda::kUpdateThreads *
+                                     sizeof(float)),
+            "cudaMalloc(update partials)"))
+      return err;
     if (flat) {
       if (!ok(cudaMalloc(&d_flat_, flat_bytes), "cudaMalloc(LWPR flat)") ||
           !ok(cudaMemcpy(d_flat_, flat, flat_bytes, cudaMemcpyHostToDevice),
               "cudaMemcpy(LWPR flat)"))
         return err;
-      if constexpr (!std::is_same_v<Model, AnalyticModel>) {
-        model_.flat = static_cast<decltype(model_.flat)>(d_flat_);
-      }
+      if constexpr (kLearned) model_.flat = static_cast<decltype(model_.flat)>(d_flat_);
     }
+    if (fast_ && fast_smem_ > kDefaultSmemBytes &&
+        !ok(cudaFuncSetAttribute(cuda::fast_kernel<Model>,
+                                 cudaFuncAttributeMaxDynamicSharedMemorySize,
+                                 static_cast<int>(fast_smem_)),
+            "cudaFuncSetAttribute(shared memory)"))
+      return err;
     if (!ok(cudaMemset(d_cost_, 0, k * sizeof(float)), "cudaMemset(costs)")) return err;
     configured_ = true;
+    capture_graph();
     reset();
     return {};
   }
@@ -286,13 +150,24 @@ class CudaOptimizerT final : public CudaOptimizer {
     const TimeNs dt_ns = s_to_ns(cfg_.dt_s);
     shift_warm_start(state.measured_ns, dt_ns);
     for (int i = 0; i < kStateDim; ++i) h_up_->x0[i] = static_cast<float>(state.value[i]);
+    for (int i = 0; i < 3; ++i) h_up_->goal[i] = goal.position_m[i];
     h_up_->failed_iteration = 0;
     h_up_->min_cost = h_up_->mean_cost = h_up_->effective_samples = 0.f;
+    for (int it = 0; it < cfg_.iterations; ++it)
+      h_up_->stream[it] = noise_stream(cfg_.seed, iteration_counter_ + static_cast<std::uint32_t>(it));
     for (int t = 0; t < kMaxHorizon; ++t) {
       for (int c = 0; c < kControlDim; ++c) h_up_->nominal[t][c] = warm_.nominal[t][c];
     }
-    cost_.set_goal(goal);
-    if (!launch_all()) return device_failure();
+    bool launched;
+    if (fail_next_launch_) {
+      launched = enqueue(true);
+      fail_next_launch_ = false;
+    } else if (exec_) {
+      launched = cudaGraphLaunch(exec_, stream_) == cudaSuccess;
+    } else {
+      launched = enqueue(false);
+    }
+    if (!launched || cudaStreamSynchronize(stream_) != cudaSuccess) return device_failure();
     // Every iteration that started counts, as on the CPU (which stops after a failed one).
     const int failed = h_down_->failed_iteration;
     iteration_counter_ += static_cast<std::uint32_t>(failed > 0 ? failed : cfg_.iterations);
@@ -315,6 +190,8 @@ class CudaOptimizerT final : public CudaOptimizer {
 
   const OptimizerStats& stats() const noexcept override { return stats_; }
   const char* backend_name() const noexcept override { return "cuda"; }
+  const char* kernel_name() const noexcept override { return fast_ ? "fast" : "plain"; }
+  bool uses_graph() const noexcept override { return exec_ != nullptr; }
 
   Status download_costs(float* costs, int n) noexcept override {
     if (!configured_ || n < 0 || n > cfg_.rollouts) return Status::kInvalidArgument;
@@ -330,15 +207,40 @@ class CudaOptimizerT final : public CudaOptimizer {
   void fail_next_launch_for_test() noexcept override { fail_next_launch_ = true; }
 
  private:
-  // Upload, every iteration's kernels, download, one synchronization. False on any CUDA error.
-  bool launch_all() noexcept {
-    if (cudaMemcpyAsync(d_blk_, h_up_, sizeof(DevBlock), cudaMemcpyHostToDevice, stream_) !=
-        cudaSuccess)
-      return false;
-    RolloutArgs a{};
+  // Picks the rollout kernel and sizes the fast one's blocks; an error when the config asks for
+  // the fast kernel where it does not apply.
+  std::string choose_kernel(int sms, size_t smem_optin) {
+    bool fast_ok = true;
+    std::string why_not;
+    if constexpr (kLearned) {
+      if (!model_.is_tile_capable() || !model_.shared_prediction()) {
+        fast_ok = false;
+        why_not = "the fast CUDA kernel needs an LWPR model with a Gaussian kernel and no velocity "
+                  "inputs (its sub-rollouts share one prediction per step)";
+      }
+    }
+    const int m = cfg_.subrollouts;
+    rpb_ = std::max(1, 8 / m);  // 8 sub-rollouts per block up to M = 8, then one rollout
+    // Small K: fewer rollouts per block, so that the grid covers every multiprocessor twice.
+    rpb_ = std::max(1, std::min(rpb_, cfg_.rollouts / (2 * std::max(1, sms))));
+    fast_smem_ = cuda::fast_smem_floats(rpb_, cfg_.horizon, m, next_pow2(m)) * sizeof(float);
+    if (fast_ok && fast_smem_ > smem_optin) {
+      fast_ok = false;
+      why_not = "the fast CUDA kernel needs " + std::to_string(fast_smem_) +
+                " bytes of shared memory per block for this horizon and M, the device has " +
+                std::to_string(smem_optin);
+    }
+    if (cfg_.cuda_kernel == CudaKernel::kFast && !fast_ok) return why_not;
+    fast_ = cfg_.cuda_kernel != CudaKernel::kPlain && fast_ok;
+    return {};
+  }
+
+  cuda::RolloutArgs rollout_args() const {
+    cuda::RolloutArgs a{};
     a.k = cfg_.rollouts;
     a.t_n = cfg_.horizon;
     a.hold = cfg_.noise_hold_steps;
+    a.m_n = cfg_.subrollouts;
     a.dt = cfg_.dt_s;
     for (int c = 0; c < kControlDim; ++c) {
       const float sd = cfg_.noise_std[c];
@@ -348,28 +250,101 @@ class CudaOptimizerT final : public CudaOptimizer {
     }
     a.hover[kThrust] = model_.params().hover_thrust_n();
     a.lam_ctrl = cfg_.lambda * cost_.control_cost_scale();
-    const unsigned grid =
-        static_cast<unsigned>((cfg_.rollouts + kRolloutBlock - 1) / kRolloutBlock);
-    for (int it = 0; it < cfg_.iterations; ++it) {
-      a.stream = noise_stream(cfg_.seed, iteration_counter_ + static_cast<std::uint32_t>(it));
-      a.iteration = it;
-      // The test hook: 2048 threads per block exceeds every device's limit.
-      const unsigned block = fail_next_launch_ ? 2048U : static_cast<unsigned>(kRolloutBlock);
-      fail_next_launch_ = false;
-      rollout_kernel<Model, NavigationCost, kTile>
-          <<<grid, block, 0, stream_>>>(model_, cost_, a, d_blk_, d_eps_, d_cost_);
-      if (cudaGetLastError() != cudaSuccess) return false;
-      weights_kernel<<<1, kWeightThreads, 0, stream_>>>(d_cost_, cfg_.rollouts, cfg_.lambda, it,
-                                                        d_blk_, d_w_);
-      if (cudaGetLastError() != cudaSuccess) return false;
-      update_kernel<<<static_cast<unsigned>(cfg_.horizon), kUpdateThreads, 0, stream_>>>(
-          d_eps_, d_w_, cfg_.rollouts, model_.params(), d_blk_);
-      if (cudaGetLastError() != cudaSuccess) return false;
+    return a;
+  }
+
+  // One rollout launch of iteration it; block = 0 takes the kernel's own block size (the test
+  // hook passes an invalid one).
+  bool launch_rollouts(int it, unsigned block) noexcept {
+    const cuda::RolloutArgs a = rollout_args();
+    const bool sampled = cfg_.samples_model();
+    if (fast_) {
+      cuda::FastArgs f{};
+      f.r = a;
+      f.rpb = rpb_;
+      f.p = next_pow2(cfg_.subrollouts);
+      f.sampled = sampled ? 1 : 0;
+      f.tile_order = kLearned && !sampled ? 1 : 0;
+      f.cost = cost_.params;
+      f.arena = cost_.arena;
+      const unsigned grid = static_cast<unsigned>((cfg_.rollouts + rpb_ - 1) / rpb_);
+      cuda::fast_kernel<Model><<<grid, block ? block : cuda::kFastThreads, fast_smem_, stream_>>>(
+          model_, f, it, d_blk_, d_eps_, d_cost_);
+    } else if (sampled) {
+      if constexpr (Model::kNoiseDim > 0) {
+        const int p = next_pow2(cfg_.subrollouts);
+        const long threads = static_cast<long>(cfg_.rollouts) * p;
+        const unsigned grid =
+            static_cast<unsigned>((threads + cuda::kRolloutBlock - 1) / cuda::kRolloutBlock);
+        cuda::sampled_kernel<Model><<<grid, block ? block : cuda::kRolloutBlock, 0, stream_>>>(
+            model_, cost_, a, p, it, d_blk_, d_eps_, d_cost_);
+      }
+    } else {
+      const unsigned grid =
+          static_cast<unsigned>((cfg_.rollouts + cuda::kRolloutBlock - 1) / cuda::kRolloutBlock);
+      const unsigned b = block ? block : cuda::kRolloutBlock;
+      bool tile = false;
+      if constexpr (kLearned) tile = model_.is_tile_capable();
+      if (tile) {
+        if constexpr (kLearned)
+          cuda::rollout_kernel<Model, true>
+              <<<grid, b, 0, stream_>>>(model_, cost_, a, it, d_blk_, d_eps_, d_cost_);
+      } else {
+        cuda::rollout_kernel<Model, false>
+            <<<grid, b, 0, stream_>>>(model_, cost_, a, it, d_blk_, d_eps_, d_cost_);
+      }
     }
-    if (cudaMemcpyAsync(h_down_, d_blk_, sizeof(DevBlock), cudaMemcpyDeviceToHost, stream_) !=
+    return cudaGetLastError() == cudaSuccess;
+  }
+
+  // Upload, every iteration's kernels, download, on stream_ (captured into the graph, or run
+  // directly). False on any CUDA error.
+  bool enqueue(bool fail_first_launch) noexcept {
+    if (cudaMemcpyAsync(d_blk_, h_up_, sizeof(DevBlock), cudaMemcpyHostToDevice, stream_) !=
         cudaSuccess)
       return false;
-    return cudaStreamSynchronize(stream_) == cudaSuccess;
+    const QuadParams params = model_.params();
+    for (int it = 0; it < cfg_.iterations; ++it) {
+      // The test hook: 2048 threads per block exceeds every device's limit.
+      if (!launch_rollouts(it, it == 0 && fail_first_launch ? 2048U : 0U)) return false;
+      cuda::weights_kernel<<<1, cuda::kWeightThreads, 0, stream_>>>(d_cost_, cfg_.rollouts,
+                                                                    cfg_.lambda, it, d_blk_, d_w_);
+      if (cudaGetLastError() != cudaSuccess) return false;
+      const unsigned t_n = static_cast<unsigned>(cfg_.horizon);
+      if (update_blocks_ <= kFewUpdateBlocks) {
+        cuda::update_kernel<<<t_n, cuda::kUpdateThreads, 0, stream_>>>(d_eps_, d_w_, cfg_.rollouts,
+                                                                       params, d_blk_);
+      } else {
+        const dim3 grid(static_cast<unsigned>(update_blocks_), t_n);
+        cuda::update_partials_kernel<<<grid, cuda::kUpdateThreads, 0, stream_>>>(
+            d_eps_, d_w_, cfg_.rollouts, d_blk_, d_part_);
+        if (cudaGetLastError() != cudaSuccess) return false;
+        cuda::update_finish_kernel<<<t_n, cuda::kUpdateThreads, 0, stream_>>>(
+            d_part_, update_blocks_, params, d_blk_);
+      }
+      if (cudaGetLastError() != cudaSuccess) return false;
+    }
+    return cudaMemcpyAsync(h_down_, d_blk_, sizeof(DevBlock), cudaMemcpyDeviceToHost, stream_) ==
+           cudaSuccess;
+  }
+
+  // Captures enqueue() into a graph replayed by plan(); on any failure plan() enqueues directly.
+  void capture_graph() noexcept {
+    if (cudaStreamBeginCapture(stream_, cudaStreamCaptureModeThreadLocal) != cudaSuccess) {
+      cudaGetLastError();
+      return;
+    }
+    const bool enqueued = enqueue(false);
+    cudaGraph_t g = nullptr;
+    const cudaError_t end = cudaStreamEndCapture(stream_, &g);
+    if (!enqueued || end != cudaSuccess || g == nullptr ||
+        cudaGraphInstantiate(&exec_, g, 0) != cudaSuccess) {
+      if (g) cudaGraphDestroy(g);
+      exec_ = nullptr;
+      cudaGetLastError();
+      return;
+    }
+    graph_ = g;
   }
 
   Status device_failure() noexcept {
@@ -392,24 +367,31 @@ class CudaOptimizerT final : public CudaOptimizer {
   NavigationCost cost_{};
   bool configured_ = false;
   bool fail_next_launch_ = false;
+  bool fast_ = false;
+  int rpb_ = 1;             // rollouts per block of the fast kernel
+  size_t fast_smem_ = 0;    // its dynamic shared memory per block
+  int update_blocks_ = 1;   // rollout blocks of the update (kUpdateBlock rollouts each)
   std::uint32_t iteration_counter_ = 0;
   WarmStart warm_;
   OptimizerStats stats_;
   cudaStream_t stream_ = nullptr;
+  cudaGraph_t graph_ = nullptr;
+  cudaGraphExec_t exec_ = nullptr;
   DevBlock* d_blk_ = nullptr;
   DevBlock* h_up_ = nullptr;    // pinned
   DevBlock* h_down_ = nullptr;  // pinned
   float* d_eps_ = nullptr;      // [horizon][kControlDim][rollouts]
   float* d_cost_ = nullptr;     // [rollouts]
   float* d_w_ = nullptr;        // [rollouts]
+  float* d_part_ = nullptr;     // [horizon][update blocks][kControlDim][kLanes]
   void* d_flat_ = nullptr;
 };
 
-template <class Model, bool kTile>
+template <class Model>
 std::unique_ptr<CudaOptimizer> make(const OptimizerConfig& cfg, const Model& model,
                                     const Task& task, const void* flat, size_t flat_bytes,
                                     std::string* error) {
-  auto opt = std::make_unique<CudaOptimizerT<Model, kTile>>();
+  auto opt = std::make_unique<CudaOptimizerT<Model>>();
   const NavigationCost cost{task.cost, task.arena, Goal{}};
   if (std::string e = opt->configure(cfg, model, cost, flat, flat_bytes); !e.empty()) {
     if (error) *error = e;
@@ -425,10 +407,7 @@ std::unique_ptr<CudaOptimizer> make_learned(const OptimizerConfig& cfg, const Mo
     if (error) *error = "LWPR model has no flat export";
     return nullptr;
   }
-  // The CPU backend steps Gaussian-kernel models through the tile path: so does this one.
-  const size_t bytes = sizeof(*model.flat);
-  return model.is_tile_capable() ? make<Model, true>(cfg, model, task, model.flat, bytes, error)
-                                 : make<Model, false>(cfg, model, task, model.flat, bytes, error);
+  return make(cfg, model, task, model.flat, sizeof(*model.flat), error);
 }
 
 }  // namespace
@@ -438,7 +417,7 @@ bool cuda_backend_available(std::string* why) { return device_usable(why); }
 std::unique_ptr<CudaOptimizer> make_cuda_optimizer(const OptimizerConfig& cfg,
                                                    const AnalyticModel& model, const Task& task,
                                                    std::string* error) {
-  return make<AnalyticModel, false>(cfg, model, task, nullptr, 0, error);
+  return make(cfg, model, task, nullptr, 0, error);
 }
 
 std::unique_ptr<CudaOptimizer> make_cuda_optimizer(const OptimizerConfig& cfg,

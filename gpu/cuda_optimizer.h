@@ -1,13 +1,17 @@
 // PI^2-RH on a CUDA GPU: the same Optimizer (control/optimizer.h) and the same function as the CPU
 // backend (control/sampling_optimizer.h: noise indices, held noise, noise-free rollout 0, clamping,
-// control-cost term on the deviation from hover, NaN/inf costs weight 0, warm start), compiled from
-// the same models/ and control/ headers. Host-only header (no CUDA types), so apps and tests link
-// it from plain C++.
+// control-cost term on the deviation from hover, NaN/inf costs weight 0, sub-rollouts, warm
+// start), compiled from the same models/ and control/ headers. Host-only header (no CUDA types),
+// so apps and tests link it from plain C++.
 //
-// Per plan(): one upload of (state, warm-started nominal) and one download of (plan, statistics),
-// both through pinned buffers on the optimizer's own stream; in between, every iteration runs on
-// the device without a host synchronization: rollouts (one thread per rollout), minimum, weights
-// and normalizer (one block), weighted update and nominal clamp (one block per step). No
+// Per plan(): one upload of (state, goal, noise streams, warm-started nominal) and one download of
+// (plan, statistics), both through pinned buffers on the optimizer's own stream; in between, every
+// iteration runs on the device without a host synchronization: rollouts, weights and normalizer
+// (one block), weighted update in the CPU's summation order and nominal clamp. The whole sequence
+// is captured once into a CUDA graph and replayed (one launch per plan()). Rollout kernels
+// (OptimizerConfig::cuda_kernel): "fast", the factored kernel of gpu/cuda_fast_kernel.cuh
+// (analytic and LWPR models without velocity inputs); "plain", one thread per rollout or
+// sub-rollout (gpu/cuda_kernels.cuh; every model). Both give the CPU's costs bit for bit. No
 // allocation in plan(); every buffer (and the LWPR flat export, uploaded once) is made in the
 // factory. Every CUDA call is checked: a failure makes plan() return Status::kDeviceError and
 // reset the warm start; the optimizer stays usable.
@@ -34,6 +38,9 @@ class CudaOptimizer : public Optimizer {
   // Test hook: the next plan()'s first kernel launch is made with an invalid configuration, so
   // the launch fails as a real one would (cudaErrorInvalidConfiguration).
   virtual void fail_next_launch_for_test() noexcept = 0;
+  // The rollout kernel in use ("fast" or "plain") and whether plan() replays a CUDA graph.
+  virtual const char* kernel_name() const noexcept = 0;
+  virtual bool uses_graph() const noexcept = 0;
 };
 
 // True when this build has the CUDA backend and a device can be used; else false with the reason.

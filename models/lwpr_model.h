@@ -58,6 +58,7 @@ using LwprFlatQuad8 = LwprFlat<8, 3, 128>;
 
 template <class Flat>
 struct LwprModelT {
+  using FlatType = Flat;
   static constexpr int kNoiseDim = 3;
   QuadParams p;
   LwprInputSet inputs;
@@ -83,11 +84,29 @@ struct LwprModelT {
     return true;
   }
 
-  // Normalized LWPR input at (x, u): Flat::kMaxIn values, unused ones 0.
+  // Normalized LWPR input at (x, u): Flat::kMaxIn values, unused ones 0; the values of
+  // lwpr_features and lwpr_flat_normalize, in a loop of fixed trip count (GPU threads keep xn in
+  // registers).
   PI2RH_HD void normalized_input(const float* x, const float* u, float* xn) const {
-    float in[Flat::kMaxIn] = {};
-    lwpr_features(inputs, x, u, in);
-    lwpr_flat_normalize(*flat, in, xn);
+    constexpr int kF = Flat::kMaxIn < kMaxLwprInputs ? Flat::kMaxIn : kMaxLwprInputs;
+    PI2RH_UNROLL
+    for (int i = kF; i < Flat::kMaxIn; ++i) xn[i] = 0.0f;  // beyond any input set
+    PI2RH_UNROLL
+    for (int i = 0; i < kF; ++i) {
+      float v = 0.f;
+      if (i < inputs.n) {
+        switch (inputs.feature[i]) {
+          case LwprFeature::kRoll: v = x[kRoll]; break;
+          case LwprFeature::kPitch: v = x[kPitch]; break;
+          case LwprFeature::kYaw: v = x[kYaw]; break;
+          case LwprFeature::kThrust: v = u[kThrust]; break;
+          case LwprFeature::kVx: v = x[kVx]; break;
+          case LwprFeature::kVy: v = x[kVy]; break;
+          case LwprFeature::kVz: v = x[kVz]; break;
+        }
+      }
+      xn[i] = i < flat->n_in ? v * flat->inv_norm_in[i] : 0.0f;
+    }
   }
 
   // Mean (and, when var is not null, sigma^2 by `variance`) of the three accelerations at (x, u);

@@ -9,8 +9,12 @@ if(PI2RH_HAVE_CUDA AND NOT PI2RH_SANITIZE)
   add_test(NAME gpu_parity_test COMMAND gpu_parity_test)
   set_tests_properties(gpu_parity_test PROPERTIES LABELS gpu WORKING_DIRECTORY ${PROJECT_SOURCE_DIR})
 
-  # The CUDA optimizer against the CPU backend (plain C++: the CUDA side is behind gpu/).
-  pi2rh_test(NAME gpu_optimizer_test SOURCES cuda_optimizer_test.cc
+  # The CUDA optimizer against the CPU backend, mean models and sub-rollouts (plain C++: the CUDA
+  # side is behind gpu/).
+  pi2rh_test(NAME gpu_optimizer_test SOURCES cuda_optimizer_test.cc cuda_subrollout_test.cc
     LIBS pi2rh_gpu pi2rh_models_lwpr pi2rh_test_alloc_counter LABELS gpu)
   pi2rh_hot_loops(gpu_optimizer_test)
 endif()
+
+# The fast kernel's phases emulated on the host against the CPU backend: no GPU, no label.
+pi2rh_test(NAME gpu_emulation_test SOURCES fast_emulation_test.cc LIBS pi2rh_control pi2rh_models_lwpr)
