@@ -2,6 +2,9 @@
 
 #include <algorithm>
 #include <chrono>
+#include <cstdlib>
+#include <filesystem>
+#include <span>
 #include <fstream>
 #include <iomanip>
 #include <iostream>
@@ -9,9 +12,15 @@
 #include <sstream>
 #include <stdexcept>
 
+#include "apps/bench_lwpr.h"
 #include "apps/cli.h"
 #include "apps/config_io.h"
-#include "apps/bench_lwpr.h"
+#include "control/noise.h"
+#include "models/analytic_model.h"
+#include "models/lwpr_dynamics_file.h"
+#if defined(PI2RH_HAVE_CUDA_BACKEND)
+#include "gpu/cuda_optimizer.h"
+#endif
 
 namespace pi2rh {
 
@@ -21,46 +30,64 @@ void run_optimizer_bench(const BenchOptions& opt, const Task& task, const Optimi
   const char* backend = to_string(opt.backend);
   js << std::fixed << std::setprecision(5) << "{\"benchmark\": \"" << backend
      << " optimizer\", \"backend\": \"" << backend << "\", \"model\": \"" << model_name
-     << "\", \"horizon\": " << opt.horizon << ", \"threads\": " << opt.threads << ", \"rows\": [";
+     << "\", \"horizon\": " << opt.horizon << ", \"threads\": " << opt.threads
+     << ", \"variance\": \"" << to_string(opt.variance) << "\", \"rows\": [";
   out << backend << " PI2-RH optimizer, " << model_name << " model, T = " << opt.horizon << ", "
       << (opt.backend == Backend::kCpu ? std::to_string(opt.threads) + " threads, " : "")
       << opt.iterations
       << " timed iterations per row (one plan() with 1 iteration each, upload and download "
-         "included)\n";
-  out << std::setw(8) << "K" << std::setw(14) << "median ms" << std::setw(12) << "p99 ms"
-      << std::setw(22) << "rollout-steps/s\n";
-  for (size_t row = 0; row < opt.rollouts.size(); ++row) {
-    OptimizerConfig cfg;
-    cfg.rollouts = opt.rollouts[row];
-    cfg.horizon = opt.horizon;
-    cfg.iterations = 1;
-    cfg.threads = opt.threads;
-    cfg.backend = opt.backend;
-    std::string err;
-    auto o = factory(cfg, &err);
-    if (!o) throw std::runtime_error(err);
-    Stamped<State> s;
-    for (int i = 0; i < 3; ++i) s.value[kPx + i] = task.waypoints_m[0][i];
-    Goal g;
-    for (int i = 0; i < 3; ++i) g.position_m[i] = task.waypoints_m[1][i];
-    Stamped<Plan> p;
-    std::vector<double> ms;
-    for (int i = 0; i < opt.iterations + 20; ++i) {
-      s.measured_ns += s_to_ns(cfg.dt_s);
-      const auto t0 = std::chrono::steady_clock::now();
-      if (o->plan(s, g, &p) != Status::kOk) throw std::runtime_error("plan failed");
-      const double d =
-          std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
-      if (i >= 20) ms.push_back(d);  // the first calls warm caches and threads
+         "included); variance "
+      << to_string(opt.variance) << " (auto: the mean model at M = 1)\n";
+  out << std::setw(8) << "K" << std::setw(5) << "M" << std::setw(12) << "median ms"
+      << std::setw(10) << "p99 ms" << std::setw(22) << "sub-rollout-steps/s" << std::setw(8)
+      << "kernel" << "\n";
+  bool first = true;
+  for (const int k : opt.rollouts) {
+    for (const int m : opt.subrollouts) {
+      OptimizerConfig cfg;
+      cfg.rollouts = k;
+      cfg.subrollouts = m;
+      cfg.variance = opt.variance;
+      cfg.cuda_kernel = opt.cuda_kernel;
+      cfg.horizon = opt.horizon;
+      cfg.iterations = 1;
+      cfg.threads = opt.threads;
+      cfg.backend = opt.backend;
+      std::string err;
+      auto o = factory(cfg, &err);
+      if (!o) throw std::runtime_error(err);
+      std::string kernel = "-";
+#if defined(PI2RH_HAVE_CUDA_BACKEND)
+      if (const auto* c = dynamic_cast<const CudaOptimizer*>(o.get())) kernel = c->kernel_name();
+#endif
+      Stamped<State> s;
+      for (int i = 0; i < 3; ++i) s.value[kPx + i] = task.waypoints_m[0][i];
+      Goal g;
+      for (int i = 0; i < 3; ++i) g.position_m[i] = task.waypoints_m[1][i];
+      Stamped<Plan> p;
+      std::vector<double> ms;
+      for (int i = 0; i < opt.iterations + 20; ++i) {
+        s.measured_ns += s_to_ns(cfg.dt_s);
+        const auto t0 = std::chrono::steady_clock::now();
+        if (o->plan(s, g, &p) != Status::kOk) throw std::runtime_error("plan failed");
+        const double d =
+            std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0)
+                .count();
+        if (i >= 20) ms.push_back(d);  // the first calls warm caches and threads
+      }
+      std::sort(ms.begin(), ms.end());
+      const double med = ms[ms.size() / 2],
+                   p99 = ms[std::min(ms.size() - 1, ms.size() * 99 / 100)];
+      const double rate = static_cast<double>(k) * m * cfg.horizon / (med * 1e-3);
+      out << std::setw(8) << k << std::setw(5) << m << std::setw(12) << std::fixed
+          << std::setprecision(3) << med << std::setw(10) << p99 << std::setw(22)
+          << std::scientific << std::setprecision(3) << rate << std::defaultfloat << std::setw(8)
+          << kernel << "\n";
+      js << (first ? "" : ", ") << "{\"rollouts\": " << k << ", \"subrollouts\": " << m
+         << ", \"kernel\": \"" << kernel << "\", \"median_ms\": " << med
+         << ", \"p99_ms\": " << p99 << ", \"sub_rollout_steps_per_s\": " << rate << "}";
+      first = false;
     }
-    std::sort(ms.begin(), ms.end());
-    const double med = ms[ms.size() / 2], p99 = ms[std::min(ms.size() - 1, ms.size() * 99 / 100)];
-    const double rate = static_cast<double>(cfg.rollouts) * cfg.horizon / (med * 1e-3);
-    out << std::setw(8) << cfg.rollouts << std::setw(14) << std::fixed << std::setprecision(3)
-        << med << std::setw(12) << p99 << std::setw(20) << std::scientific << std::setprecision(3)
-        << rate << std::defaultfloat << "\n";
-    js << (row ? ", " : "") << "{\"rollouts\": " << cfg.rollouts << ", \"median_ms\": " << med
-       << ", \"p99_ms\": " << p99 << ", \"rollout_steps_per_s\": " << rate << "}";
   }
   js << "]}\n";
   if (!opt.json_path.empty()) {
@@ -71,6 +98,71 @@ void run_optimizer_bench(const BenchOptions& opt, const Task& task, const Optimi
   }
 }
 
+namespace {
+
+// Deterministic uniforms and normals from the rollout noise's counter-based hash (the same on
+// every build, unlike std:: distributions).
+float paper_uniform(std::uint32_t i, float lo, float hi) {
+  return lo + (hi - lo) * static_cast<float>(hash32(i * 0x9e3779b9U + 0x7f4a7c15U) >> 8) *
+                  5.9604644775390625e-8f;
+}
+
+// One LWPR model of the analytic accelerations; z_scale is norm_out of z''.
+LwprDynamics train_paper_model(double z_scale) {
+  LwprDynamics d;  // inputs: the paper's (phi, theta, psi, F)
+  LwprConfig c;
+  c.n_in = 4;
+  c.n_out = 3;
+  c.init_D_spherical = 0.5;
+  c.penalty = 1e-3;
+  c.w_gen = 0.1;
+  c.init_alpha = 50.0;
+  c.norm_in = {0.5, 0.5, 0.5, 0.2};
+  c.norm_out = {1.0, 1.0, z_scale};
+  if (d.model.configure(c) != Status::kOk) throw std::runtime_error("paper model: bad config");
+  const AnalyticModel a;
+  const std::uint32_t stream = noise_stream(2014, 0);
+  for (std::uint32_t i = 0; i < 20000; ++i) {
+    float x[kStateDim] = {}, u[kControlDim] = {}, xd[kStateDim];
+    x[kRoll] = paper_uniform(4 * i, -0.35f, 0.35f);
+    x[kPitch] = paper_uniform(4 * i + 1, -0.35f, 0.35f);
+    x[kYaw] = paper_uniform(4 * i + 2, -0.3f, 0.3f);
+    u[kThrust] = paper_uniform(4 * i + 3, 0.2f, 0.42f);
+    a.derivative(x, u, xd);
+    float g[4];
+    gaussian_pair(stream, 2 * i, &g[0], &g[1]);
+    gaussian_pair(stream, 2 * i + 1, &g[2], &g[3]);
+    const double in[4] = {x[kRoll], x[kPitch], x[kYaw], u[kThrust]};
+    const double y[3] = {xd[kVx] + 0.15 * g[0], xd[kVy] + 0.15 * g[1], xd[kVz] + 0.15 * g[2]};
+    if (d.model.update(std::span<const double>(in, 4), y) != Status::kOk)
+      throw std::runtime_error("paper model: update failed");
+  }
+  return d;
+}
+
+}  // namespace
+
+void build_paper_model(const std::string& path, std::ostream& out) {
+  const int target[3] = {15, 15, 24};
+  int best_err = 1 << 30;
+  for (int step = 0; step <= 40; ++step) {
+    const double z_scale = 0.40 + 0.0025 * step;
+    LwprDynamics d = train_paper_model(z_scale);
+    const LwprRolloutModel r = make_lwpr_rollout_model(d, QuadParams{});
+    int err = 0;
+    for (int o = 0; o < 3; ++o) err += std::abs(r.flat4->n_rf[o] - target[o]);
+    best_err = std::min(best_err, err);
+    if (err != 0) continue;
+    ensure_parent_dir(path);
+    save_lwpr_dynamics(path, d);
+    out << "built " << path << ": LWPR on (phi, theta, psi, F), 15 / 15 / 24 trustworthy "
+        << "receptive fields (norm_out of z'' " << z_scale << ")\n";
+    return;
+  }
+  throw std::runtime_error("paper model: no setting gave 15 / 15 / 24 receptive fields (closest " +
+                           std::to_string(best_err) + " off)");
+}
+
 struct BenchCommand::Flags {
   CLI::App* app = nullptr;
   CLI::App* lwpr = nullptr;
@@ -78,6 +170,9 @@ struct BenchCommand::Flags {
   BenchOptions bench;
   std::string model = "analytic";
   std::string backend = "cpu";
+  std::string variance = "auto";
+  std::string cuda_kernel = "auto";
+  std::string paper_model;
   std::string lwpr_json = "runs/bench_lwpr.json";
   std::string cross_json = "runs/bench_lwpr_cross.json";
   std::uint64_t cross_seed = 1;
@@ -95,6 +190,17 @@ BenchCommand::BenchCommand(CLI::App& root) : f_(std::make_unique<Flags>()) {
   b->add_option("--rollouts", f.bench.rollouts, "rollout counts to time")->capture_default_str();
   b->add_option("--model", f.model, "dynamics model: analytic or lwpr:FILE")->capture_default_str();
   b->add_option("--backend", f.backend, "where rollouts run: cpu or cuda")->capture_default_str();
+  b->add_option("--subrollouts", f.bench.subrollouts,
+                "sub-rollout counts M to time with every K (learned models)")
+      ->capture_default_str();
+  b->add_option("--variance", f.variance,
+                "sigma^2 of sampled sub-rollouts: auto (mean at M = 1), mean, mixture, confidence")
+      ->capture_default_str();
+  b->add_option("--cuda-kernel", f.cuda_kernel, "CUDA rollout kernel: auto, fast or plain")
+      ->capture_default_str();
+  b->add_option("--paper-model", f.paper_model,
+                "time the LWPR model in FILE, building one with the paper's sizes (15/15/24 "
+                "receptive fields) first if FILE does not exist; overrides --model");
   f.lwpr = b->add_subcommand(
       "lwpr", "LWPR update and prediction time per call (cross and quadrotor models)");
   f.lwpr->add_option("--json", f.lwpr_json, "also write the table as JSON here")
@@ -122,20 +228,34 @@ int BenchCommand::run() const {
   }
   BenchOptions b = f.bench;
   b.backend = backend_flag(f.backend);
+  b.variance = variance_flag(f.variance);
+  b.cuda_kernel = cuda_kernel_flag(f.cuda_kernel);
+  std::string model = f.model;
+  if (!f.paper_model.empty()) {
+    if (!std::filesystem::exists(f.paper_model)) build_paper_model(f.paper_model, std::cout);
+    model = "lwpr:" + f.paper_model;
+  }
+  if (b.subrollouts.empty()) throw ConfigError("--subrollouts needs at least one count");
   if (b.iterations < 200 || b.iterations > 100000)
     throw ConfigError("--iterations must be in [200, 100000]");
   if (b.rollouts.empty()) throw ConfigError("--rollouts needs at least one count");
   OptimizerConfig probe;
   probe.horizon = b.horizon;
   probe.threads = b.threads;
+  probe.variance = b.variance;
+  probe.cuda_kernel = b.cuda_kernel;
   for (int k : b.rollouts) {
-    probe.rollouts = k;
-    if (std::string e = probe.validate(); !e.empty()) throw ConfigError(e);
+    for (int m : b.subrollouts) {
+      probe.rollouts = k;
+      probe.subrollouts = m;
+      if (std::string e = probe.validate(); !e.empty()) throw ConfigError(e);
+      check_model_config(model, probe);
+    }
   }
   const Task task = load_task("configs/tasks/paper.yaml");
-  const OptimizerFactory factory = model_factory(f.model, QuadParams{}, task, b.backend);
+  const OptimizerFactory factory = model_factory(model, QuadParams{}, task, b.backend);
   ensure_parent_dir(b.json_path);
-  run_optimizer_bench(b, task, factory, f.model, std::cout);
+  run_optimizer_bench(b, task, factory, model, std::cout);
   return kExitOk;
 }
 

@@ -50,6 +50,60 @@ Backend backend_flag(const std::string& name) {
   return b;
 }
 
+SubrolloutVariance variance_flag(const std::string& name) {
+  SubrolloutVariance v = SubrolloutVariance::kAuto;
+  if (!parse_variance(name, &v))
+    throw ConfigError("unknown --variance '" + name +
+                      "' (expected auto, mean, mixture or confidence)");
+  return v;
+}
+
+CudaKernel cuda_kernel_flag(const std::string& name) {
+  CudaKernel k = CudaKernel::kAuto;
+  if (!parse_cuda_kernel(name, &k))
+    throw ConfigError("unknown --cuda-kernel '" + name + "' (expected auto, plain or fast)");
+  return k;
+}
+
+void check_model_config(const std::string& model, const OptimizerConfig& cfg) {
+  if (model != "analytic") return;
+  if (cfg.subrollouts != 1 || cfg.samples_model())
+    throw ConfigError("the analytic model is deterministic: --subrollouts must be 1 and "
+                      "--variance auto or mean (got subrollouts " +
+                      std::to_string(cfg.subrollouts) + ", variance " + to_string(cfg.variance) +
+                      "); sub-rollouts sample a learned model, --model lwpr:FILE");
+}
+
+VarianceProbe model_variance_probe(const std::string& model, const QuadParams& params) {
+  if (model.rfind("lwpr:", 0) != 0) return {};
+  std::shared_ptr<LwprRolloutModel> learned;
+  try {
+    learned = std::make_shared<LwprRolloutModel>(
+        make_lwpr_rollout_model(load_lwpr_dynamics(model.substr(5)), params));
+  } catch (const std::exception& e) {
+    throw ConfigError(std::string("--model ") + model + ": " + e.what());
+  }
+  return [learned](const float* x, const float* u, double mixture[3], double confidence[3]) {
+    const auto probe = [&](auto m) {
+      float xd[kStateDim];
+      rigid_body_derivative<float>(x, u, u[kThrust], m.p.mass_kg, m.p.gravity_m_s2,
+                                   m.p.rate_gain_per_s, nullptr, xd);
+      const float prior[3] = {xd[kVx], xd[kVy], xd[kVz]};
+      float mean[3], v[3];
+      m.variance = LwprVariance::kMixture;
+      m.acceleration(x, u, prior, mean, v);
+      for (int o = 0; o < 3; ++o) mixture[o] = v[o];
+      m.variance = LwprVariance::kConfidence;
+      m.acceleration(x, u, prior, mean, v);
+      for (int o = 0; o < 3; ++o) confidence[o] = v[o];
+    };
+    if (learned->wide)
+      probe(learned->model8);
+    else
+      probe(learned->model4);
+  };
+}
+
 OptimizerFactory model_factory(const std::string& model, const QuadParams& params, const Task& task,
                                Backend backend) {
   check_backend(backend);

@@ -64,8 +64,18 @@ class FlagLayer {
 OptimizerFactory model_factory(const std::string& model, const QuadParams& params, const Task& task,
                                Backend backend = Backend::kCpu);
 
-// --backend cpu | cuda as a Backend; ConfigError for anything else.
+// --backend cpu | cuda as a Backend; ConfigError for anything else. The same for --variance
+// (auto | mean | mixture | confidence) and --cuda-kernel (auto | plain | fast).
 Backend backend_flag(const std::string& name);
+SubrolloutVariance variance_flag(const std::string& name);
+CudaKernel cuda_kernel_flag(const std::string& name);
+
+// A deterministic model (analytic) flies M = 1 without sampling only: ConfigError otherwise,
+// naming the flags, before any optimizer is built.
+void check_model_config(const std::string& model, const OptimizerConfig& cfg);
+
+// The variance probe (apps/experiment.h) of --model lwpr:FILE (null for analytic); ConfigError for an unreadable file.
+VarianceProbe model_variance_probe(const std::string& model, const QuadParams& params);
 
 // Creates the folder a file will be written into.
 void ensure_parent_dir(const std::string& path);

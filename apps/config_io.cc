@@ -169,13 +169,25 @@ Task read_task(const std::string& path, const YAML::Node& root) {
 void read_optimizer_config(const std::string& path, const YAML::Node& root, OptimizerConfig* cfg) {
   check_keys(path, root,
              {"rollouts", "horizon", "dt_s", "iterations", "lambda", "noise_std",
-              "noise_hold_steps", "threads", "seed", "backend"},
+              "noise_hold_steps", "threads", "seed", "backend", "subrollouts", "variance",
+              "cuda_kernel"},
              "");
   if (root["backend"]) {
     const std::string b = get<std::string>(path, root["backend"], "backend");
     if (!parse_backend(b, &cfg->backend))
       fail(path, "key 'backend' must be cpu or cuda (got '" + b + "')");
   }
+  if (root["variance"]) {
+    const std::string v = get<std::string>(path, root["variance"], "variance");
+    if (!parse_variance(v, &cfg->variance))
+      fail(path, "key 'variance' must be auto, mean, mixture or confidence (got '" + v + "')");
+  }
+  if (root["cuda_kernel"]) {
+    const std::string k = get<std::string>(path, root["cuda_kernel"], "cuda_kernel");
+    if (!parse_cuda_kernel(k, &cfg->cuda_kernel))
+      fail(path, "key 'cuda_kernel' must be auto, plain or fast (got '" + k + "')");
+  }
+  if (root["subrollouts"]) cfg->subrollouts = get<int>(path, root["subrollouts"], "subrollouts");
   if (root["noise_hold_steps"])
     cfg->noise_hold_steps = get<int>(path, root["noise_hold_steps"], "noise_hold_steps");
   if (root["rollouts"]) cfg->rollouts = get<int>(path, root["rollouts"], "rollouts");

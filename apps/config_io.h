@@ -22,7 +22,9 @@ class ConfigError : public std::runtime_error {
 Task load_task(const std::string& path);
 
 // Optional controller file: keys of OptimizerConfig (rollouts, horizon, dt_s, iterations, lambda,
-// noise_std [4], threads, seed). Unknown keys are errors (catches typos).
+// noise_std [4], noise_hold_steps, threads, seed, backend, subrollouts, variance
+// (auto | mean | mixture | confidence), cuda_kernel (auto | plain | fast)). Unknown keys are
+// errors (catches typos).
 void load_optimizer_config(const std::string& path, OptimizerConfig* cfg);
 
 // Optional simulator file with sections `truth`, `mocap`, `estimator`; only the keys given change.

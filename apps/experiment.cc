@@ -45,10 +45,37 @@ std::string default_run_dir(const std::string& model) {
 
 }  // namespace
 
+TrialVariance trajectory_variance(const FlightLog& flight, const VarianceProbe& probe) {
+  TrialVariance v;
+  for (size_t i = 0; i < flight.x.size(); ++i) {
+    float x[kStateDim], u[kControlDim];
+    for (int j = 0; j < kStateDim; ++j) x[j] = static_cast<float>(flight.x[i][j]);
+    for (int c = 0; c < kControlDim; ++c) u[c] = flight.u[i][c];
+    double mix[3], conf[3];
+    probe(x, u, mix, conf);
+    for (int o = 0; o < 3; ++o) {
+      v.mixture[o] += mix[o];
+      v.confidence[o] += conf[o];
+    }
+    ++v.steps;
+  }
+  for (int o = 0; o < 3 && v.steps > 0; ++o) {
+    v.mixture[o] /= static_cast<double>(v.steps);
+    v.confidence[o] /= static_cast<double>(v.steps);
+  }
+  return v;
+}
+
 std::string format_results(const std::vector<TrialResult>& results, const std::string& model,
-                           std::ostream& out) {
+                           std::ostream& out, const OptimizerConfig& settings,
+                           const std::vector<TrialVariance>* variance) {
   std::ostringstream js;
-  js << std::fixed << std::setprecision(4) << "{\"model\": \"" << model << "\", \"trials\": [";
+  js << std::fixed << std::setprecision(4) << "{\"model\": \"" << model
+     << "\", \"settings\": {\"rollouts\": " << settings.rollouts
+     << ", \"iterations\": " << settings.iterations << ", \"subrollouts\": " << settings.subrollouts
+     << ", \"variance\": \"" << to_string(settings.effective_variance()) << "\", \"backend\": \""
+     << to_string(settings.backend) << "\", \"horizon\": " << settings.horizon
+     << ", \"lambda\": " << settings.lambda << "}, \"trials\": [";
   out << "\n"
       << std::left << std::setw(6) << "trial" << std::setw(22) << "outcome" << std::right
       << std::setw(6) << "laps" << std::setw(10) << "time s" << std::setw(12) << "total cost"
@@ -102,13 +129,37 @@ std::string format_results(const std::vector<TrialResult>& results, const std::s
      << ", \"crashed_obstacle\": " << obstacle << ", \"crashed_floor\": " << floor
      << ", \"left_arena\": " << left << ", \"timed_out\": " << timeout << ", \"time_s\": " << t / n
      << ", \"total_cost\": " << c / n << ", \"cost_per_s\": " << cps / n
-     << ", \"closest_passes_mean_m\": " << cp / n << "}}\n";
+     << ", \"closest_passes_mean_m\": " << cp / n << "}";
+  if (variance && !variance->empty()) {
+    // Table 4: every trial's trajectory mean, then the mean over all trials (crashed ones too:
+    // the variance along where the optimizer chose to fly).
+    double mix[3] = {0, 0, 0}, conf[3] = {0, 0, 0};
+    js << std::setprecision(5) << ", \"table4\": {\"per_trial\": [";
+    for (size_t i = 0; i < variance->size(); ++i) {
+      const TrialVariance& v = (*variance)[i];
+      js << (i ? ", " : "") << "{\"mixture\": [" << v.mixture[0] << ", " << v.mixture[1] << ", "
+         << v.mixture[2] << "], \"confidence\": [" << v.confidence[0] << ", " << v.confidence[1]
+         << ", " << v.confidence[2] << "], \"steps\": " << v.steps << "}";
+      for (int o = 0; o < 3; ++o) {
+        mix[o] += v.mixture[o] / static_cast<double>(variance->size());
+        conf[o] += v.confidence[o] / static_cast<double>(variance->size());
+      }
+    }
+    js << "], \"mixture\": [" << mix[0] << ", " << mix[1] << ", " << mix[2]
+       << "], \"confidence\": [" << conf[0] << ", " << conf[1] << ", " << conf[2] << "]}";
+    out << "\nTable 4 (" << model << ", M = " << settings.subrollouts
+        << "): mean predicted variance of x'', y'', z'' along the flown trajectories, (m/s^2)^2\n"
+        << std::setprecision(3) << "  Eq. 1 mixture variance: " << mix[0] << " / " << mix[1]
+        << " / " << mix[2] << "\n  confidence bound^2:     " << conf[0] << " / " << conf[1]
+        << " / " << conf[2] << "\n  paper (M = 1 .. 32): .27/.39/1.39 .. .20/.32/1.14\n";
+  }
+  js << "}\n";
   return js.str();
 }
 
 std::vector<TrialResult> run_experiment(const ExperimentOptions& opt,
                                         const OptimizerFactory& factory, std::ostream& out,
-                                        std::ostream& progress) {
+                                        std::ostream& progress, const VarianceProbe& probe) {
   namespace fs = std::filesystem;
   const std::string dir = opt.out_dir.empty() ? default_run_dir(opt.model_name) : opt.out_dir;
   fs::create_directories(dir);
@@ -120,11 +171,14 @@ std::vector<TrialResult> run_experiment(const ExperimentOptions& opt,
   out << "pi2rh experiment: task " << opt.task_name << ", model " << opt.model_name << ", "
       << opt.trials << " trials, K = " << opt.optimizer.rollouts
       << ", T = " << opt.optimizer.horizon << ", " << opt.optimizer.iterations
-      << " iterations/step, lambda " << opt.optimizer.lambda << ", backend "
-      << to_string(opt.optimizer.backend) << ", compute latency " << opt.lockstep.compute_latency_ms
+      << " iterations/step, M = " << opt.optimizer.subrollouts << " sub-rollouts (variance "
+      << to_string(opt.optimizer.effective_variance()) << "), lambda " << opt.optimizer.lambda
+      << ", backend " << to_string(opt.optimizer.backend) << ", compute latency "
+      << opt.lockstep.compute_latency_ms
       << " ms\n  run folder: " << dir << "\n";
   std::vector<TrialResult> results;
   std::vector<FlightLog> flights;
+  std::vector<TrialVariance> variance;
   for (int trial = 0; trial < opt.trials; ++trial) {
     OptimizerConfig oc = opt.optimizer;
     oc.seed = trial_seed(opt.optimizer.seed, trial);
@@ -152,8 +206,10 @@ std::vector<TrialResult> run_experiment(const ExperimentOptions& opt,
              << " laps), " << wall << " s wall            \n"
              << std::flush;
     results.push_back(r);
+    if (probe) variance.push_back(trajectory_variance(flights.back(), probe));
   }
-  const std::string js = format_results(results, opt.model_name, out);
+  const std::string js =
+      format_results(results, opt.model_name, out, opt.optimizer, probe ? &variance : nullptr);
   {
     std::ofstream sj(dir + "/summary.json");
     sj << js;
@@ -255,6 +311,16 @@ ExperimentCommand::ExperimentCommand(CLI::App& root) : f_(std::make_unique<Flags
   o.add_with<std::string>(
       a, "--backend", "where rollouts run: cpu or cuda", "cpu",
       [](OptimizerConfig& c, const std::string& v) { c.backend = backend_flag(v); });
+  o.add(a, "--subrollouts", &OptimizerConfig::subrollouts,
+        "sub-rollouts M per rollout (learned models; the paper's §3.2)");
+  o.add_with<std::string>(
+      a, "--variance",
+      "sigma^2 sub-rollouts draw from: auto (mean at M = 1, else mixture), mean, mixture (Eq. 1), "
+      "confidence (LWPR's bound squared)",
+      "auto", [](OptimizerConfig& c, const std::string& v) { c.variance = variance_flag(v); });
+  o.add_with<std::string>(
+      a, "--cuda-kernel", "CUDA rollout kernel: auto, fast or plain", "auto",
+      [](OptimizerConfig& c, const std::string& v) { c.cuda_kernel = cuda_kernel_flag(v); });
   f.lockstep.add(a, "--latency-ms", &LockstepConfig::compute_latency_ms,
                  "compute latency: a plan takes effect this long after its state");
 }
@@ -278,6 +344,7 @@ ExperimentOptions ExperimentCommand::resolve() const {
   ex.plots = !f.no_plots;
   ex.model_name = f.model;
   if (std::string e = ex.validate(); !e.empty()) throw ConfigError(e);
+  check_model_config(ex.model_name, ex.optimizer);
   return ex;
 }
 
@@ -285,7 +352,8 @@ int ExperimentCommand::run() const {
   const ExperimentOptions ex = resolve();
   const OptimizerFactory factory = model_factory(ex.model_name, ex.lockstep.model_params,
                                                  ex.lockstep.task, ex.optimizer.backend);
-  const auto results = run_experiment(ex, factory, std::cout, std::cerr);
+  const auto results = run_experiment(ex, factory, std::cout, std::cerr,
+                                      model_variance_probe(ex.model_name, ex.lockstep.model_params));
   int failed = 0;
   for (const auto& r : results) failed += r.completed ? 0 : 1;
   if (failed > 0) {

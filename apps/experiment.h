@@ -22,6 +22,20 @@ namespace pi2rh {
 using OptimizerFactory =
     std::function<std::unique_ptr<Optimizer>(const OptimizerConfig&, std::string* error)>;
 
+// sigma^2 of the learned model's accelerations x'', y'', z'' at (x, u): the Eq. 1 mixture variance
+// and the confidence bound squared (models/lwpr_accel.h), (m/s^2)^2.
+using VarianceProbe =
+    std::function<void(const float* x, const float* u, double mixture[3], double confidence[3])>;
+
+// The paper's Table 4 for one trial: the mean predicted variance of x'', y'', z'' along the flown
+// trajectory (every logged control step: true state, applied command).
+struct TrialVariance {
+  double mixture[3] = {0, 0, 0};
+  double confidence[3] = {0, 0, 0};
+  long steps = 0;
+};
+TrialVariance trajectory_variance(const FlightLog& flight, const VarianceProbe& probe);
+
 struct ExperimentOptions {
   LockstepConfig lockstep;
   // optimizer.seed is the base seed: trial i flies with a seed derived from it and i.
@@ -40,14 +54,16 @@ struct ExperimentOptions {
 std::uint64_t trial_seed(std::uint64_t base, int trial);
 
 // Runs the trials, writes the run folder (task.json, trial_NN.csv, summary.json, plots) and
-// prints the table. Returns the results.
+// prints the table; with a variance probe (a learned model) also Table 4. Returns the results.
 std::vector<TrialResult> run_experiment(const ExperimentOptions& opt,
                                         const OptimizerFactory& factory, std::ostream& out,
-                                        std::ostream& progress);
+                                        std::ostream& progress, const VarianceProbe& probe = {});
 
-// Prints Table 3 style rows and a summary; returns the same as JSON.
+// Prints Table 3 style rows and a summary, and Table 4 when variance is given (one entry per
+// trial); returns the same as JSON, with the optimizer settings.
 std::string format_results(const std::vector<TrialResult>& results, const std::string& model,
-                           std::ostream& out);
+                           std::ostream& out, const OptimizerConfig& settings = {},
+                           const std::vector<TrialVariance>* variance = nullptr);
 
 // The `experiment` subcommand's flags. resolve() builds the options in the one order every command
 // follows: defaults, then the --controller and --sim files, then the flags given; then validates.

@@ -47,18 +47,22 @@ void sample_tile(const Model& model, const SubrolloutTileArgs& a, int k0, int t,
   const Control nom = a.nominal[t];
   float gain[kControlDim];
   for (int c = 0; c < kControlDim; ++c) gain[c] = (nom[c] - a.hover[c]) * a.inv_var[c];
-  float* e[kControlDim];
-  for (int c = 0; c < kControlDim; ++c)
-    e[c] = &a.eps[(static_cast<std::size_t>(t) * kControlDim + c) * a.stride +
-                  static_cast<std::size_t>(k0)];
+  // Perturbations into a local tile first (no aliasing with u: the lane loop vectorizes).
+  alignas(64) float el[kControlDim][W];
+  float* const e[kControlDim] = {el[0], el[1], el[2], el[3]};
+  const QuadParams params = model.params();
   for (int j = 0; j < W; ++j) {
     float uj[kControlDim];
     const float ctrl =
-        sample_control(a.stream, k0 + j, t, a.t_n, a.hold, nom.v, a.sd, gain, model.params(), e, j,
-                       uj);
+        sample_control(a.stream, k0 + j, t, a.t_n, a.hold, nom.v, a.sd, gain, params, e, j, uj);
     PI2RH_UNROLL
     for (int c = 0; c < kControlDim; ++c) u[c][j] = uj[c];
     lc[j] = a.lam_ctrl * ctrl;
+  }
+  for (int c = 0; c < kControlDim; ++c) {
+    float* out = &a.eps[(static_cast<std::size_t>(t) * kControlDim + c) * a.stride +
+                        static_cast<std::size_t>(k0)];
+    for (int j = 0; j < W; ++j) out[j] = el[c][j];
   }
 }
 
@@ -130,22 +134,27 @@ void shared_subrollout_tile(const Model& model, const Cost& cost, const Subrollo
       for (int j = 0; j < W; ++j) sd[o][j] = sqrtf(sd[o][j]);
     for (int i = kRoll; i < kStateDim; ++i)
       for (int j = 0; j < W; ++j) xa[i][j] += a.dt * xdot[i][j];
+    // Three simple lane loops per sub-rollout (noise, motion, cost), so that each vectorizes.
     for (int m = 0; m < a.m_n; ++m) {
+      alignas(64) float gn[kSubrolloutNoiseDim][W];
       for (int j = 0; j < W; ++j) {
-        float g[kSubrolloutNoiseDim], xs[kStateDim];
+        float g[kSubrolloutNoiseDim];
         subrollout_normals(a.sub_stream, k0 + j, m, t, a.m_n, a.t_n, g);
-        PI2RH_UNROLL
-        for (int o = 0; o < 3; ++o) {
+        for (int o = 0; o < kSubrolloutNoiseDim; ++o) gn[o][j] = g[o];
+      }
+      for (int o = 0; o < 3; ++o) {
+        for (int j = 0; j < W; ++j) {
           // Model::step's Euler update: p += dt v (the old v), v += dt (mean + sigma g).
           const float v = pv[m][3 + o][j];
-          const float acc = xdot[kVx + o][j] + sd[o][j] * g[o];
-          const float p_new = pv[m][o][j] + a.dt * v;
-          const float v_new = v + a.dt * acc;
-          pv[m][o][j] = p_new;
-          pv[m][3 + o][j] = v_new;
-          xs[kPx + o] = p_new;
-          xs[kVx + o] = v_new;
+          const float acc = xdot[kVx + o][j] + sd[o][j] * gn[o][j];
+          pv[m][o][j] = pv[m][o][j] + a.dt * v;
+          pv[m][3 + o][j] = v + a.dt * acc;
         }
+      }
+      for (int j = 0; j < W; ++j) {
+        float xs[kStateDim];
+        PI2RH_UNROLL
+        for (int i = 0; i < 6; ++i) xs[kPx + i] = pv[m][i][j];
         PI2RH_UNROLL
         for (int i = kRoll; i < kStateDim; ++i) xs[i] = xa[i][j];
         const float uj[kControlDim] = {u[0][j], u[1][j], u[2][j], u[3][j]};
