@@ -51,8 +51,8 @@ PI2RH_HD void subrollout_normals(std::uint32_t sub_stream, int k, int m, int t, 
   gaussian_pair(sub_stream, 2U * i + 1U, &g[2], &unused);
 }
 
-// The mean of the M sub-rollout costs s[0], s[stride], .. (1 <= M <= 32) in a fixed order: the values
-// padded with zeros to P, the next power of two, summed by the pairwise tree
+// The mean of the M sub-rollout costs s[0], s[stride], .. (1 <= M <= 32) in a fixed order: the
+// values padded with zeros to P, the next power of two, summed by the pairwise tree
 //   for h = P/2, P/4, .., 1:  a[i] = a[i] + a[i + h]  (i < h)
 // (the order of a warp's xor-shuffle reduction over P lanes), then divided by M. M = 1 returns
 // s[0] itself.

@@ -1,8 +1,8 @@
-// The plain kernels of the CUDA backend (gpu/cuda_optimizer.h; device data in gpu/fast_rollout.h): one thread per
-// rollout (the mean model) or per sub-rollout (sampled), the weights and the weighted update. The
-// CPU twin of each is control/sampling_optimizer.h and control/subrollout_tile.h; every kernel
-// evaluates the same shared headers in the same order, so the backends agree bit for bit
-// (tests/gpu). Included by gpu/cuda_optimizer.cu only.
+// The plain kernels of the CUDA backend (gpu/cuda_optimizer.h; device data in gpu/fast_rollout.h):
+// one thread per rollout (the mean model) or per sub-rollout (sampled), the weights and the
+// weighted update. The CPU twin of each is control/sampling_optimizer.h and
+// control/subrollout_tile.h; every kernel evaluates the same shared headers in the same order, so
+// the backends agree bit for bit (tests/gpu). Included by gpu/cuda_optimizer.cu only.
 #pragma once
 
 #include <cuda_runtime.h>
@@ -236,8 +236,7 @@ __global__ void update_partials_kernel(const float* eps, const float* w, int n, 
        static_cast<size_t>(l)] = block_partial(eps, w, n, t, c, l, b);
 }
 
-__global__ void update_finish_kernel(const float* part, int nb, QuadParams params,
-                                     DevBlock* blk) {
+__global__ void update_finish_kernel(const float* part, int nb, QuadParams params, DevBlock* blk) {
   __shared__ float lanes[kControlDim][kLanes];
   __shared__ float sums[kControlDim];
   if (blk->failed_iteration != 0) return;

@@ -76,7 +76,8 @@ class CudaOptimizerT final : public CudaOptimizer {
     if (std::string e = cfg.validate(model.params()); !e.empty()) return e;
     if constexpr (Model::kNoiseDim == 0) {
       if (cfg.subrollouts != 1 || cfg.samples_model())
-        return "this dynamics model is deterministic (no predicted variance): subrollouts must be 1 "
+        return "this dynamics model is deterministic (no predicted variance): subrollouts must be "
+               "1 "
                "and variance auto or mean (got subrollouts " +
                std::to_string(cfg.subrollouts) + ", variance " + to_string(cfg.variance) + ")";
     }
@@ -154,7 +155,8 @@ class CudaOptimizerT final : public CudaOptimizer {
     h_up_->failed_iteration = 0;
     h_up_->min_cost = h_up_->mean_cost = h_up_->effective_samples = 0.f;
     for (int it = 0; it < cfg_.iterations; ++it)
-      h_up_->stream[it] = noise_stream(cfg_.seed, iteration_counter_ + static_cast<std::uint32_t>(it));
+      h_up_->stream[it] =
+          noise_stream(cfg_.seed, iteration_counter_ + static_cast<std::uint32_t>(it));
     for (int t = 0; t < kMaxHorizon; ++t) {
       for (int c = 0; c < kControlDim; ++c) h_up_->nominal[t][c] = warm_.nominal[t][c];
     }
@@ -215,8 +217,9 @@ class CudaOptimizerT final : public CudaOptimizer {
     if constexpr (kLearned) {
       if (!model_.is_tile_capable() || !model_.shared_prediction()) {
         fast_ok = false;
-        why_not = "the fast CUDA kernel needs an LWPR model with a Gaussian kernel and no velocity "
-                  "inputs (its sub-rollouts share one prediction per step)";
+        why_not =
+            "the fast CUDA kernel needs an LWPR model with a Gaussian kernel and no velocity "
+            "inputs (its sub-rollouts share one prediction per step)";
       }
     }
     const int m = cfg_.subrollouts;
@@ -358,8 +361,7 @@ class CudaOptimizerT final : public CudaOptimizer {
   }
 
   void shift_warm_start(TimeNs t0_ns, TimeNs dt_ns) noexcept {
-    stats_.shift_steps =
-        warm_.shift(t0_ns, dt_ns, cfg_.horizon, model_.params().hover_thrust_n());
+    stats_.shift_steps = warm_.shift(t0_ns, dt_ns, cfg_.horizon, model_.params().hover_thrust_n());
   }
 
   OptimizerConfig cfg_;
@@ -368,9 +370,9 @@ class CudaOptimizerT final : public CudaOptimizer {
   bool configured_ = false;
   bool fail_next_launch_ = false;
   bool fast_ = false;
-  int rpb_ = 1;             // rollouts per block of the fast kernel
-  size_t fast_smem_ = 0;    // its dynamic shared memory per block
-  int update_blocks_ = 1;   // rollout blocks of the update (kUpdateBlock rollouts each)
+  int rpb_ = 1;            // rollouts per block of the fast kernel
+  size_t fast_smem_ = 0;   // its dynamic shared memory per block
+  int update_blocks_ = 1;  // rollout blocks of the update (kUpdateBlock rollouts each)
   std::uint32_t iteration_counter_ = 0;
   WarmStart warm_;
   OptimizerStats stats_;

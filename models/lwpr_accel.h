@@ -32,7 +32,7 @@ inline constexpr float kLwprUnsupportedVariance = 4.0f;
 
 // The per-output sums of one evaluation.
 struct LwprSums {
-  float sw = 0.f, swy = 0.f;            // sum w, sum w y
+  float sw = 0.f, swy = 0.f;               // sum w, sum w y
   float swd = 0.f, swdd = 0.f, swv = 0.f;  // sum w (y - s), sum w (y - s)^2, sum w v
 };
 

@@ -3,6 +3,8 @@
 // mean of its sub-rollouts' costs recomputed in double from the noise contract; the noise indices
 // are distinct per (rollout, sub-rollout, step, output); the shared LWPR path equals the generic
 // one bit for bit; plans are reproducible for a seed; configs the models cannot fly are refused.
+#include "control/subrollout.h"
+
 #include <algorithm>
 #include <cmath>
 #include <cstring>
@@ -17,7 +19,6 @@
 
 #include "control/cpu_optimizer.h"
 #include "control/sampling_optimizer.h"
-#include "control/subrollout.h"
 #include "models/analytic_model.h"
 #include "models/lwpr_dynamics_file.h"
 #include "tests/common/alloc_counter.h"
@@ -377,19 +378,20 @@ TEST_CASE("LWPR sub-rollouts: the shared path equals the generic path bit for bi
   }
 }
 
-TEST_CASE("LWPR sub-rollouts are reproducible for a seed and thread count, and depend on both "
-          "the seed and the variance") {
+TEST_CASE(
+    "LWPR sub-rollouts are reproducible for a seed and thread count, and depend on both "
+    "the seed and the variance") {
   const LwprRolloutModel r = make_lwpr_rollout_model(trained_lwpr("roll,pitch,yaw,thrust"), {});
   Stamped<Plan> p1, p2, p3, p4, p5;
   bool shared = false;
-  const auto a = fly_costs(r.model4, quad_config(4, SubrolloutVariance::kMixture, 3, 1), &p1,
-                           &shared);
-  const auto b = fly_costs(r.model4, quad_config(4, SubrolloutVariance::kMixture, 3, 3), &p2,
-                           &shared);
-  const auto c = fly_costs(r.model4, quad_config(4, SubrolloutVariance::kMixture, 4, 2), &p3,
-                           &shared);
-  const auto d = fly_costs(r.model4, quad_config(4, SubrolloutVariance::kConfidence, 3, 2), &p4,
-                           &shared);
+  const auto a =
+      fly_costs(r.model4, quad_config(4, SubrolloutVariance::kMixture, 3, 1), &p1, &shared);
+  const auto b =
+      fly_costs(r.model4, quad_config(4, SubrolloutVariance::kMixture, 3, 3), &p2, &shared);
+  const auto c =
+      fly_costs(r.model4, quad_config(4, SubrolloutVariance::kMixture, 4, 2), &p3, &shared);
+  const auto d =
+      fly_costs(r.model4, quad_config(4, SubrolloutVariance::kConfidence, 3, 2), &p4, &shared);
   const auto e = fly_costs(r.model4, quad_config(1, SubrolloutVariance::kMean, 3, 2), &p5, &shared);
   CHECK(std::memcmp(a.data(), b.data(), a.size() * sizeof(float)) == 0);
   CHECK(std::memcmp(&p1.value, &p2.value, sizeof p1.value) == 0);
@@ -413,8 +415,8 @@ TEST_CASE("an LWPR model with velocity inputs flies sub-rollouts through the gen
   CHECK_FALSE(r.model8.shared_prediction());
   Stamped<Plan> p;
   bool shared = true;
-  const auto costs = fly_costs(r.model8, quad_config(4, SubrolloutVariance::kMixture, 3, 2), &p,
-                               &shared);
+  const auto costs =
+      fly_costs(r.model8, quad_config(4, SubrolloutVariance::kMixture, 3, 2), &p, &shared);
   CHECK_FALSE(shared);
   for (float s : costs) CHECK(std::isfinite(s));
 }

@@ -140,29 +140,29 @@ TEST_CASE("an injected CUDA launch failure is kDeviceError and the next plan wor
   REQUIRE(gpu_present());
   const Task task = test_task();
   for (CudaKernel kernel : {CudaKernel::kFast, CudaKernel::kPlain}) {
-  CAPTURE(to_string(kernel));
-  std::string err;
-  auto o = make_cuda_optimizer(test_config(5, kernel), AnalyticModel{}, task, &err);
-  REQUIRE(o);
-  Stamped<Plan> p;
-  REQUIRE(o->plan(state_at(0), goal_of(task), &p) == Status::kOk);
-  Stamped<Plan> untouched;
-  untouched.value.steps = -7;  // a sentinel plan() must not overwrite on failure
-  o->fail_next_launch_for_test();
-  CHECK(o->plan(state_at(1), goal_of(task), &untouched) == Status::kDeviceError);
-  CHECK(untouched.value.steps == -7);
-  CHECK(o->stats().device_errors == 1);
-  CHECK(o->stats().plans == 1);
-  Stamped<Plan> after;
-  REQUIRE(o->plan(state_at(2), goal_of(task), &after) == Status::kOk);
-  CHECK(after.value.steps == 50);
-  bool finite = true;
-  for (int t = 0; t < 50; ++t)
-    for (int c = 0; c < kControlDim; ++c) finite &= std::isfinite(after.value.u[t][c]);
-  CHECK(finite);
-  // The failure reset the warm start: the next plan started from hover, so no shift was applied.
-  CHECK(o->stats().shift_steps == 0);
-  CHECK(o->stats().plans == 2);
+    CAPTURE(to_string(kernel));
+    std::string err;
+    auto o = make_cuda_optimizer(test_config(5, kernel), AnalyticModel{}, task, &err);
+    REQUIRE(o);
+    Stamped<Plan> p;
+    REQUIRE(o->plan(state_at(0), goal_of(task), &p) == Status::kOk);
+    Stamped<Plan> untouched;
+    untouched.value.steps = -7;  // a sentinel plan() must not overwrite on failure
+    o->fail_next_launch_for_test();
+    CHECK(o->plan(state_at(1), goal_of(task), &untouched) == Status::kDeviceError);
+    CHECK(untouched.value.steps == -7);
+    CHECK(o->stats().device_errors == 1);
+    CHECK(o->stats().plans == 1);
+    Stamped<Plan> after;
+    REQUIRE(o->plan(state_at(2), goal_of(task), &after) == Status::kOk);
+    CHECK(after.value.steps == 50);
+    bool finite = true;
+    for (int t = 0; t < 50; ++t)
+      for (int c = 0; c < kControlDim; ++c) finite &= std::isfinite(after.value.u[t][c]);
+    CHECK(finite);
+    // The failure reset the warm start: the next plan started from hover, so no shift was applied.
+    CHECK(o->stats().shift_steps == 0);
+    CHECK(o->stats().plans == 2);
   }
 }
 

@@ -153,8 +153,8 @@ TEST_CASE("CUDA plan() with sub-rollouts allocates nothing after the first call"
   const PaperModel p = paper_inputs_model();
   const Task task = test_task();
   std::string err;
-  auto o = make_cuda_optimizer(sub_config(16, SubrolloutVariance::kConfidence, CudaKernel::kAuto, 8),
-                               p.model, task, &err);
+  auto o = make_cuda_optimizer(
+      sub_config(16, SubrolloutVariance::kConfidence, CudaKernel::kAuto, 8), p.model, task, &err);
   REQUIRE(o);
   Stamped<Plan> plan;
   REQUIRE(o->plan(state_at(0), goal_of(task), &plan) == Status::kOk);

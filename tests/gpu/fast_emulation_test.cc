@@ -257,7 +257,7 @@ TEST_CASE("emulated fast kernel: LWPR sub-rollouts, both variances, bit-identica
     int m;
     SubrolloutVariance v;
     int rpb;
-  } cases[] = {{1, SubrolloutVariance::kMixture, 8},   {4, SubrolloutVariance::kMixture, 2},
+  } cases[] = {{1, SubrolloutVariance::kMixture, 8},    {4, SubrolloutVariance::kMixture, 2},
                {4, SubrolloutVariance::kConfidence, 2}, {5, SubrolloutVariance::kMixture, 1},
                {8, SubrolloutVariance::kConfidence, 1}, {32, SubrolloutVariance::kMixture, 1}};
   for (const auto& c : cases) {

@@ -107,8 +107,7 @@ std::unique_ptr<Flat> train_flat(const char* inputs, LwprInputSet* set) {
     double in[kMaxLwprInputs];
     for (int k = 0; k < s.n; ++k) in[k] = f[k];
     const double y[3] = {xd[kVx] + noise(rng), xd[kVy] + noise(rng), xd[kVz] + noise(rng)};
-    REQUIRE(lwpr.update(std::span<const double>(in, static_cast<size_t>(s.n)), y) ==
-            Status::kOk);
+    REQUIRE(lwpr.update(std::span<const double>(in, static_cast<size_t>(s.n)), y) == Status::kOk);
   }
   auto flat = std::make_unique<Flat>();
   REQUIRE(export_lwpr_flat(lwpr, *flat) == Status::kOk);
