@@ -224,8 +224,9 @@ class CudaOptimizerT final : public CudaOptimizer {
     }
     const int m = cfg_.subrollouts;
     rpb_ = std::max(1, 8 / m);  // 8 sub-rollouts per block up to M = 8, then one rollout
-    // Small K: fewer rollouts per block, so that the grid covers every multiprocessor twice.
-    rpb_ = std::max(1, std::min(rpb_, cfg_.rollouts / (2 * std::max(1, sms))));
+    // Small K: fewer rollouts per block, so that each multiprocessor holds 4 blocks or more (the
+    // sequential phases of one block overlap the parallel ones of others).
+    rpb_ = std::max(1, std::min(rpb_, cfg_.rollouts / (4 * std::max(1, sms))));
     fast_smem_ = cuda::fast_smem_floats(rpb_, cfg_.horizon, m, next_pow2(m)) * sizeof(float);
     if (fast_ok && fast_smem_ > smem_optin) {
       fast_ok = false;
