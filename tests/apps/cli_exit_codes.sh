@@ -66,6 +66,15 @@ if ! command -v nvidia-smi >/dev/null 2>&1; then
   expect_msg 2 'backend cuda: (no usable CUDA device|this build has no CUDA)' experiment \
     --controller "$tmp/cuda.yaml" --trials 1 --no-plots --out "$tmp/cuda_run"
 fi
+# Sub-rollouts: the analytic model is deterministic; bad values are config errors before any flight.
+expect_msg 2 'analytic model is deterministic: --subrollouts must be 1' experiment --subrollouts 4 \
+  --trials 1 --no-plots --out "$tmp/m4"
+expect_msg 2 'analytic model is deterministic' experiment --variance mixture --trials 1 --no-plots \
+  --out "$tmp/m1"
+expect_msg 2 'subrollouts must be in \[1, 32\]' experiment --subrollouts 40 --trials 1 --no-plots
+expect_msg 2 "unknown --variance 'eq1'" experiment --variance eq1
+expect_msg 2 "unknown --cuda-kernel 'fastest'" bench --cuda-kernel fastest
+expect_msg 2 'analytic model is deterministic' bench --subrollouts 1 4
 printf 'backend: gpu\n' >"$tmp/badbackend.yaml"
 expect_msg 2 "key 'backend' must be cpu or cuda" experiment --controller "$tmp/badbackend.yaml"
 # A trial that does not complete (0.4 s is too short for the leg) is a runtime failure.

@@ -219,6 +219,9 @@ noise_hold_steps: 3
 threads: 1
 seed: 12345678901
 backend: cuda
+subrollouts: 8
+variance: confidence
+cuda_kernel: plain
 )"),
                         &oc);
   CHECK(oc.rollouts == 333);
@@ -234,6 +237,22 @@ backend: cuda
   CHECK(oc.threads == 1);
   CHECK(oc.seed == 12345678901ULL);
   CHECK(oc.backend == Backend::kCuda);  // the default is kCpu
+  CHECK(oc.subrollouts == 8);            // the default is 1
+  CHECK(oc.variance == SubrolloutVariance::kConfidence);  // the default is kAuto
+  CHECK(oc.cuda_kernel == CudaKernel::kPlain);            // the default is kAuto
+}
+
+TEST_CASE("the controller's sub-rollout keys are range-checked and name the key") {
+  OptimizerConfig oc;
+  CHECK_THROWS_WITH_AS(load_optimizer_config(write_tmp("m_big.yaml", "subrollouts: 33\n"), &oc),
+                       doctest::Contains("subrollouts must be in [1, 32]"), ConfigError);
+  CHECK_THROWS_WITH_AS(load_optimizer_config(write_tmp("v_bad.yaml", "variance: eq1\n"), &oc),
+                       doctest::Contains("key 'variance' must be"), ConfigError);
+  CHECK_THROWS_WITH_AS(
+      load_optimizer_config(write_tmp("v_mean.yaml", "subrollouts: 4\nvariance: mean\n"), &oc),
+      doctest::Contains("identical copies"), ConfigError);
+  CHECK_THROWS_WITH_AS(load_optimizer_config(write_tmp("k_bad.yaml", "cuda_kernel: fastest\n"), &oc),
+                       doctest::Contains("key 'cuda_kernel' must be"), ConfigError);
 }
 
 TEST_CASE("the controller's backend key takes cpu or cuda only") {
