@@ -59,13 +59,13 @@ PI2RH_HD void lwpr_finish(const LwprSums& s, float norm_out, float prior, LwprVa
   }
 }
 
-// Adds receptive field k of output o at xn (I values) to the sums. kDiag: M is diagonal;
-// kBisquare: bisquare kernel, else Gaussian. shift: the spread's shift (kVar only).
+// Adds receptive field k of output o at xn (I values) to the sums (nothing where its weight is 0).
+// kDiag: M is diagonal; kBisquare: bisquare kernel, else Gaussian. shift: the spread's shift (kVar
+// only).
 template <bool kVar, bool kDiag, bool kBisquare, int I, int O, int R>
 PI2RH_HD void lwpr_add_rf(const LwprFlat<I, O, R>& f, int o, int k, const float* xn, float shift,
                           LwprSums* s) {
-  float q = 0.f, y = f.beta0[o][k];
-  float xr[I];
+  float q = 0.f;
   PI2RH_LWPR_UNROLL
   for (int i = 0; i < I; ++i) {
     if constexpr (kDiag) {
@@ -78,8 +78,6 @@ PI2RH_HD void lwpr_add_rf(const LwprFlat<I, O, R>& f, int o, int k, const float*
         z += f.m[o][lwpr_flat_detail::tri_index<I>(i, l)][k] * (xn[l] - f.c[o][l][k]);
       q += z * z;
     }
-    xr[i] = xn[i] - f.mean_x[o][i][k];
-    y += f.slope[o][i][k] * xr[i];
   }
   float w;
   if constexpr (kBisquare) {
@@ -89,6 +87,16 @@ PI2RH_HD void lwpr_add_rf(const LwprFlat<I, O, R>& f, int o, int k, const float*
     w = fast_exp(-0.5f * q);
   }
   w = w > f.cutoff ? w : 0.f;
+  // An inactive field adds exactly 0 to every sum (w y, w (y - s), ... are +-0 for finite y, and
+  // no sum is -0): skipping it changes no bit (the tile form, which does not skip, checks this).
+  if (!(w > 0.f)) return;
+  float xr[I];
+  float y = f.beta0[o][k];
+  PI2RH_LWPR_UNROLL
+  for (int i = 0; i < I; ++i) {
+    xr[i] = xn[i] - f.mean_x[o][i][k];
+    y += f.slope[o][i][k] * xr[i];
+  }
   s->sw += w;
   s->swy += w * y;
   if constexpr (kVar) {
