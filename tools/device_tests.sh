@@ -6,7 +6,7 @@
 #   here:   bash tools/device_tests.sh stage DIR     # build, train the LWPR models, copy into DIR
 #           (DIR must lie in the checkout the device tool sends and be git-ignored, e.g. .gpu;
 #            then call the device tool with carry [DIR] and command `bash DIR/device_tests.sh run`)
-#   device: bash DIR/device_tests.sh run [all|tests|bench|tables]   (default all)
+#   device: bash DIR/device_tests.sh run [all|tests|bench|tables|tables2]   (default all)
 #
 # tests:  nvidia-smi, kernel resource usage, the GPU tests (equivalence with the CPU backend for
 #         analytic, LWPR mean, M = 4 and M = 32 on both kernels; determinism; an injected CUDA
@@ -16,6 +16,9 @@
 #         on the fast kernel; the plain kernel at K = 1000 and 16000 for comparison.
 # tables: tools/run_paper_tables.sh --backend cuda on the model trained as tools/run_learning.sh
 #         does (paper's inputs): Table 3 and Table 4 for Table 2's six settings and the LWPR mean.
+# tables2 (not in all): the same rows with sigma^2 the confidence bound squared, and the model
+#         with velocities added (mean, M = 1 and 4, on the plain kernel): which variance to make
+#         the default, and whether sub-rollouts save the velocity-input model.
 # Last printed: the tables (or the bench table). Logs and JSON go to $OUT (at most 8 files).
 set -euo pipefail
 mode=${1:-run}
@@ -112,11 +115,26 @@ run_tables() {
   cp "$dir/tables.json" "$out/" 2>/dev/null || true
 }
 
+run_tables2() {
+  echo "== Tables 3 and 4 with the confidence bound, and the velocity-input model"
+  local dir=/tmp/pi2rh_tables2
+  rm -rf "$dir"
+  {
+    bash run_paper_tables.sh --backend cuda --model lwpr_paper.model --bin bin/pi2rh \
+      --variance confidence --rows 1,4,8,16,32 --out "$dir/confidence"
+    bash run_paper_tables.sh --backend cuda --model lwpr_vel.model --bin bin/pi2rh \
+      --rows mean,1,4 --out "$dir/velocity"
+  } 2>&1 | tee "$out/tables2.txt" || status=1
+  cp "$dir/confidence/tables.json" "$out/tables2_confidence.json" 2>/dev/null || true
+  cp "$dir/velocity/tables.json" "$out/tables2_velocity.json" 2>/dev/null || true
+}
+
 case $what in
   tests) run_tests ;;
   bench) run_bench ;;
   tables) run_tables ;;
+  tables2) run_tables2 ;;
   all) run_tests; run_bench; run_tables ;;
-  *) echo "device_tests.sh: run [all|tests|bench|tables]" >&2; exit 2 ;;
+  *) echo "device_tests.sh: run [all|tests|bench|tables|tables2]" >&2; exit 2 ;;
 esac
 exit $status
