@@ -12,7 +12,7 @@
 namespace pi2rh::cuda {
 
 template <class Model>
-__global__ void __launch_bounds__(kFastThreads)
+__global__ void __launch_bounds__(kFastThreads, kFastBlocksPerSm)
     fast_kernel(Model model, FastArgs a, int iteration, DevBlock* blk, float* eps,
                 float* cost_out) {
   extern __shared__ float sm[];

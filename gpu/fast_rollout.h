@@ -111,6 +111,9 @@ PI2RH_HD float lane_tree(const float* lanes) {
 // --- the fast kernel's phases -------------------------------------------------------------------
 
 inline constexpr int kFastThreads = 256;
+// Blocks a multiprocessor must hold at once (caps the kernel at 64 registers a thread: 4 blocks of
+// 8 warps, half the SM's warp slots).
+inline constexpr int kFastBlocksPerSm = 4;
 
 struct FastArgs {
   RolloutArgs r;
