@@ -8,6 +8,7 @@
 #include <string>
 
 #include "control/task.h"
+#include "control/worker_thread_init.h"
 #include "core/status.h"
 #include "core/types.h"
 #include "models/quad_params.h"
@@ -34,6 +35,9 @@ struct OptimizerConfig {
   // on body rates at 50 Hz averages out before it moves the vehicle, so held noise explores more.
   int noise_hold_steps = 5;
   int threads = 2;  // CPU worker threads, caller included
+  // Run by each CPU worker thread on itself when it starts (priority, affinity, stack prefault
+  // from the real-time shell); none by default. Not a tuning value: files and flags never set it.
+  WorkerThreadInit worker_init{};
   std::uint64_t seed = 1;
   // Empty when every value lies in its physical range (the ranges and their reasons are in
   // optimizer.cc), else one message naming each bad key and its range. The noise bounds are the

@@ -70,7 +70,7 @@ class SamplingOptimizer final : public Optimizer {
     eps_.assign(t * kControlDim * stride_, 0.f);
     cost_sum_.assign(stride_, 0.f);
     weights_.assign(stride_, 0.f);
-    pool_.configure(std::min(cfg.threads, static_cast<int>(stride_ / kTile)));
+    pool_.configure(std::min(cfg.threads, static_cast<int>(stride_ / kTile)), cfg.worker_init);
     blocks_ = (stride_ + kBlock - 1) / kBlock;
     partial_.assign(blocks_ * t * kControlDim * kLanes, 0.f);
     lane_sum_.assign(t * kControlDim * kLanes, 0.f);

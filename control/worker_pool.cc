@@ -1,14 +1,32 @@
 #include "control/worker_pool.h"
 
 namespace pi2rh {
+namespace {
 
-void WorkerPool::configure(int n_workers) {
+// Spins before a futex wait: plan() calls come every few ms in flight and the other workers
+// usually finish within microseconds, so a short spin saves two context switches. Bounded.
+constexpr int kSpins = 20000;
+
+void bump(std::atomic<std::uint64_t>& c, int n) {
+  c.store(c.load(std::memory_order_relaxed) + static_cast<std::uint64_t>(n),
+          std::memory_order_relaxed);
+}
+
+}  // namespace
+
+void WorkerPool::configure(int n_workers, WorkerThreadInit init) {
   stop();
   n_workers_ = n_workers < 1 ? 1 : n_workers;
+  init_ = init;
   quit_.store(false);
+  by_caller_.store(0, std::memory_order_relaxed);
+  by_workers_.store(0, std::memory_order_relaxed);
+  // Nothing to claim until the first run().
+  next_part_.store(n_workers_, std::memory_order_relaxed);
+  done_parts_.store(n_workers_, std::memory_order_relaxed);
   threads_.reserve(static_cast<size_t>(n_workers_ - 1));
   // Each worker starts from the generation current now, so a run() issued before the thread is
-  // scheduled is not missed.
+  // scheduled is not missed (and is not waited for either: the caller claims its part).
   const std::uint32_t gen0 = generation_.load(std::memory_order_acquire);
   for (int w = 1; w < n_workers_; ++w) threads_.emplace_back([this, w, gen0] { loop(w, gen0); });
 }
@@ -22,29 +40,51 @@ void WorkerPool::stop() {
   threads_.clear();
 }
 
+int WorkerPool::drain() noexcept {
+  const int n = n_workers_;
+  int ran = 0;
+  for (;;) {
+    // The acquire half pairs with run()'s release store of 0: a valid index comes with that
+    // run's fn_ and ctx_.
+    const int part = next_part_.fetch_add(1, std::memory_order_acq_rel);
+    if (part >= n) break;
+    fn_(ctx_, part, n);
+    ++ran;
+    if (done_parts_.fetch_add(1, std::memory_order_acq_rel) + 1 == n) done_parts_.notify_one();
+  }
+  return ran;
+}
+
 void WorkerPool::run(Fn fn, void* ctx) noexcept {
   if (n_workers_ == 1) {
     fn(ctx, 0, 1);
+    bump(by_caller_, 1);
     return;
   }
+  // All parts of the previous run are done (run() waited for them), so no worker reads these now.
   fn_ = fn;
   ctx_ = ctx;
-  pending_.store(n_workers_ - 1, std::memory_order_relaxed);
+  done_parts_.store(0, std::memory_order_relaxed);
+  next_part_.store(0, std::memory_order_release);
   generation_.fetch_add(1, std::memory_order_acq_rel);
   generation_.notify_all();
-  fn(ctx, 0, n_workers_);
-  // Spin briefly (the other workers usually finish within microseconds), then block.
-  for (int spin = 0; spin < 20000 && pending_.load(std::memory_order_acquire) != 0; ++spin) {
+  bump(by_caller_, drain());
+  // Only parts a worker has claimed remain; they are running.
+  const int n = n_workers_;
+  int done = done_parts_.load(std::memory_order_acquire);
+  for (int spin = 0; spin < kSpins && done != n; ++spin)
+    done = done_parts_.load(std::memory_order_acquire);
+  while (done != n) {
+    done_parts_.wait(done, std::memory_order_acquire);
+    done = done_parts_.load(std::memory_order_acquire);
   }
-  int left;
-  while ((left = pending_.load(std::memory_order_acquire)) != 0) pending_.wait(left);
 }
 
 void WorkerPool::loop(int worker, std::uint32_t seen) {
+  if (init_.fn != nullptr) init_.fn(init_.ctx, worker);
   for (;;) {
-    // Spin a little before sleeping: plan() calls come every few ms in flight.
     std::uint32_t g = generation_.load(std::memory_order_acquire);
-    for (int spin = 0; spin < 20000 && g == seen; ++spin)
+    for (int spin = 0; spin < kSpins && g == seen; ++spin)
       g = generation_.load(std::memory_order_acquire);
     while (g == seen) {
       generation_.wait(seen, std::memory_order_acquire);
@@ -52,8 +92,7 @@ void WorkerPool::loop(int worker, std::uint32_t seen) {
     }
     seen = g;
     if (quit_.load(std::memory_order_acquire)) return;
-    fn_(ctx_, worker, n_workers_);
-    if (pending_.fetch_sub(1, std::memory_order_acq_rel) == 1) pending_.notify_one();
+    by_workers_.fetch_add(static_cast<std::uint64_t>(drain()), std::memory_order_relaxed);
   }
 }
 
