@@ -6,6 +6,7 @@ add_library(pi2rh_rt
   thread_setup.cc
   periodic_timer.cc
   latency_histogram.cc
-  deadline.cc)
+  deadline.cc
+  doorbell.cc)
 target_link_libraries(pi2rh_rt PUBLIC pi2rh_core Boost::headers Threads::Threads)
 pi2rh_warnings(pi2rh_rt)
