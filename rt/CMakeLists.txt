@@ -7,6 +7,7 @@ add_library(pi2rh_rt
   periodic_timer.cc
   latency_histogram.cc
   deadline.cc
-  doorbell.cc)
+  doorbell.cc
+  rt_thread.cc)
 target_link_libraries(pi2rh_rt PUBLIC pi2rh_core Boost::headers Threads::Threads)
 pi2rh_warnings(pi2rh_rt)

@@ -1,0 +1,174 @@
+// The messages and log records of the real-time flight pipeline (apps/pipeline.h). Every type here
+// crosses threads through an rt/ channel, so all are trivially copyable (static_assert below).
+//
+// Times are CLOCK_MONOTONIC ns. A Chain travels with the data from the mocap packet to the radio
+// write, collecting one stamp per hand-off, so that the radio thread can take one cycle apart:
+//   frame_measured   the cameras saw it (the source's measured_ns: arrival minus mocap latency)
+//   frame_arrival    the datagram reached the station (kernel receive stamp)
+//   frame_pushed     the mocap thread put it in the ring to the estimator
+//   estimate_published  the estimator published the estimate made from it
+//   plan_woke / plan_begin / plan_end / plan_published   the optimizer's cycle around plan()
+// and the CommandMsg adds the commander's woke / pushed and the radio its send stamps.
+#pragma once
+
+#include <cstdint>
+#include <type_traits>
+
+#include "control/optimizer.h"
+#include "core/mocap.h"
+#include "core/status.h"
+#include "core/types.h"
+#include "drivers/link.h"
+#include "drivers/mocap_source.h"
+#include "rt/deadline.h"
+
+namespace pi2rh::flight {
+
+// What the pipeline is doing, set by the shell. kArming: zero-thrust setpoints (the firmware's
+// thrust lock opens on one, crazyflie-protocol.md §5.5), estimator running, no plans. kFlying:
+// plans fly. kStopping: zero thrust, then notify-setpoint-stop.
+enum class Phase : std::uint8_t { kArming = 0, kFlying, kStopping };
+const char* to_string(Phase p);
+
+struct Chain {
+  TimeNs frame_measured_ns = 0;
+  TimeNs frame_arrival_ns = 0;
+  TimeNs frame_pushed_ns = 0;
+  TimeNs estimate_published_ns = 0;
+  TimeNs plan_woke_ns = 0;
+  TimeNs plan_begin_ns = 0;
+  TimeNs plan_end_ns = 0;
+  TimeNs plan_published_ns = 0;
+  std::uint32_t frame_number = 0;
+  std::uint64_t plan_seq = 0;
+};
+
+struct FrameMsg {
+  MocapFrame frame;
+  TimeNs pushed_ns = 0;
+};
+
+// The estimator's output for the optimizer tick `tick_ns` (the first optimizer tick after the
+// estimate was made): the state predicted to target_ns = tick_ns + expected compute + link
+// latency, when the plan made at that tick starts to act (its first command takes effect), and
+// the state at tick_ns itself (for the waypoint tracker and the log).
+struct EstimateMsg {
+  std::uint64_t seq = 0;
+  bool valid = false;
+  TimeNs tick_ns = 0;
+  TimeNs target_ns = 0;
+  State at_tick;
+  State predicted;
+  Chain chain;
+};
+
+struct PlanMsg {
+  std::uint64_t seq = 0;
+  Stamped<Plan> plan;  // plan.value.t0_ns = the estimate's target_ns
+  Chain chain;
+  int waypoint = 0;   // active waypoint the plan flies to
+  int legs_done = 0;
+};
+
+enum class CommandKind : std::uint8_t { kSetpoint = 0, kStop };
+// Why the command is what it is.
+enum class CommandSource : std::uint8_t {
+  kPlan = 0,    // the plan's command for when it takes effect
+  kHold,        // no plan on time: the last plan command, held briefly
+  kZeroThrust,  // arming, stopping, or the hold ran out
+  kStop,        // notify-setpoint-stop
+  kOther,       // a policy's own (e.g. the safety supervisor's hover controller)
+};
+const char* to_string(CommandSource s);
+inline constexpr int kCommandSources = 5;
+
+struct CommandMsg {
+  std::uint64_t seq = 0;
+  CommandKind kind = CommandKind::kSetpoint;
+  CommandSource source = CommandSource::kZeroThrust;
+  bool first_of_plan = false;  // the first command taken from a plan: its Chain is complete
+  Control u;                   // rad/s, N
+  TimeNs deadline_ns = 0;      // the commander's grid instant
+  TimeNs woke_ns = 0;
+  TimeNs pushed_ns = 0;
+  TimeNs effect_ns = 0;  // when it is meant to take effect on the vehicle
+  Chain chain;           // of the plan it came from (source kPlan / kHold)
+};
+
+// A command as written to the link, for the estimator's forward prediction.
+struct SentCommand {
+  TimeNs applied_ns = 0;  // send time + link latency
+  Control u;
+};
+
+// ---- log records: one per cycle of each real-time thread ----
+
+struct RxRecord {
+  Status status = Status::kOk;  // of MocapSource::receive
+  bool pushed = false;          // into the ring to the estimator (false: ring full, counted)
+  FrameMsg msg;
+  MocapRxStats stats;
+};
+
+struct EstimateRecord {
+  EstimateMsg msg;
+  int frames = 0;  // frames taken from the ring for this estimate
+  std::uint64_t frames_used = 0, frames_occluded = 0, frames_rejected = 0, restarts = 0;
+};
+
+enum class PlanOutcome : std::uint8_t {
+  kPlanned = 0,
+  kNotFlying,   // phase is not kFlying
+  kNoEstimate,  // no valid estimate made since the previous tick
+  kFailed,      // plan() returned an error status
+  kDone,        // the task is complete; nothing more to plan
+};
+const char* to_string(PlanOutcome o);
+
+struct PlanRecord {
+  TimeNs tick_ns = 0;
+  TimeNs woke_ns = 0;
+  PlanOutcome outcome = PlanOutcome::kNotFlying;
+  Status status = Status::kOk;
+  std::uint64_t estimate_seq = 0;
+  TimeNs estimate_tick_ns = 0;
+  TimeNs target_ns = 0;
+  State at_tick;  // the estimate at its tick
+  bool estimate_valid = false;
+  Control u0;  // the plan's first command
+  int waypoint = 0;
+  int legs_done = 0;
+  OptimizerStats stats;
+  Chain chain;
+};
+
+struct CommandRecord {
+  CommandMsg msg;
+  Phase phase = Phase::kArming;
+  rt::PlanTimeliness timeliness = rt::PlanTimeliness::kNoPlan;
+  bool pushed = false;  // into the ring to the radio (false: ring full, counted)
+};
+
+struct RadioRecord {
+  CommandMsg cmd;
+  TimeNs popped_ns = 0;
+  TimeNs send_begin_ns = 0;
+  TimeNs send_end_ns = 0;
+  bool encoded = false;
+  Status status = Status::kOk;
+  LinkResult result;
+  LinkStats stats;
+};
+
+static_assert(std::is_trivially_copyable_v<FrameMsg>);
+static_assert(std::is_trivially_copyable_v<EstimateMsg>);
+static_assert(std::is_trivially_copyable_v<PlanMsg>);
+static_assert(std::is_trivially_copyable_v<CommandMsg>);
+static_assert(std::is_trivially_copyable_v<SentCommand>);
+static_assert(std::is_trivially_copyable_v<RxRecord>);
+static_assert(std::is_trivially_copyable_v<EstimateRecord>);
+static_assert(std::is_trivially_copyable_v<PlanRecord>);
+static_assert(std::is_trivially_copyable_v<CommandRecord>);
+static_assert(std::is_trivially_copyable_v<RadioRecord>);
+
+}  // namespace pi2rh::flight

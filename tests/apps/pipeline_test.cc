@@ -1,0 +1,365 @@
+// The real-time pipeline (apps/pipeline.h) with in-process fakes of its parts: every cycle is
+// logged and accounted for, the command that reaches the link is the one the policy decided, the
+// estimate handed to the optimizer is predicted to when the plan's first command takes effect
+// (closed forms below), and an optimizer stall or a mocap dropout ends in the interim policy's
+// hold-then-zero-thrust. Real threads and clocks, but no assertion on how fast anything ran: every
+// expected value follows from the recorded stamps.
+#include <algorithm>
+#include <cmath>
+#include <cstdlib>
+
+#include <doctest/doctest.h>
+
+#include "apps/config_io.h"
+#include "apps/pipeline.h"
+#include "tests/apps/pipeline_fakes.h"
+
+using namespace pi2rh;
+using namespace pi2rh::flight;
+using test::sleep_until;
+
+namespace {
+
+PipelineConfig test_config() {
+  PipelineConfig c;
+  c.task = load_task("configs/tasks/paper.yaml");
+  // SCHED_OTHER and unpinned: these tests check behaviour, and share the machine.
+  for (ThreadRtConfig* t : {&c.rx_thread, &c.estimator_thread, &c.optimizer_thread,
+                            &c.worker_threads, &c.commander_thread, &c.radio_thread}) {
+    t->fifo_priority = 0;
+  }
+  return c;
+}
+
+void run_for(TimeNs ns) { sleep_until(rt::monotonic_now_ns() + ns); }
+
+constexpr TimeNs kMs = kNsPerMs;
+
+Control hover_u(const QuadParams& p, float factor = 1.0f) {
+  Control u;
+  u[kThrust] = p.hover_thrust_n() * factor;
+  return u;
+}
+
+bool same(const Control& a, const Control& b) {
+  for (int c = 0; c < kControlDim; ++c) {
+    if (a[c] != b[c]) return false;
+  }
+  return true;
+}
+
+struct Rig {
+  PipelineConfig cfg;
+  test::FakeMocap mocap;
+  test::RecordingLink link;
+  test::TestEncoder encoder;
+  test::ConstantOptimizer optimizer;
+  InterimCommandPolicy policy;
+  test::CollectingSink sink;
+  Pipeline::Parts parts() {
+    Pipeline::Parts p;
+    p.mocap = &mocap;
+    p.link = &link;
+    p.optimizer = &optimizer;
+    p.policy = &policy;
+    p.encoder = &encoder;
+    p.sink = &sink;
+    return p;
+  }
+  Rig(const PipelineConfig& c, double rate_hz, const double p0[3], const double v[3],
+      const Control& u, const InterimPolicyConfig& pc = {})
+      : cfg(c),
+        mocap(rate_hz, p0, v, s_to_ns(c.mocap_latency_ms * 1e-3)),
+        optimizer(u),
+        policy(pc) {}
+};
+
+const double kStill[3] = {0.0, 0.0, 0.0};
+const double kStart[3] = {-1.6, -1.2, 1.0};  // the paper task's first waypoint
+
+}  // namespace
+
+TEST_CASE("every cycle is logged, the counts agree, and each packet is the command decided") {
+  Rig rig(test_config(), 100.0, kStart, kStill, hover_u(QuadParams{}));
+  {
+    Pipeline p(rig.cfg, rig.parts());
+    p.start();
+    run_for(300 * kMs);
+    p.set_phase(Phase::kFlying);
+    run_for(700 * kMs);
+    p.set_phase(Phase::kStopping);
+    run_for(200 * kMs);
+    p.stop();
+    const PipelineReport r = p.report();
+    CHECK(r.overflows.total() == 0);
+    // One record per cycle of each thread.
+    CHECK(rig.sink.rx.size() == r.rx_ok + r.rx_timeouts + r.rx_errors);
+    CHECK(r.rx_ok == rig.mocap.delivered());
+    CHECK(rig.sink.estimates.size() == r.estimates);
+    std::uint64_t outcomes = 0;
+    for (std::uint64_t n : r.plan_outcomes) outcomes += n;
+    CHECK(rig.sink.plans.size() == outcomes);
+    std::uint64_t sources = 0;
+    for (std::uint64_t n : r.command_sources) sources += n;
+    CHECK(rig.sink.commands.size() == sources);
+    CHECK(rig.sink.radio.size() == rig.sink.commands.size());
+    CHECK(r.sends == rig.link.count());
+    CHECK(r.encode_errors == 0);
+    // Estimates were made from every frame (one estimate may take several frames).
+    std::uint64_t frames_in_estimates = 0;
+    for (const EstimateRecord& e : rig.sink.estimates) frames_in_estimates += static_cast<std::uint64_t>(e.frames);
+    CHECK(frames_in_estimates == r.rx_ok);
+    REQUIRE(r.plan_outcomes[static_cast<size_t>(PlanOutcome::kPlanned)] > 10);
+    CHECK(r.command_sources[static_cast<size_t>(CommandSource::kPlan)] > 10);
+    CHECK(r.command_sources[static_cast<size_t>(CommandSource::kStop)] > 0);
+
+    // Each packet, in order, is the command record of the same sequence number, with its u.
+    REQUIRE(rig.link.count() == rig.sink.commands.size());
+    std::size_t mismatches = 0;
+    for (std::size_t i = 0; i < rig.link.count(); ++i) {
+      const test::SentPacket& s = rig.link.packet(i);
+      const CommandMsg& m = rig.sink.commands[i].msg;
+      if (s.seq != m.seq || s.kind != m.kind || !same(s.u, m.u)) ++mismatches;
+    }
+    CHECK(mismatches == 0);
+    // Plan commands are the constant plan's; arming and stopping send zero thrust, then stop.
+    for (const CommandRecord& c : rig.sink.commands) {
+      if (c.msg.source == CommandSource::kPlan) CHECK(same(c.msg.u, hover_u(QuadParams{})));
+      if (c.phase == Phase::kArming) CHECK(c.msg.source == CommandSource::kZeroThrust);
+      if (c.msg.source == CommandSource::kZeroThrust) CHECK(same(c.msg.u, Control{}));
+    }
+    CHECK(rig.sink.commands.back().msg.kind == CommandKind::kStop);
+    // The latency histograms saw every first command of a plan.
+    std::uint64_t firsts = 0;
+    for (const CommandRecord& c : rig.sink.commands) firsts += c.msg.first_of_plan ? 1 : 0;
+    CHECK(r.hist[static_cast<size_t>(Hist::kEndToEnd)].count == firsts);
+    CHECK(r.hist[static_cast<size_t>(Hist::kOverhead)].count == firsts);
+    CHECK(r.hist[static_cast<size_t>(Hist::kRx)].count == r.rx_ok);
+    CHECK(r.stages[kStageRx].completions == r.rx_ok);
+    CHECK(r.stages[kStageCommander].completions == rig.sink.commands.size());
+  }
+}
+
+TEST_CASE("the estimate for the optimizer is predicted to tick + compute + link latency") {
+  // A body at constant velocity, level, with hover-thrust commands: the analytic model keeps the
+  // velocity, so the predicted position is the true position at the target instant.
+  const double v[3] = {0.5, -0.3, 0.2};
+  PipelineConfig cfg = test_config();
+  Rig rig(cfg, 100.0, kStart, v, hover_u(QuadParams{}));
+  Pipeline p(rig.cfg, rig.parts());
+  p.start();
+  run_for(400 * kMs);
+  p.set_phase(Phase::kFlying);
+  run_for(800 * kMs);
+  p.stop();
+  const TimeNs origin = p.progress().grid_origin_ns;
+  const TimeNs period = s_to_ns(cfg.control_period_ms * 1e-3);
+  const TimeNs lead = s_to_ns((cfg.expected_compute_ms + cfg.link_latency_ms) * 1e-3);
+  REQUIRE(rig.optimizer.count() > 20);
+  double worst_pos = 0.0, worst_vel = 0.0;
+  std::size_t off_grid = 0;
+  // Skip the first plans: the zero-thrust commands of arming are still inside their prediction
+  // windows (the estimator integrates the commands that were really sent).
+  for (std::size_t i = 8; i < rig.optimizer.count(); ++i) {
+    const Stamped<State>& s = rig.optimizer.state(i);
+    if ((s.measured_ns - origin - lead) % period != 0) ++off_grid;
+    for (int a = 0; a < 3; ++a) {
+      worst_pos = std::max(worst_pos, std::abs(s.value[kPx + a] - rig.mocap.position(a, s.measured_ns)));
+      worst_vel = std::max(worst_vel, std::abs(s.value[kVx + a] - v[a]));
+    }
+  }
+  CHECK(off_grid == 0);
+  // Noise-free frames of a ramp: the constant-acceleration filter tracks it without bias once
+  // settled; 1 mm / 1 cm/s leave room for its settling after 0.4 s + 8 plans.
+  CHECK(worst_pos < 1e-3);
+  CHECK(worst_vel < 1e-2);
+  // (Without the forward prediction the position error would be |v| (target - measured), at
+  // least 0.2 m/s x 13 ms = 2.6 mm on the slowest axis.)
+}
+
+TEST_CASE("the prediction integrates the commands already sent (closed form under thrust)") {
+  // A still body while the commands ask for 1.3 x hover thrust, level: the model's vertical
+  // acceleration is a = 0.3 g from the first command's effect on; the filter itself sees no
+  // motion. So at every estimate whose window [frame measured, target] lies after the commands
+  // began, vz = a (target - measured) and z = z0 + a (target - measured)^2 / 2.
+  PipelineConfig cfg = test_config();
+  const QuadParams qp;
+  Rig rig(cfg, 100.0, kStart, kStill, hover_u(qp, 1.3f));
+  Pipeline p(rig.cfg, rig.parts());
+  p.start();
+  run_for(300 * kMs);
+  p.set_phase(Phase::kFlying);
+  run_for(600 * kMs);
+  p.stop();
+  // The first command of 1.3 x hover written to the link, and when it took effect.
+  TimeNs first_applied = 0;
+  for (const RadioRecord& r : rig.sink.radio) {
+    if (r.cmd.source == CommandSource::kPlan) {
+      first_applied = r.send_begin_ns + s_to_ns(cfg.link_latency_ms * 1e-3);
+      break;
+    }
+  }
+  REQUIRE(first_applied > 0);
+  const double a = 0.3 * qp.gravity_m_s2;
+  int checked = 0;
+  double worst_vz = 0.0, worst_z = 0.0;
+  for (const EstimateRecord& e : rig.sink.estimates) {
+    const Chain& c = e.msg.chain;
+    if (c.frame_measured_ns < first_applied + 50 * kMs) continue;  // filter has seen only stillness
+    const double dt = static_cast<double>(e.msg.target_ns - c.frame_measured_ns) * 1e-9;
+    worst_vz = std::max(worst_vz, std::abs(e.msg.predicted[kVz] - a * dt));
+    worst_z = std::max(worst_z, std::abs(e.msg.predicted[kPz] - (kStart[2] + 0.5 * a * dt * dt)));
+    ++checked;
+  }
+  REQUIRE(checked > 20);
+  // RK4 is exact for a constant acceleration; what is left is the filter's own (tiny) velocity
+  // from its settling: 5 mm/s and 0.2 mm allow for that. The vz without commands would be 0, an
+  // error of a * dt >= 2.9 m/s^2 * 13 ms = 38 mm/s.
+  CHECK(worst_vz < 5e-3);
+  CHECK(worst_z < 2e-4);
+}
+
+TEST_CASE("optimizer stall: the last plan command is held for hold_ms, then zero thrust") {
+  PipelineConfig cfg = test_config();
+  Control u;
+  u[kCmdP] = 0.1f;
+  u[kCmdQ] = -0.2f;
+  u[kCmdR] = 0.3f;
+  u[kThrust] = 0.31f;
+  InterimPolicyConfig pc;
+  pc.hold_ms = 80.0;
+  Rig rig(cfg, 100.0, kStart, kStill, u, pc);
+  Pipeline p(rig.cfg, rig.parts());
+  p.start();
+  run_for(300 * kMs);
+  p.set_phase(Phase::kFlying);
+  run_for(400 * kMs);
+  rig.optimizer.stall(2 * kNsPerS);  // the next plan() call hangs for 2 s
+  run_for(600 * kMs);
+  p.stop();
+  // After the stall began: plan commands, then holds (the same u) for hold_ms from the first
+  // hold, then zero thrust; and the first hold came when the plan was no longer on time.
+  std::size_t i = 0;
+  const auto& cmds = rig.sink.commands;
+  while (i < cmds.size() && cmds[i].phase != Phase::kFlying) ++i;
+  while (i < cmds.size() && cmds[i].msg.source != CommandSource::kPlan) ++i;
+  while (i < cmds.size() && cmds[i].msg.source == CommandSource::kPlan) {
+    CHECK(same(cmds[i].msg.u, u));
+    CHECK(cmds[i].timeliness == rt::PlanTimeliness::kOnTime);
+    ++i;
+  }
+  REQUIRE(i < cmds.size());
+  const TimeNs link = s_to_ns(cfg.link_latency_ms * 1e-3);
+  auto policy_now = [&](std::size_t k) { return cmds[k].msg.effect_ns - link; };
+  const TimeNs hold_start = policy_now(i);
+  CHECK(cmds[i].timeliness != rt::PlanTimeliness::kOnTime);
+  int holds = 0;
+  while (i < cmds.size() && cmds[i].msg.source == CommandSource::kHold) {
+    CHECK(same(cmds[i].msg.u, u));
+    ++holds;
+    ++i;
+  }
+  CHECK(holds >= 1);
+  REQUIRE(i < cmds.size());
+  CHECK(cmds[i].msg.source == CommandSource::kZeroThrust);
+  // On the clock the policy was given: the last hold within hold_ms of the first, the first zero
+  // thrust at or beyond it.
+  const TimeNs hold_ns = s_to_ns(pc.hold_ms * 1e-3);
+  CHECK(policy_now(i - 1) - hold_start < hold_ns);
+  CHECK(policy_now(i) - hold_start >= hold_ns);
+  for (; i < cmds.size(); ++i) {
+    CHECK(cmds[i].msg.source == CommandSource::kZeroThrust);
+    CHECK(same(cmds[i].msg.u, Control{}));
+  }
+  // What reached the link is the same sequence.
+  REQUIRE(rig.link.count() == cmds.size());
+  for (std::size_t k = 0; k < cmds.size(); ++k) CHECK(same(rig.link.packet(k).u, cmds[k].msg.u));
+}
+
+TEST_CASE("mocap dropout: no estimate, no plan, hold then zero thrust; plans resume after") {
+  PipelineConfig cfg = test_config();
+  Rig rig(cfg, 100.0, kStart, kStill, hover_u(QuadParams{}));
+  Pipeline p(rig.cfg, rig.parts());
+  p.start();
+  run_for(300 * kMs);
+  p.set_phase(Phase::kFlying);
+  run_for(300 * kMs);
+  rig.mocap.pause(true);
+  run_for(500 * kMs);
+  rig.mocap.pause(false);
+  run_for(500 * kMs);
+  p.stop();
+  const PipelineReport r = p.report();
+  CHECK(r.plan_outcomes[static_cast<size_t>(PlanOutcome::kNoEstimate)] > 5);
+  // The sequence of command sources while flying: plan ... hold ... zero ... plan.
+  std::vector<CommandSource> seq;
+  for (const CommandRecord& c : rig.sink.commands) {
+    if (c.phase != Phase::kFlying) continue;
+    if (seq.empty() || seq.back() != c.msg.source) seq.push_back(c.msg.source);
+  }
+  const std::vector<CommandSource> want = {CommandSource::kZeroThrust, CommandSource::kPlan,
+                                           CommandSource::kHold, CommandSource::kZeroThrust,
+                                           CommandSource::kPlan};
+  CHECK(seq == want);
+}
+
+TEST_CASE("the command policy is the one place the command is decided: a swapped one rules") {
+  struct Fixed final : CommandPolicy {
+    void reset() noexcept override {}
+    CommandDecision step(const CommanderInput& in) noexcept override {
+      CommandDecision d;
+      d.source = CommandSource::kOther;
+      d.u[kCmdP] = 1.5f;
+      d.u[kThrust] = static_cast<float>(in.phase == Phase::kFlying ? 0.2 : 0.1);
+      return d;
+    }
+  } fixed;
+  Rig rig(test_config(), 100.0, kStart, kStill, hover_u(QuadParams{}));
+  Pipeline::Parts parts = rig.parts();
+  parts.policy = &fixed;
+  Pipeline p(rig.cfg, parts);
+  p.start();
+  run_for(200 * kMs);
+  p.set_phase(Phase::kFlying);
+  run_for(300 * kMs);
+  p.stop();
+  REQUIRE(rig.link.count() > 10);
+  int flying = 0;
+  for (std::size_t i = 0; i < rig.link.count(); ++i) {
+    const Control& u = rig.link.packet(i).u;
+    CHECK(u[kCmdP] == 1.5f);
+    CHECK((u[kThrust] == 0.1f || u[kThrust] == 0.2f));
+    flying += u[kThrust] == 0.2f ? 1 : 0;
+  }
+  CHECK(flying > 0);
+}
+
+TEST_CASE("a full log ring drops records and counts each one: logged + dropped = cycles") {
+  PipelineConfig cfg = test_config();
+  cfg.estimator.min_frames = 1;
+  Rig rig(cfg, 5000.0, kStart, kStill, hover_u(QuadParams{}));  // 5 kHz: fills 4096 in < 1 s
+  Pipeline p(rig.cfg, rig.parts());
+  p.start();
+  rig.sink.block_rx(true);  // the logger hangs in its first rx record
+  run_for(1500 * kMs);
+  rig.sink.block_rx(false);
+  run_for(100 * kMs);
+  p.stop();
+  const PipelineReport r = p.report();
+  CHECK(r.overflows.log_rx > 0);
+  CHECK(rig.sink.rx.size() + r.overflows.log_rx == r.rx_ok + r.rx_timeouts + r.rx_errors);
+  CHECK(r.overflows.total() >= r.overflows.log_rx);
+}
+
+TEST_CASE("a bad config or a missing part is refused before any thread starts") {
+  PipelineConfig cfg = test_config();
+  cfg.commander_period_ms = 7.0;  // does not divide 20
+  Rig rig(test_config(), 100.0, kStart, kStill, hover_u(QuadParams{}));
+  CHECK_THROWS_AS(Pipeline(cfg, rig.parts()), std::invalid_argument);
+  Pipeline::Parts parts = rig.parts();
+  parts.link = nullptr;
+  CHECK_THROWS_AS(Pipeline(test_config(), parts), std::invalid_argument);
+  PipelineConfig c2 = test_config();
+  c2.radio_thread.fifo_priority = 99;  // above rt::kMaxFifoPriority
+  CHECK_THROWS_AS(Pipeline(c2, rig.parts()), std::invalid_argument);
+}
