@@ -4,3 +4,7 @@ pi2rh_test(NAME apps_test SOURCES config_io_test.cc lockstep_test.cc lockstep_lo
 add_test(NAME cli_exit_codes COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli_exit_codes.sh
   $<TARGET_FILE:pi2rh> ${CMAKE_BINARY_DIR}/cli_exit_codes)
 set_tests_properties(cli_exit_codes PROPERTIES WORKING_DIRECTORY ${PROJECT_SOURCE_DIR})
+# No allocation and no page faults in the pipeline's real-time threads; replaces malloc for the
+# whole executable and locks the process memory, so kept apart from apps_test.
+pi2rh_test(NAME apps_realtime_test SOURCES pipeline_realtime_test.cc thread_alloc_hook.cc
+  LIBS pi2rh_app LABELS rt)
