@@ -1,5 +1,7 @@
 #include "apps/lockstep.h"
 
+#include "apps/trial_log.h"
+
 #include <algorithm>
 #include <chrono>
 #include <cmath>
@@ -28,82 +30,6 @@ std::string LockstepConfig::validate() const {
   return s;
 }
 
-double mean_of_smallest(std::vector<double> values, int n) {
-  if (values.empty()) return 0.0;
-  std::sort(values.begin(), values.end());
-  const size_t m = std::min(values.size(), static_cast<size_t>(n));
-  double s = 0.0;
-  for (size_t i = 0; i < m; ++i) s += values[i];
-  return s / static_cast<double>(m);
-}
-
-namespace {
-
-void write_header(std::ostream& o) {
-  static const char* kNames[kStateDim] = {"px",   "py",    "pz",  "vx", "vy", "vz",
-                                          "roll", "pitch", "yaw", "p",  "q",  "r"};
-  o << "t_s";
-  for (const char* n : kNames) o << ",true_" << n;
-  for (const char* n : kNames) o << ",est_" << n;
-  o << ",cmd_p,cmd_q,cmd_r,cmd_thrust_n,cost,waypoint,lap,contact\n";
-}
-
-// What a log row holds besides its command (which is known only once its interval is flown).
-struct LogRow {
-  TimeNs t = 0;
-  State truth;
-  State est;
-  bool est_valid = false;
-  double cost = 0.0;
-  int waypoint = 0;
-  int lap = 0;
-  Contact contact = Contact::kNone;
-};
-
-void write_row(std::ostream& o, const LogRow& row, const Control& cmd) {
-  o << ns_to_s(row.t);
-  for (int i = 0; i < kStateDim; ++i) o << ',' << row.truth[i];
-  for (int i = 0; i < kStateDim; ++i) o << ',' << (row.est_valid ? row.est[i] : std::nan(""));
-  for (int c = 0; c < kControlDim; ++c) o << ',' << cmd[c];
-  o << ',' << row.cost << ',' << row.waypoint << ',' << row.lap << ',' << contact_id(row.contact)
-    << '\n';
-}
-
-// Tracks passes by each obstacle: a pass is a stretch closer than the pass radius; its minimum
-// distance counts.
-class PassTracker {
- public:
-  PassTracker(const Arena& a, double radius)
-      : arena_(a), radius_(radius), inside_(a.n_obstacles, false), best_(a.n_obstacles, 0.0) {}
-  void update(const State& x) {
-    for (int i = 0; i < arena_.n_obstacles; ++i) {
-      const double d = std::hypot(x[kPx] - arena_.obs_x_m[i], x[kPy] - arena_.obs_y_m[i]);
-      if (d < radius_) {
-        best_[i] = inside_[i] ? std::min(best_[i], d) : d;
-        inside_[i] = true;
-      } else if (inside_[i]) {
-        passes_.push_back(best_[i]);
-        inside_[i] = false;
-      }
-    }
-  }
-  std::vector<double> finish() {
-    for (int i = 0; i < arena_.n_obstacles; ++i) {
-      if (inside_[i]) passes_.push_back(best_[i]);
-      inside_[i] = false;
-    }
-    return passes_;
-  }
-
- private:
-  Arena arena_;
-  double radius_;
-  std::vector<bool> inside_;
-  std::vector<double> best_;
-  std::vector<double> passes_;
-};
-
-}  // namespace
 
 TrialResult run_trial(const LockstepConfig& cfg, Optimizer& optimizer, int trial,
                       std::uint64_t seed, std::ostream* csv, const ProgressFn& progress,
@@ -150,14 +76,14 @@ TrialResult run_trial(const LockstepConfig& cfg, Optimizer& optimizer, int trial
   r.trial = trial;
   std::vector<double> plan_ms;
   plan_ms.reserve(static_cast<size_t>(t_end / period) + 1);
-  if (csv) write_header(*csv);
+  if (csv) write_trial_log_header(*csv);
   MocapFrame frame;
   double next_progress_s = 5.0;
   // One log row per control step. Its command columns are the mean of the commands applied over
   // [t, next row) (FlightLog's definition of u[i]): the commander switches to the new plan inside
   // that interval, compute_latency_ms after the row, so no single command describes it. A row is
   // written once its interval has been flown.
-  LogRow row;
+  TrialLogRow row;
   bool row_open = false;
   double cmd_sum[kControlDim] = {};
   TimeNs cmd_time = 0;
@@ -168,7 +94,7 @@ TrialResult run_trial(const LockstepConfig& cfg, Optimizer& optimizer, int trial
       for (int c = 0; c < kControlDim; ++c)
         mean[c] = static_cast<float>(cmd_sum[c] / static_cast<double>(cmd_time));
     }
-    if (csv) write_row(*csv, row, mean);
+    if (csv) write_trial_log_row(*csv, row, mean);
     if (flight) {
       flight->t_s.push_back(ns_to_s(row.t));
       flight->x.push_back(row.truth);
@@ -232,7 +158,7 @@ TrialResult run_trial(const LockstepConfig& cfg, Optimizer& optimizer, int trial
       const Goal g = tracker.goal();
       const double q = state_cost(task.cost, task.arena, xf, g.position_m, &crashed_flag);
       r.total_cost += q;
-      row = LogRow{t,
+      row = TrialLogRow{t,
                    truth.state(),
                    est,
                    est_valid,

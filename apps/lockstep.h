@@ -8,6 +8,7 @@
 #include <iosfwd>
 #include <string>
 
+#include "apps/trial_log.h"
 #include "control/optimizer.h"
 #include "control/task.h"
 #include "estimation/mocap_estimator.h"
@@ -60,8 +61,5 @@ using ProgressFn = std::function<void(int trial, double t_s, int laps_done)>;
 TrialResult run_trial(const LockstepConfig& cfg, Optimizer& optimizer, int trial,
                       std::uint64_t seed, std::ostream* csv, const ProgressFn& progress,
                       FlightLog* flight = nullptr);
-
-// Mean of the n smallest values (all of them if fewer); 0 for none.
-double mean_of_smallest(std::vector<double> values, int n);
 
 }  // namespace pi2rh
