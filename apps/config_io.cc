@@ -1,5 +1,7 @@
 #include "apps/config_io.h"
 
+#include "apps/yaml_util.h"
+
 #include <cmath>
 #include <filesystem>
 #include <set>
@@ -10,84 +12,10 @@
 namespace pi2rh {
 namespace {
 
-[[noreturn]] void fail(const std::string& path, const std::string& what) {
-  throw ConfigError(path + ": " + what);
-}
-
-YAML::Node load_file(const std::string& path) {
-  if (!std::filesystem::exists(path)) fail(path, "file not found");
-  try {
-    YAML::Node n = YAML::LoadFile(path);
-    if (!n.IsMap()) fail(path, "expected a mapping at the top level");
-    return n;
-  } catch (const YAML::Exception& e) {
-    fail(path, std::string("malformed YAML: ") + e.what());
-  }
-}
-
-template <typename T>
-T get(const std::string& path, const YAML::Node& n, const std::string& key) {
-  try {
-    return n.as<T>();
-  } catch (const YAML::Exception&) {
-    std::ostringstream m;
-    m << "key '" << key << "' (line " << n.Mark().line + 1 << ") has the wrong type";
-    fail(path, m.str());
-  }
-}
-
-// A number in [lo, hi]: finite as a double and as the float it becomes (1e39 passes the first test
-// and is inf as a float), and inside the physically meaningful range the caller states.
-double number_in(const std::string& path, const YAML::Node& n, const std::string& key, double lo,
-                 double hi) {
-  const double v = get<double>(path, n, key);
-  if (!std::isfinite(v) || !(v >= lo && v <= hi)) {
-    std::ostringstream m;
-    m << "key '" << key << "' must be in [" << lo << ", " << hi << "] (got " << v << ")";
-    fail(path, m.str());
-  }
-  return v;
-}
-
-float float_in(const std::string& path, const YAML::Node& n, const std::string& key, double lo,
-               double hi) {
-  return static_cast<float>(number_in(path, n, key, lo, hi));
-}
-
-// Any number a float holds; the cores' validate() applies the physical ranges.
-constexpr double kFloatMax = 3.0e38;
+using namespace yaml;
 
 // `wind: true` without a gust std: 5 mN gusts, the truth simulator's former default.
 constexpr double kDefaultGustSigmaN = 0.005;
-
-void check_keys(const std::string& path, const YAML::Node& n, const std::set<std::string>& allowed,
-                const std::string& where) {
-  if (!n.IsMap())
-    fail(path, (where.empty() ? std::string("the file") : where) + " must be a mapping");
-  for (const auto& kv : n) {
-    if (!kv.first.IsScalar())
-      fail(path, "a key " + (where.empty() ? "" : "in " + where + " ") + "is not a name");
-    const std::string k = kv.first.as<std::string>();
-    if (!allowed.count(k))
-      fail(path, "unknown key '" + k + "'" + (where.empty() ? "" : " in " + where));
-  }
-}
-
-void read_pair(const std::string& path, const YAML::Node& n, const std::string& key, float* lo,
-               float* hi) {
-  if (!n.IsSequence() || n.size() != 2) fail(path, "key '" + key + "' must be [min, max]");
-  *lo = float_in(path, n[0], key, -kFloatMax, kFloatMax);
-  *hi = float_in(path, n[1], key, -kFloatMax, kFloatMax);
-  if (!(*lo < *hi)) fail(path, "key '" + key + "' must have min < max");
-}
-
-}  // namespace
-
-namespace {
-
-float any_float(const std::string& path, const YAML::Node& n, const std::string& key) {
-  return float_in(path, n, key, -kFloatMax, kFloatMax);
-}
 
 Task read_task(const std::string& path, const YAML::Node& root) {
   check_keys(path, root,
@@ -266,18 +194,6 @@ void read_sim_config(const std::string& path, const YAML::Node& root, TruthSimCo
   if (std::string e = truth->validate(); !e.empty()) fail(path, "truth: " + e);
   if (std::string e = mocap->validate(); !e.empty()) fail(path, "mocap: " + e);
   if (std::string e = estimator->validate(); !e.empty()) fail(path, "estimator: " + e);
-}
-
-// Runs a reader; any YAML error it meets (a sequence where a number belongs, a key that is not a
-// name) becomes a ConfigError naming the file, never a YAML exception.
-template <class Fn>
-auto guarded(const std::string& path, Fn fn) {
-  const YAML::Node root = load_file(path);
-  try {
-    return fn(root);
-  } catch (const YAML::Exception& e) {
-    fail(path, std::string("unexpected YAML structure: ") + e.what());
-  }
 }
 
 }  // namespace
