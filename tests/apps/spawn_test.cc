@@ -1,6 +1,9 @@
 // run_program passes its arguments to the program untouched: no shell sees them.
 #include "apps/spawn.h"
 
+#include <signal.h>
+#include <unistd.h>
+
 #include <filesystem>
 #include <fstream>
 #include <sstream>
@@ -36,6 +39,35 @@ TEST_CASE("the program's exit status comes back; a missing program is an error, 
   std::string err;
   CHECK(run_program({"/nonexistent/program"}, "/dev/null", &err) == -1);
   CHECK(err.find("/nonexistent/program") != std::string::npos);
+}
+
+}  // namespace
+}  // namespace pi2rh
+
+namespace pi2rh {
+namespace {
+
+TEST_CASE("ChildProcess: runs in its own process group, reports its exit status") {
+  ChildProcess c;
+  REQUIRE(c.start({"/bin/sh", "-c", "exit 3"}, "/dev/null").empty());
+  CHECK(c.wait_for_exit(10.0));
+  CHECK(c.exit_status() == 3);
+  CHECK_FALSE(c.running());
+
+  ChildProcess s;
+  REQUIRE(s.start({"/bin/sleep", "30"}, "/dev/null").empty());
+  CHECK(s.running());
+  CHECK(getpgid(s.pid()) == s.pid());  // its own group: a terminal's Ctrl-C does not reach it
+  CHECK(getpgid(s.pid()) != getpgid(0));
+  CHECK(s.terminate(5.0) == 128 + SIGTERM);
+  CHECK_FALSE(s.running());
+}
+
+TEST_CASE("ChildProcess: a missing program is an error at start, not a running child") {
+  ChildProcess c;
+  CHECK_FALSE(c.start({"/nonexistent/program"}, "/dev/null").empty());
+  CHECK_FALSE(c.running());
+  CHECK_FALSE(self_executable().empty());
 }
 
 }  // namespace
