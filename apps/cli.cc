@@ -76,6 +76,29 @@ OptimizerFactory model_factory(const std::string& model, const QuadParams& param
   throw ConfigError("unknown --model '" + model + "' (expected analytic or lwpr:FILE)");
 }
 
+void add_optimizer_flags(CLI::App* a, FlagLayer<OptimizerConfig>& o) {
+  o.add(a, "--seed", &OptimizerConfig::seed,
+        "base seed (trial i flies with a seed derived from it)");
+  o.add(a, "--rollouts", &OptimizerConfig::rollouts, "rollouts K");
+  o.add(a, "--horizon", &OptimizerConfig::horizon, "rollout steps T");
+  o.add(a, "--iterations", &OptimizerConfig::iterations, "optimizer iterations per control step");
+  o.add(a, "--lambda", &OptimizerConfig::lambda, "temperature");
+  o.add(a, "--noise-hold", &OptimizerConfig::noise_hold_steps,
+        "steps each sampled perturbation is held");
+  o.add(a, "--threads", &OptimizerConfig::threads, "CPU threads for rollouts");
+  const OptimizerConfig d;
+  o.add_with<std::vector<float>>(
+       a, "--noise-std", "exploration std: roll rate, pitch rate, yaw rate (rad/s), thrust (N)",
+       std::vector<float>(d.noise_std, d.noise_std + kControlDim),
+       [](OptimizerConfig& c, const std::vector<float>& v) {
+         for (int i = 0; i < kControlDim; ++i) c.noise_std[i] = v[static_cast<size_t>(i)];
+       })
+      ->expected(kControlDim);
+  o.add_with<std::string>(
+      a, "--backend", "where rollouts run: cpu or cuda", "cpu",
+      [](OptimizerConfig& c, const std::string& v) { c.backend = backend_flag(v); });
+}
+
 void ensure_parent_dir(const std::string& path) {
   const std::filesystem::path parent = std::filesystem::path(path).parent_path();
   if (!parent.empty()) std::filesystem::create_directories(parent);

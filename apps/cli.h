@@ -67,6 +67,10 @@ OptimizerFactory model_factory(const std::string& model, const QuadParams& param
 // --backend cpu | cuda as a Backend; ConfigError for anything else.
 Backend backend_flag(const std::string& name);
 
+// The optimizer's flags, the same for every command that plans (experiment, fly): --seed,
+// --rollouts, --horizon, --iterations, --lambda, --noise-hold, --threads, --noise-std, --backend.
+void add_optimizer_flags(CLI::App* app, FlagLayer<OptimizerConfig>& layer);
+
 // Creates the folder a file will be written into.
 void ensure_parent_dir(const std::string& path);
 

@@ -234,27 +234,7 @@ ExperimentCommand::ExperimentCommand(CLI::App& root) : f_(std::make_unique<Flags
   a->add_option("--sim", f.sim_path, "simulator file (YAML): truth / mocap / estimator overrides");
   a->add_option("--out", f.out_dir, "run folder (default runs/<time>_<model>)");
   a->add_flag("--no-plots", f.no_plots, "do not draw the PNG plots");
-  FlagLayer<OptimizerConfig>& o = f.optimizer;
-  o.add(a, "--seed", &OptimizerConfig::seed,
-        "base seed (trial i flies with a seed derived from it)");
-  o.add(a, "--rollouts", &OptimizerConfig::rollouts, "rollouts K");
-  o.add(a, "--horizon", &OptimizerConfig::horizon, "rollout steps T");
-  o.add(a, "--iterations", &OptimizerConfig::iterations, "optimizer iterations per control step");
-  o.add(a, "--lambda", &OptimizerConfig::lambda, "temperature");
-  o.add(a, "--noise-hold", &OptimizerConfig::noise_hold_steps,
-        "steps each sampled perturbation is held");
-  o.add(a, "--threads", &OptimizerConfig::threads, "CPU threads for rollouts");
-  const OptimizerConfig d;
-  o.add_with<std::vector<float>>(
-       a, "--noise-std", "exploration std: roll rate, pitch rate, yaw rate (rad/s), thrust (N)",
-       std::vector<float>(d.noise_std, d.noise_std + kControlDim),
-       [](OptimizerConfig& c, const std::vector<float>& v) {
-         for (int i = 0; i < kControlDim; ++i) c.noise_std[i] = v[static_cast<size_t>(i)];
-       })
-      ->expected(kControlDim);
-  o.add_with<std::string>(
-      a, "--backend", "where rollouts run: cpu or cuda", "cpu",
-      [](OptimizerConfig& c, const std::string& v) { c.backend = backend_flag(v); });
+  add_optimizer_flags(a, f.optimizer);
   f.lockstep.add(a, "--latency-ms", &LockstepConfig::compute_latency_ms,
                  "compute latency: a plan takes effect this long after its state");
 }
