@@ -5,6 +5,8 @@
 #include <iostream>
 
 #include "apps/bench.h"
+#include "apps/fly.h"
+#include "apps/sim_vehicle.h"
 #include "apps/train.h"
 #include "control/cpu_optimizer.h"
 #include "models/lwpr_dynamics_file.h"
@@ -111,6 +113,8 @@ int run_cli(int argc, const char* const* argv) {
   const ExperimentCommand experiment(app);
   const TrainCommand train(app);
   const BenchCommand bench(app);
+  const FlyCommand fly(app);
+  const SimVehicleCommand sim_vehicle(app);
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {
@@ -122,6 +126,8 @@ int run_cli(int argc, const char* const* argv) {
     if (experiment.parsed()) return experiment.run();
     if (train.parsed()) return train.run();
     if (bench.parsed()) return bench.run();
+    if (fly.parsed()) return fly.run();
+    if (sim_vehicle.parsed()) return sim_vehicle.run();
     return kExitBadInput;  // require_subcommand(1) makes this unreachable
   } catch (const ConfigError& e) {
     std::cerr << "pi2rh: config error: " << e.what() << "\n";

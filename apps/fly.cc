@@ -304,12 +304,12 @@ int FlyCommand::run() const {
   } catch (const std::runtime_error& e) {
     throw ConfigError(e.what());
   }
-  RecorderConfig rc;
-  rc.dir = dir;
-  rc.task = o.task;
-  rc.control_period_ms = o.pipeline.control_period_ms;
-  rc.telemetry_port = st.telemetry_port;
-  auto recorder = std::make_unique<FlightRecorder>(rc);
+  RecorderConfig rec_cfg;
+  rec_cfg.dir = dir;
+  rec_cfg.task = o.task;
+  rec_cfg.control_period_ms = o.pipeline.control_period_ms;
+  rec_cfg.telemetry_port = st.telemetry_port;
+  auto recorder = std::make_unique<FlightRecorder>(rec_cfg);
   SimLink link;
   SimLinkConfig lc;
   lc.vehicle_host = st.vehicle_host;
@@ -415,6 +415,19 @@ int FlyCommand::run() const {
     }
   }
 
+  // ---- the optimizer grid, phase-locked to the stream; stale frames dropped ----
+  TimeNs grid_origin = 0;
+  {
+    MocapFrame f;
+    while (mocap_rx.receive(f, 0) == Status::kOk) {
+    }
+    if (st.tick_after_frame_ms >= 0.0 && mocap_rx.receive(f, 200 * kNsPerMs) == Status::kOk) {
+      const TimeNs period = s_to_ns(o.pipeline.control_period_ms * 1e-3);
+      grid_origin = f.arrival_ns + s_to_ns(st.tick_after_frame_ms * 1e-3);
+      while (grid_origin < rt::monotonic_now_ns() + 20 * kNsPerMs) grid_origin += period;
+    }
+  }
+
   // ---- threads ----
   InterimCommandPolicy policy(st.policy);
   Pipeline::Parts parts;
@@ -428,7 +441,7 @@ int FlyCommand::run() const {
   Pipeline pipeline(o.pipeline, parts);
   rt::RtReport all = process;
   {
-    const rt::RtReport threads = pipeline.start();
+    const rt::RtReport threads = pipeline.start(grid_origin);
     all.checks.insert(all.checks.end(), threads.checks.begin(), threads.checks.end());
   }
   const rt::StartDecision decision =
@@ -540,16 +553,18 @@ int FlyCommand::run() const {
     lj << report_json(report);
   }
   {
-    std::ofstream sj(dir + "/summary.json");
-    sj << "{\"outcome\": \"" << outcome_text(r, stopped) << "\", \"stop_reason\": \""
-       << stop_reason << "\", \"table3\": " << table << ", \"pipeline\": " << report_json(report)
-       << ", \"log_records\": " << recorder->records()
+    std::ofstream sj(dir + "/summary.json");  // the Table 3 form of `pi2rh experiment`
+    sj << table;
+    std::ofstream fj(dir + "/flight.json");
+    fj << "{\"outcome\": \"" << outcome_text(r, stopped) << "\", \"stop_reason\": \""
+       << stop_reason << "\", \"log_records\": " << recorder->records()
        << ", \"trial_rows\": " << recorder->rows_written()
        << ", \"telemetry_samples\": " << recorder->telemetry_count()
-       << ", \"bad_telemetry\": " << recorder->bad_telemetry() << "}\n";
+       << ", \"bad_telemetry\": " << recorder->bad_telemetry()
+       << ", \"realtime_ok\": " << (rt::realtime_ok(all) ? "true" : "false") << "}\n";
   }
-  std::cout << "  wrote " << dir << "/{trial_00.csv, latency.json, summary.json, mocap.csv, "
-            << "estimates.csv, plans.csv, commands.csv, radio.csv}\n";
+  std::cout << "  wrote " << dir << "/{trial_00.csv, summary.json, latency.json, flight.json, "
+            << "mocap.csv, estimates.csv, plans.csv, commands.csv, radio.csv, sim_vehicle.json}\n";
   if (o.plots) {
     std::string perr;
     const int p1 =

@@ -92,7 +92,7 @@ void read_station(const std::string& path, const YAML::Node& root, StationConfig
     check_keys(path, t,
                {"commander_period_ms", "expected_compute_ms", "link_latency_ms",
                 "receive_timeout_ms", "plan_compute_budget_ms", "plan_max_age_ms",
-                "logger_period_ms"},
+                "logger_period_ms", "tick_after_frame_ms"},
                "timing");
     num(t, "commander_period_ms", &pc.commander_period_ms, -1e9, 1e9);
     num(t, "expected_compute_ms", &pc.expected_compute_ms, -1e9, 1e9);
@@ -101,6 +101,7 @@ void read_station(const std::string& path, const YAML::Node& root, StationConfig
     num(t, "plan_compute_budget_ms", &pc.plan_compute_budget_ms, -1e9, 1e9);
     num(t, "plan_max_age_ms", &pc.plan_max_age_ms, -1e9, 1e9);
     num(t, "logger_period_ms", &pc.logger_period_ms, -1e9, 1e9);
+    num(t, "tick_after_frame_ms", &c->tick_after_frame_ms, -1.0, 100.0);
   }
   if (const YAML::Node b = root["budgets"]) {
     check_keys(path, b, {"rx_ms", "estimator_ms", "commander_ms", "radio_ms"}, "budgets");

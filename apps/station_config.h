@@ -58,6 +58,10 @@ struct StationConfig {
   double estimator_timeout_s = 2.0;  // the estimate must become valid within this
   double arming_s = 0.5;             // zero-thrust setpoints before the flight starts
   double stop_s = 0.3;               // kStopping before the threads stop
+  // The optimizer's grid is phase-locked to the mocap stream at start: ticks fall this long after
+  // a frame's arrival, so the newest frame is fresh at every tick (< 0: whatever phase start()
+  // picks). Needs the mocap period to divide the control period (100 Hz and 50 Hz do).
+  double tick_after_frame_ms = 1.0;
   // Memory (rt/thread_setup.h process items).
   bool lock_memory = true;
   std::size_t prefault_heap_bytes = 64u << 20;

@@ -35,6 +35,7 @@ timing:
   receive_timeout_ms: 50
   plan_compute_budget_ms: 40  # frame captured -> plan published
   plan_max_age_ms: 100        # frame captured -> now, for the plan in use
+  tick_after_frame_ms: 1      # optimizer ticks 1 ms after a mocap frame arrives (< 0: any phase)
 budgets:
   rx_ms: 1
   estimator_ms: 2
@@ -43,17 +44,22 @@ budgets:
 memory:
   lock: true
   prefault_heap_mib: 64
-threads:                      # SCHED_FIFO priority (0: normal), CPUs (empty: not pinned)
-  radio:     {priority: 80, cpus: [], stack_kib: 1024, prefault_stack_kib: 256}
-  commander: {priority: 75, cpus: [], stack_kib: 1024, prefault_stack_kib: 256}
-  mocap:     {priority: 70, cpus: [], stack_kib: 1024, prefault_stack_kib: 256}
-  estimator: {priority: 65, cpus: [], stack_kib: 1024, prefault_stack_kib: 256}
-  optimizer: {priority: 20, cpus: [], stack_kib: 1024, prefault_stack_kib: 256}
-  workers:   {priority: 20, cpus: [], stack_kib: 1024, prefault_stack_kib: 256}
+# SCHED_FIFO priority (0: normal), CPUs (empty: not pinned). On this 2-CPU machine the command
+# path (mocap, estimator, commander, radio) and the simulated vehicle share CPU 1, so every
+# hand-off between them is a context switch on one CPU rather than a cross-CPU wake-up (measured
+# here, a VM: p50 60 -> 30 us per hand-off, pipeline overhead p99 2 ms -> 0.15 ms); the optimizer
+# plans on CPU 0 and its one worker takes CPU 1 at the lowest priority.
+threads:
+  radio:     {priority: 80, cpus: [1], stack_kib: 1024, prefault_stack_kib: 256}
+  commander: {priority: 75, cpus: [1], stack_kib: 1024, prefault_stack_kib: 256}
+  mocap:     {priority: 70, cpus: [1], stack_kib: 1024, prefault_stack_kib: 256}
+  estimator: {priority: 65, cpus: [1], stack_kib: 1024, prefault_stack_kib: 256}
+  optimizer: {priority: 20, cpus: [0], stack_kib: 1024, prefault_stack_kib: 256}
+  workers:   {priority: 20, cpus: [1], stack_kib: 1024, prefault_stack_kib: 256}
 sim_vehicle:
   step_ms: 2
   priority: 60
-  cpus: []
+  cpus: [1]                   # beside the command path (see threads)
   mocap_source_port: 51002
   extra_object: wand          # a second, static object in every datagram
   idle_exit_s: 5
