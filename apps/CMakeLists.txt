@@ -1,6 +1,6 @@
 add_library(pi2rh_app STATIC cli.cc config_io.cc lockstep.cc experiment.cc bench.cc bench_lwpr.cc
   train.cc spawn.cc command_policy.cc pipeline.cc trial_log.cc station_config.cc
-  flight_report.cc flight_recorder.cc fly.cc sim_vehicle.cc)
+  flight_report.cc flight_recorder.cc fly.cc sim_vehicle.cc bench_pipeline.cc)
 # bench_lwpr.cc instantiates the flat LWPR predictor: time it compiled as the rollouts are.
 set_source_files_properties(bench_lwpr.cc PROPERTIES COMPILE_OPTIONS
   "-O3;-fno-math-errno;-fno-trapping-math;-fopenmp-simd;$<$<BOOL:${PI2RH_NATIVE}>:-march=native>")

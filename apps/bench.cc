@@ -12,6 +12,7 @@
 #include "apps/cli.h"
 #include "apps/config_io.h"
 #include "apps/bench_lwpr.h"
+#include "apps/bench_pipeline.h"
 
 namespace pi2rh {
 
@@ -75,6 +76,8 @@ struct BenchCommand::Flags {
   CLI::App* app = nullptr;
   CLI::App* lwpr = nullptr;
   CLI::App* cross = nullptr;
+  CLI::App* pipeline = nullptr;
+  PipelineBenchOptions pipe;
   BenchOptions bench;
   std::string model = "analytic";
   std::string backend = "cpu";
@@ -104,6 +107,19 @@ BenchCommand::BenchCommand(CLI::App& root) : f_(std::make_unique<Flags>()) {
   f.cross->add_option("--json", f.cross_json, "also write the table as JSON here")
       ->capture_default_str();
   f.cross->add_option("--seed", f.cross_seed, "sample seed")->capture_default_str();
+  f.pipeline = b->add_subcommand(
+      "pipeline", "The flight pipeline's own overhead (everything except plan()), in-process");
+  f.pipeline->add_option("--seconds", f.pipe.seconds, "flying time measured")->capture_default_str();
+  f.pipeline->add_option("--mocap-rate", f.pipe.mocap_rate_hz, "mocap frames per second")
+      ->capture_default_str();
+  f.pipeline->add_option("--rollouts", f.pipe.rollouts, "rollouts K of the optimizer")
+      ->capture_default_str();
+  f.pipeline->add_option("--model", f.pipe.model, "dynamics model: analytic or lwpr:FILE")
+      ->capture_default_str();
+  f.pipeline->add_option("--station", f.pipe.station_path, "station file: threads and timing")
+      ->capture_default_str();
+  f.pipeline->add_option("--json", f.pipe.json_path, "also write the results as JSON here")
+      ->capture_default_str();
 }
 
 BenchCommand::~BenchCommand() = default;
@@ -116,6 +132,7 @@ int BenchCommand::run() const {
     ensure_parent_dir(f.lwpr_json);
     return run_lwpr_speed_bench(std::cout, f.lwpr_json);
   }
+  if (f.pipeline->parsed()) return run_pipeline_bench(f.pipe, std::cout);
   if (f.cross->parsed()) {
     ensure_parent_dir(f.cross_json);
     return run_lwpr_cross_benchmark(std::cout, f.cross_json, f.cross_seed);
