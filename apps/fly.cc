@@ -114,7 +114,7 @@ void copy_into(const std::string& file, const std::string& dir) {
                 fs::copy_options::overwrite_existing);
 }
 
-const char* outcome_text(const TrialResult& r, bool stopped) {
+const char* outcome_text(const TrialResult& r) {
   if (r.completed) return "completed";
   switch (r.contact) {
     case Contact::kObstacle: return "crashed: obstacle";
@@ -123,7 +123,7 @@ const char* outcome_text(const TrialResult& r, bool stopped) {
     case Contact::kNone: break;
   }
   if (r.timed_out) return "timed out";
-  return stopped ? "stopped (SIGINT)" : "stopped";
+  return "stopped";
 }
 
 }  // namespace
@@ -539,7 +539,7 @@ int FlyCommand::run() const {
   const PipelineReport report = pipeline.report();
   TrialResult r = recorder->finish(flight_start != 0 ? flight_start : end_ns, end_ns, completed,
                                    timed_out);
-  std::cout << "\nflight: " << outcome_text(r, stopped) << " (" << stop_reason << ")\n";
+  std::cout << "\nflight: " << outcome_text(r) << " (" << stop_reason << ")\n";
   const std::string table = format_results({r}, o.model, std::cout);
   std::cout << "\nper-stage latency (" << report.hist[static_cast<size_t>(Hist::kEndToEnd)].count
             << " plan cycles; CLOCK_MONOTONIC):\n";
@@ -556,7 +556,7 @@ int FlyCommand::run() const {
     std::ofstream sj(dir + "/summary.json");  // the Table 3 form of `pi2rh experiment`
     sj << table;
     std::ofstream fj(dir + "/flight.json");
-    fj << "{\"outcome\": \"" << outcome_text(r, stopped) << "\", \"stop_reason\": \""
+    fj << "{\"outcome\": \"" << outcome_text(r) << "\", \"stop_reason\": \""
        << stop_reason << "\", \"log_records\": " << recorder->records()
        << ", \"trial_rows\": " << recorder->rows_written()
        << ", \"telemetry_samples\": " << recorder->telemetry_count()

@@ -8,3 +8,9 @@ set_tests_properties(cli_exit_codes PROPERTIES WORKING_DIRECTORY ${PROJECT_SOURC
 # whole executable and locks the process memory, so kept apart from apps_test.
 pi2rh_test(NAME apps_realtime_test SOURCES pipeline_realtime_test.cc thread_alloc_hook.cc
   LIBS pi2rh_app LABELS rt)
+# `pi2rh fly` with the simulated vehicle: bad configs exit 2 before flying, a short task completes,
+# SIGINT stops cleanly (real sockets, real threads, a child process; about a minute).
+add_test(NAME fly_cli COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/fly_cli.sh
+  $<TARGET_FILE:pi2rh> ${CMAKE_BINARY_DIR}/fly_cli)
+set_tests_properties(fly_cli PROPERTIES WORKING_DIRECTORY ${PROJECT_SOURCE_DIR} LABELS flight
+  TIMEOUT 600)

@@ -1,0 +1,119 @@
+#!/usr/bin/env bash
+# `pi2rh fly` end to end with the simulated vehicle (a child process, loopback sockets): bad
+# configurations exit 2 with a message before anything flies (no commands were sent: the pipeline
+# never started, so there is no commands.csv); a short task is flown to completion (exit 0, a
+# complete session folder, zero ring overflows); SIGINT mid-flight stops cleanly (exit 0, summary
+# and log written, the vehicle process exited and wrote its report). No timing is asserted.
+# Usage: fly_cli.sh PI2RH TMPDIR
+set -u
+pi2rh=$1
+tmp=$2
+rm -rf "$tmp" && mkdir -p "$tmp"
+fails=0
+fail() { echo "FAIL: $*"; fails=$((fails + 1)); }
+
+# Ports of this run's own, below the kernel's ephemeral range (a flight started by hand uses the
+# defaults 51001-51003 and 19850).
+base=$((20000 + ($$ % 500) * 20))
+station="$tmp/station.yaml"
+cat >"$station" <<EOF
+mocap: {port: $base}
+link: {vehicle_port: $((base + 1))}
+telemetry_port: $((base + 2))
+sim_vehicle: {mocap_source_port: $((base + 3)), idle_exit_s: 3}
+preflight: {vehicle_timeout_s: 2, mocap_timeout_s: 2}
+EOF
+printf 'laps: 1\nmax_time_s: 30\narena: {x_m: [-2, 2], y_m: [-2, 2], z_max_m: 2.5}\nwaypoints_m: [[-0.8, 0, 1], [0.8, 0, 1]]\n' >"$tmp/short.yaml"
+printf 'laps: 1\narena: {x_m: [-2, 2], y_m: [-2, 2]}\nwaypoints_m: [[-0.8, 0, 1], [3.5, 0, 1]]\n' >"$tmp/outside_arena.yaml"
+sed "s/^mocap: .*/mocap: {port: $base}\nflight_space: {x_m: [-1, 1]}/" "$station" >"$tmp/small_room.yaml"
+
+# expect CODE REGEX ARGS...: exit code exactly CODE, stderr matches REGEX, nothing flew (no
+# command record: the pipeline never started). STATION overrides the station file.
+expect() {
+  local want=$1 pattern=$2
+  shift 2
+  local out="$tmp/case_$RANDOM"
+  timeout 60 "$pi2rh" fly --no-plots --station "${STATION:-$station}" --out "$out" "$@" \
+    >"$tmp/out" 2>"$tmp/err"
+  local got=$?
+  if [[ $got -ne $want ]]; then
+    fail "pi2rh fly $* exited $got, expected $want"; sed 's/^/  stderr: /' "$tmp/err" | tail -3
+  elif ! grep -Eq "$pattern" "$tmp/err"; then
+    fail "pi2rh fly $* did not say /$pattern/"; sed 's/^/  stderr: /' "$tmp/err" | tail -3
+  elif [[ -e $out/commands.csv && $(wc -l <"$out/commands.csv") -gt 1 ]]; then
+    fail "pi2rh fly $*: commands were sent before the error"
+  else
+    echo "ok ($got): pi2rh fly $*"
+  fi
+}
+
+expect 2 "object 'cf9' not in the stream; seen: cf1, wand" --object cf9
+expect 2 "no vehicle answering on udp://127.0.0.1:$((base + 9))" --link "udp://127.0.0.1:$((base + 9))"
+STATION="$tmp/small_room.yaml" expect 2 "outside the flight space"
+expect 2 "waypoint 1" --task "$tmp/outside_arena.yaml"
+expect 2 "expected START:DURATION" --mocap-dropout 5
+expect 2 "Crazyradio" --link radio://0/80/2M
+expect 2 "rollouts" --rollouts -5
+expect 2 "must be in \[0, 1" --link-loss 1.5
+# Port in use: hold the mocap port while fly starts.
+python3 -c "
+import socket, subprocess, sys, time
+s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+try:
+    s.bind(('127.0.0.1', $base))
+except OSError as e:
+    sys.exit(f'holder: cannot bind $base: {e}: ' + subprocess.run(['ss', '-uapn'], capture_output=True, text=True).stdout)
+time.sleep(20)" &
+holder=$!
+sleep 0.5
+expect 2 "in use" --task "$tmp/short.yaml"
+kill "$holder" 2>/dev/null
+wait "$holder" 2>/dev/null
+
+# A short task flown to completion.
+out="$tmp/short_flight"
+timeout 120 "$pi2rh" fly --no-plots --station "$station" --task "$tmp/short.yaml" --out "$out" \
+  >"$tmp/short.out" 2>"$tmp/short.err"
+rc=$?
+if [[ $rc -ne 0 ]]; then
+  fail "short flight exited $rc"; tail -5 "$tmp/short.err"
+else
+  rows=$(($(wc -l <"$out/trial_00.csv") - 1))
+  grep -q '"completed": 1' "$out/summary.json" || fail "short flight: summary.json does not say completed 1"
+  grep -q '"overflows": {"total": 0' "$out/latency.json" || fail "short flight: ring overflows"
+  [[ $rows -gt 20 ]] || fail "short flight: only $rows rows in trial_00.csv"
+  for f in mocap.csv estimates.csv plans.csv commands.csv radio.csv sim_vehicle.json flight.json config/short.yaml; do
+    [[ -s $out/$f ]] || fail "short flight: $f missing or empty"
+  done
+  grep -q "Table 3" "$tmp/short.out" || fail "short flight: no Table 3 row printed"
+  grep -q "pipeline overhead" "$tmp/short.out" || fail "short flight: no latency table printed"
+  echo "ok: short flight completed ($rows rows)"
+fi
+
+# SIGINT mid-flight: exit 0, summary and complete log.
+out="$tmp/interrupted"
+"$pi2rh" fly --no-plots --station "$station" --out "$out" >"$tmp/int.out" 2>"$tmp/int.err" &
+pid=$!
+for _ in $(seq 1 300); do
+  grep -q " lap " "$tmp/int.err" 2>/dev/null && break
+  sleep 0.1
+done
+sleep 1
+kill -INT "$pid"
+wait "$pid"
+rc=$?
+if [[ $rc -ne 0 ]]; then
+  fail "SIGINT: exited $rc, expected 0"; tail -3 "$tmp/int.err"
+else
+  grep -q '"outcome": "stopped"' "$out/flight.json" || fail "SIGINT: flight.json does not say stopped"
+  [[ $(wc -l <"$out/trial_00.csv") -gt 10 ]] || fail "SIGINT: trial_00.csv too short"
+  [[ -s $out/sim_vehicle.json ]] || fail "SIGINT: the vehicle did not exit cleanly (no report)"
+  grep -q "Table 3" "$tmp/int.out" || fail "SIGINT: no summary printed"
+  echo "ok: SIGINT mid-flight"
+fi
+
+if [[ $fails -gt 0 ]]; then
+  echo "$fails failure(s)"
+  exit 1
+fi
+echo "all fly cases passed"
