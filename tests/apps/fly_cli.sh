@@ -63,9 +63,10 @@ try:
     s.bind(('127.0.0.1', $base))
 except OSError as e:
     sys.exit(f'holder: cannot bind $base: {e}: ' + subprocess.run(['ss', '-uapn'], capture_output=True, text=True).stdout)
-time.sleep(20)" &
+open('$tmp/holder.ready', 'w').close()
+time.sleep(30)" &
 holder=$!
-sleep 0.5
+for _ in $(seq 1 200); do [[ -e $tmp/holder.ready ]] && break; sleep 0.05; done
 expect 2 "in use" --task "$tmp/short.yaml"
 kill "$holder" 2>/dev/null
 wait "$holder" 2>/dev/null
