@@ -23,8 +23,12 @@
 #include <doctest/doctest.h>
 
 #include "apps/config_io.h"
+#include "apps/crtp_encoder.h"
 #include "apps/pipeline.h"
 #include "control/cpu_optimizer.h"
+#include "drivers/sim_link.h"
+#include "drivers/vicon_receiver.h"
+#include "drivers/vicon_sender.h"
 #include "models/analytic_model.h"
 #include "tests/apps/pipeline_fakes.h"
 #include "tests/apps/thread_alloc_hook.h"
@@ -79,8 +83,6 @@ long faults_of(pid_t tid) {
 
 void sleep_ms(int ms) { std::this_thread::sleep_for(std::chrono::milliseconds(ms)); }
 
-}  // namespace
-
 TEST_CASE("the hook counts a registered thread's allocations, and only its") {
   std::atomic<long> mine{0};
   std::thread t([&] {
@@ -99,18 +101,26 @@ TEST_CASE("the hook counts a registered thread's allocations, and only its") {
   CHECK(mine.load() == 3);
 }
 
-TEST_CASE("no allocation and no page fault in the real-time threads after start-up") {
+struct Counts {
+  long allocs = 0, faults = 0;
+  bool locked = false;
+  PipelineReport report;
+};
+
+// Locks and prefaults the process, runs a flight (arming, flying, stopping) through a pipeline
+// with the real CPU optimizer and the given mocap source, link and encoder, and counts what the
+// real-time threads did after they reported ready.
+Counts run_counted(MocapSource& mocap, Link& link, CommandEncoder& encoder) {
   rt::RtConfig process;
   process.lock_memory = true;
   process.prefault_heap_bytes = 32 << 20;
   rt::RtReport proc;
   rt::apply_process_memory(process, proc);
-  bool locked = false;
+  Counts out;
   for (const rt::RtCheck& k : proc.checks) {
     MESSAGE(rt::to_string(k.item) << ": " << k.message);
-    if (k.item == rt::RtItem::kMemoryLock) locked = k.outcome == rt::RtOutcome::kOk;
+    if (k.item == rt::RtItem::kMemoryLock) out.locked = k.outcome == rt::RtOutcome::kOk;
   }
-
   PipelineConfig cfg;
   cfg.task = load_task("configs/tasks/paper.yaml");
   // The flight configuration: SCHED_FIFO priorities as configured, stacks prefaulted.
@@ -123,10 +133,6 @@ TEST_CASE("no allocation and no page fault in the real-time threads after start-
   std::string err;
   auto optimizer = make_cpu_optimizer(oc, AnalyticModel{cfg.model_params}, cfg.task, &err);
   REQUIRE(optimizer);
-  const double p0[3] = {-1.6, -1.2, 1.0}, v[3] = {0.0, 0.0, 0.0};
-  test::FakeMocap mocap(100.0, p0, v, 6 * kNsPerMs);
-  test::RecordingLink link;
-  test::TestEncoder encoder;
   InterimCommandPolicy policy{InterimPolicyConfig{}};
   test::CollectingSink sink;  // the logger allocates; it is not real-time and not counted
   Pipeline::Parts parts;
@@ -148,24 +154,91 @@ TEST_CASE("no allocation and no page fault in the real-time threads after start-
   sleep_ms(300);
   // Read every thread's counts while it still runs (the workers end with the optimizer).
   REQUIRE(probe.count() == 6);  // five pipeline threads and one optimizer worker
-  long total_allocs = 0, total_faults = 0;
   for (int i = 0; i < probe.count(); ++i) {
     Slot& s = probe.slot(i);
     const long faults = faults_of(s.tid) - s.faults_at_ready;
     MESSAGE(s.name << ": " << s.allocs.load() << " allocations, " << faults << " page faults");
-    total_allocs += s.allocs.load();
-    total_faults += faults;
+    out.allocs += s.allocs.load();
+    out.faults += faults;
   }
   p.stop();
-  const PipelineReport r = p.report();
+  out.report = p.report();
+  return out;
+}
+
+void check_counts(const Counts& c) {
+  const PipelineReport& r = c.report;
   // The flight really ran: plans and plan commands went out, through all phases.
   CHECK(r.plan_outcomes[static_cast<size_t>(PlanOutcome::kPlanned)] > 20);
   CHECK(r.command_sources[static_cast<size_t>(CommandSource::kPlan)] > 20);
   CHECK(r.command_sources[static_cast<size_t>(CommandSource::kStop)] > 0);
-  CHECK(total_allocs == 0);
-  if (locked) {
-    CHECK(total_faults == 0);
+  CHECK(r.acks > 50);
+  CHECK(c.allocs == 0);
+  if (c.locked) {
+    CHECK(c.faults == 0);
   } else {
     MESSAGE("memory lock not permitted here: page faults reported, not checked");
   }
+}
+
+}  // namespace
+
+TEST_CASE("no allocation and no page fault in the real-time threads after start-up (fakes)") {
+  const double p0[3] = {-1.6, -1.2, 1.0}, v[3] = {0.0, 0.0, 0.0};
+  test::FakeMocap mocap(100.0, p0, v, 6 * kNsPerMs);
+  test::RecordingLink link;
+  test::TestEncoder encoder;
+  check_counts(run_counted(mocap, link, encoder));
+}
+
+// The same with what `pi2rh fly` runs in those threads: the Vicon receiver on a loopback socket
+// (fed by a sender thread of this test), the simulated link to a vehicle endpoint (served by
+// another thread of this test) and the CRTP encoder.
+TEST_CASE("no allocation and no page fault with the real drivers (Vicon UDP, sim link, CRTP)") {
+  ViconSender sender;
+  ViconSenderConfig sc;
+  sc.destination_port = 0;  // set below, once the receiver has a port
+  ViconReceiver receiver;
+  ViconReceiverConfig rc;
+  rc.bind_address = "127.0.0.1";
+  rc.port = 0;
+  rc.source_address = "127.0.0.1";
+  rc.object_name = "cf1";
+  receiver.open(rc);
+  sc.destination_port = receiver.bound_port();
+  sender.open(sc);
+  SimVehicleLink vehicle;
+  SimVehicleLinkConfig vc;
+  vc.port = 0;
+  vehicle.open(vc);
+  SimLink link;
+  SimLinkConfig lc;
+  lc.vehicle_port = vehicle.port();
+  link.open(lc);
+  std::atomic<bool> stop{false};
+  std::thread stream([&] {
+    std::uint32_t frame = 0;
+    rt::PeriodicTimer timer(10 * kNsPerMs);
+    vicon::ViconObjectPose pose;
+    pose.name = "cf1";
+    pose.position_m[0] = -1.6;
+    pose.position_m[1] = -1.2;
+    pose.position_m[2] = 1.0;
+    while (!stop.load()) {
+      timer.wait();
+      (void)sender.send(++frame, std::span(&pose, 1));
+    }
+  });
+  std::thread acks([&] {
+    VehicleRx rx;
+    while (!stop.load()) (void)vehicle.receive(rx, 20 * kNsPerMs);
+  });
+  crtp::ThrustScale scale;
+  CrtpCommandEncoder encoder(crtp::RateSetpointFormat::kManual, scale);
+  const Counts c = run_counted(receiver, link, encoder);
+  stop.store(true);
+  stream.join();
+  acks.join();
+  check_counts(c);
+  CHECK(c.report.rx_ok > 100);
 }
