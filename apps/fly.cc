@@ -33,6 +33,7 @@
 #include "drivers/sim_link.h"
 #include "drivers/vicon_receiver.h"
 #include "rt/periodic_timer.h"
+#include "rt/rt_thread.h"
 
 namespace pi2rh {
 namespace {
@@ -64,6 +65,7 @@ struct FlyOptions {
   bool plots = true;
   bool allow_non_rt = false;
   bool start_vehicle = true;        // false: --link udp://HOST:PORT (already running)
+  std::string hardware_link;        // radio://...: hardware named
   std::vector<std::string> vehicle_args;  // fault flags for the sim-vehicle
   PipelineConfig pipeline;
 };
@@ -203,10 +205,10 @@ FlyOptions resolve(const auto& f) {
   o.plots = !f.no_plots;
   o.allow_non_rt = f.allow_non_rt;
   if (!f.link.empty()) {
-    if (f.link.rfind("radio://", 0) == 0)
-      throw ConfigError("--link " + f.link +
-                        ": radio:// links need the Crazyradio USB driver, which this build does "
-                        "not have; leave --link out to fly the simulated vehicle");
+    if (f.link.rfind("radio://", 0) == 0) {
+      o.hardware_link = f.link;
+      return o;  // run() checks the real-time set-up first, then refuses for want of a driver
+    }
     const std::string p = "udp://";
     const std::size_t colon = f.link.rfind(':');
     if (f.link.rfind(p, 0) != 0 || colon == std::string::npos || colon < p.size())
@@ -269,8 +271,34 @@ FlyOptions resolve(const auto& f) {
 
 }  // namespace
 
+// Hardware flight: the real-time set-up is checked as the flight would apply it (process memory,
+// then the radio thread's settings on a thread of their own) and decided by rt::decide_start,
+// which refuses a non-real-time set-up unless --allow-non-rt. Then the missing driver.
+static int refuse_hardware(const FlyOptions& o) {
+  rt::RtReport r;
+  rt::apply_process_memory(o.station.process_rt(), r);
+  rt::RtThread probe;
+  rt::RtReport thread_report;
+  const rt::RtConfig radio = o.station.pipeline.radio_thread.rt();
+  const std::string e = probe.start("pi2rh-rt-check", o.station.pipeline.radio_thread.stack_bytes,
+                                    [&] { rt::apply_thread(radio, thread_report); });
+  if (!e.empty()) throw std::runtime_error(e);
+  probe.join();
+  r.checks.insert(r.checks.end(), thread_report.checks.begin(), thread_report.checks.end());
+  const rt::StartDecision d = rt::decide_start(r, rt::FlightKind::kHardware, o.allow_non_rt);
+  if (!d.start) {
+    std::cerr << "pi2rh: " << d.message << "\n";
+    return kExitFailure;
+  }
+  if (!d.message.empty()) std::cerr << "pi2rh: " << d.message << "\n";
+  throw ConfigError("--link " + o.hardware_link +
+                    ": radio:// links need the Crazyradio USB driver, which this build does not "
+                    "have; leave --link out to fly the simulated vehicle");
+}
+
 int FlyCommand::run() const {
   const FlyOptions o = resolve(*f_);
+  if (!o.hardware_link.empty()) return refuse_hardware(o);
   const StationConfig& st = o.station;
   namespace fs = std::filesystem;
 

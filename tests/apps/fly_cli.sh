@@ -113,6 +113,37 @@ else
   echo "ok: SIGINT mid-flight"
 fi
 
+# Without privileges (root here: drop to uid nobody with setpriv; RLIMIT_RTPRIO stays 0): hardware
+# flight is refused without --allow-non-rt; a simulated flight says so once and flies.
+if [[ $(id -u) -eq 0 ]] && command -v setpriv >/dev/null; then
+  drop=(setpriv --reuid=65534 --regid=65534 --clear-groups)
+  "${drop[@]}" "$pi2rh" fly --link radio://0/80/2M >/dev/null 2>"$tmp/hw.err"
+  rc=$?
+  if [[ $rc -eq 1 ]] && grep -q "refusing to fly hardware" "$tmp/hw.err"; then
+    echo "ok (1): unprivileged hardware flight refused"
+  elif [[ $rc -eq 2 ]] && grep -q "flying hardware anyway\|Crazyradio" "$tmp/hw.err" &&
+    ! grep -q "not real-time" "$tmp/hw.err"; then
+    echo "skip: setpriv kept real-time permissions here"
+  else
+    fail "unprivileged hardware flight: exit $rc"; tail -2 "$tmp/hw.err"
+  fi
+  "${drop[@]}" "$pi2rh" fly --link radio://0/80/2M --allow-non-rt >/dev/null 2>"$tmp/hw2.err"
+  rc=$?
+  [[ $rc -eq 2 ]] && grep -q "Crazyradio" "$tmp/hw2.err" || fail "--allow-non-rt: exit $rc, expected 2 (no driver)"
+  mkdir -p "$tmp/nobody" && chmod 777 "$tmp/nobody"
+  "${drop[@]}" "$pi2rh" fly --no-plots --station "$station" --task "$tmp/short.yaml" \
+    --out "$tmp/nobody/flight" >/dev/null 2>"$tmp/nobody.err"
+  rc=$?
+  n=$(grep -c "simulated flight carries on" "$tmp/nobody.err")
+  if [[ $rc -eq 0 && $n -eq 1 ]]; then
+    echo "ok: unprivileged simulated flight said 'not real-time' once and completed"
+  elif [[ $rc -eq 0 && $n -eq 0 ]] && ! grep -q "not real-time" "$tmp/nobody.err"; then
+    echo "skip: setpriv kept real-time permissions here"
+  else
+    fail "unprivileged simulated flight: exit $rc, $n 'carries on' messages"; tail -3 "$tmp/nobody.err"
+  fi
+fi
+
 if [[ $fails -gt 0 ]]; then
   echo "$fails failure(s)"
   exit 1

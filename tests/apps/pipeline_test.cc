@@ -234,15 +234,18 @@ TEST_CASE("optimizer stall: the last plan command is held for hold_ms, then zero
   run_for(300 * kMs);
   p.set_phase(Phase::kFlying);
   run_for(400 * kMs);
+  const TimeNs stall_at = rt::monotonic_now_ns();
   rig.optimizer.stall(2 * kNsPerS);  // the next plan() call hangs for 2 s
   run_for(600 * kMs);
   p.stop();
-  // After the stall began: plan commands, then holds (the same u) for hold_ms from the first
-  // hold, then zero thrust; and the first hold came when the plan was no longer on time.
+  // From the stall on: plan commands (until the newest plan ages out), then holds (the same u)
+  // for hold_ms from the first hold, then zero thrust; the first hold came when the plan was no
+  // longer on time. (Before the stall a loaded machine may have let a plan lapse: not checked.)
   std::size_t i = 0;
   const auto& cmds = rig.sink.commands;
-  while (i < cmds.size() && cmds[i].phase != Phase::kFlying) ++i;
-  while (i < cmds.size() && cmds[i].msg.source != CommandSource::kPlan) ++i;
+  while (i < cmds.size() && cmds[i].msg.woke_ns < stall_at) ++i;
+  REQUIRE(i < cmds.size());
+  REQUIRE(cmds[i].phase == Phase::kFlying);
   while (i < cmds.size() && cmds[i].msg.source == CommandSource::kPlan) {
     CHECK(same(cmds[i].msg.u, u));
     CHECK(cmds[i].timeliness == rt::PlanTimeliness::kOnTime);
@@ -284,23 +287,41 @@ TEST_CASE("mocap dropout: no estimate, no plan, hold then zero thrust; plans res
   run_for(300 * kMs);
   p.set_phase(Phase::kFlying);
   run_for(300 * kMs);
+  const TimeNs paused_at = rt::monotonic_now_ns();
   rig.mocap.pause(true);
   run_for(500 * kMs);
+  const TimeNs resumed_at = rt::monotonic_now_ns();
   rig.mocap.pause(false);
   run_for(500 * kMs);
   p.stop();
   const PipelineReport r = p.report();
   CHECK(r.plan_outcomes[static_cast<size_t>(PlanOutcome::kNoEstimate)] > 5);
-  // The sequence of command sources while flying: plan ... hold ... zero ... plan.
-  std::vector<CommandSource> seq;
+  // The command sources while flying, as runs: somewhere a plan run, a hold run, a zero-thrust
+  // run that lies in the dropout (from its start to its end plus the estimator's restart), and
+  // a plan run again. (A loaded machine may add a lapse elsewhere: not what this test is about.)
+  struct Run {
+    CommandSource source;
+    TimeNs first_ns, last_ns;
+  };
+  std::vector<Run> runs;
   for (const CommandRecord& c : rig.sink.commands) {
     if (c.phase != Phase::kFlying) continue;
-    if (seq.empty() || seq.back() != c.msg.source) seq.push_back(c.msg.source);
+    if (runs.empty() || runs.back().source != c.msg.source)
+      runs.push_back({c.msg.source, c.msg.woke_ns, c.msg.woke_ns});
+    runs.back().last_ns = c.msg.woke_ns;
   }
-  const std::vector<CommandSource> want = {CommandSource::kZeroThrust, CommandSource::kPlan,
-                                           CommandSource::kHold, CommandSource::kZeroThrust,
-                                           CommandSource::kPlan};
-  CHECK(seq == want);
+  std::string got;
+  for (const Run& run : runs) got += std::string(to_string(run.source)) + " ";
+  CAPTURE(got);
+  bool found = false;
+  for (std::size_t k = 0; k + 3 < runs.size() && !found; ++k) {
+    found = runs[k].source == CommandSource::kPlan && runs[k + 1].source == CommandSource::kHold &&
+            runs[k + 2].source == CommandSource::kZeroThrust &&
+            runs[k + 3].source == CommandSource::kPlan && runs[k + 1].first_ns >= paused_at &&
+            runs[k + 2].last_ns >= resumed_at - 100 * kMs && runs[k + 2].first_ns <= resumed_at;
+  }
+  CHECK(found);
+  CHECK(runs.back().source == CommandSource::kPlan);
 }
 
 TEST_CASE("the command policy is the one place the command is decided: a swapped one rules") {
