@@ -1,6 +1,8 @@
 #include "rt/thread_setup.h"
 
 #include <alloca.h>
+#include <linux/capability.h>
+#include <sys/syscall.h>
 #include <malloc.h>
 #include <pthread.h>
 #include <sched.h>
@@ -132,10 +134,31 @@ void apply_malloc_tuning(RtReport& r) {
   }
 }
 
+// Whether this process holds CAP_IPC_LOCK (effective), which lifts RLIMIT_MEMLOCK.
+bool has_ipc_lock() {
+  __user_cap_header_struct hdr{};
+  hdr.version = _LINUX_CAPABILITY_VERSION_3;
+  __user_cap_data_struct data[2] = {};
+  if (syscall(SYS_capget, &hdr, data) != 0) return false;
+  return (data[CAP_IPC_LOCK / 32].effective & (1u << (CAP_IPC_LOCK % 32))) != 0;
+}
+
 void apply_memory_lock(RtReport& r) {
   if (PI2RH_RT_SANITIZED) {
     add(r, RtItem::kMemoryLock, RtOutcome::kFailed, 0,
         "mlockall skipped: sanitizer build (its shadow memory cannot be locked)");
+    return;
+  }
+  // With a finite RLIMIT_MEMLOCK and no CAP_IPC_LOCK, mlockall(MCL_FUTURE) succeeds while the
+  // process is small and then makes every later mapping past the limit fail (brk and mmap return
+  // EAGAIN: malloc fails, std::bad_alloc). So do not lock then: report it as missing permission.
+  rlimit lim{};
+  if (getrlimit(RLIMIT_MEMLOCK, &lim) == 0 && lim.rlim_cur != RLIM_INFINITY && !has_ipc_lock()) {
+    add(r, RtItem::kMemoryLock, RtOutcome::kNoPermission, EPERM,
+        strf("mlockall not tried: RLIMIT_MEMLOCK is %llu kB and there is no CAP_IPC_LOCK, so "
+             "MCL_FUTURE would make allocations beyond the limit fail; needs CAP_IPC_LOCK or an "
+             "unlimited RLIMIT_MEMLOCK (ulimit -l unlimited, LimitMEMLOCK=infinity)",
+             static_cast<unsigned long long>(lim.rlim_cur >> 10)));
     return;
   }
   if (mlockall(MCL_CURRENT | MCL_FUTURE) != 0) {

@@ -17,7 +17,9 @@
 // in an RtReport with one human-readable message per item. Lacking permission (EPERM, or
 // RLIMIT_MEMLOCK too low) is an outcome, not an error: the shells decide with decide_start().
 // Sanitizer builds report the memory lock as failed without trying it (their shadow memory is
-// terabytes of reserved address space).
+// terabytes of reserved address space). Without CAP_IPC_LOCK and with a finite RLIMIT_MEMLOCK the
+// lock is not tried either (kNoPermission): mlockall(MCL_FUTURE) would succeed while the process
+// is small and then fail every later allocation past the limit.
 //
 // glibc gives threads other than the main one their own malloc arenas, which the heap pool does
 // not cover; real-time threads must therefore not allocate after start-up at all (they do not).

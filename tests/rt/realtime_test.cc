@@ -7,6 +7,7 @@
 #include <unistd.h>
 
 #include <cstdint>
+#include <cstdlib>
 #include <memory>
 #include <new>
 
@@ -188,4 +189,49 @@ TEST_CASE("without privileges: EPERM reported per item, hardware flight refused"
     return;
   }
   CHECK(WEXITSTATUS(status) == 0);
+}
+
+// A finite RLIMIT_MEMLOCK above the process's size: mlockall(MCL_FUTURE) would succeed and then
+// fail every allocation past the limit. The lock is therefore not tried (kNoPermission), and a
+// large allocation afterwards still works.
+TEST_CASE("a finite memlock limit without CAP_IPC_LOCK: not locked, and allocation still works") {
+  if (sanitized()) return;  // the lock is never tried there
+  const pid_t pid = fork();
+  REQUIRE(pid >= 0);
+  if (pid == 0) {
+    const rlimit lim{64u << 20, 64u << 20};
+    setrlimit(RLIMIT_MEMLOCK, &lim);
+    if (getuid() == 0) {
+      const passwd* nobody = getpwnam("nobody");
+      const uid_t uid = nobody != nullptr ? nobody->pw_uid : 65534;
+      if (setgid(uid) != 0 || setuid(uid) != 0) _exit(64);
+    }
+    RtConfig cfg;
+    cfg.lock_memory = true;
+    cfg.prefault_heap_bytes = 0;
+    RtReport r;
+    apply_process_memory(cfg, r);
+    int code = 0;
+    bool seen = false;
+    for (const RtCheck& k : r.checks) {
+      if (k.item != RtItem::kMemoryLock) continue;
+      seen = true;
+      if (k.outcome != RtOutcome::kNoPermission) code |= 1;
+    }
+    if (!seen) code |= 2;
+    // 128 MiB, beyond the 64 MiB limit: fails if the process had been locked with MCL_FUTURE.
+    auto* big = static_cast<volatile char*>(std::malloc(128u << 20));
+    if (big == nullptr) code |= 4;
+    else
+      for (std::size_t i = 0; i < (128u << 20); i += 4096) big[i] = 1;
+    _exit(code);
+  }
+  int status = 0;
+  REQUIRE(waitpid(pid, &status, 0) == pid);
+  REQUIRE(WIFEXITED(status));
+  if (WEXITSTATUS(status) == 64) {
+    MESSAGE("could not drop root privileges here; not exercised");
+    return;
+  }
+  CHECK(WEXITSTATUS(status) == 0);  // bits: 1 not kNoPermission, 2 no lock item, 4 malloc failed
 }
