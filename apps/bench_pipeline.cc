@@ -43,7 +43,8 @@ class OverheadParts final : public LogSink {
 TimeNs pct(std::vector<TimeNs> v, double p) {
   if (v.empty()) return 0;
   std::sort(v.begin(), v.end());
-  const std::size_t rank = static_cast<std::size_t>(std::ceil(p / 100.0 * static_cast<double>(v.size())));
+  const std::size_t rank =
+      static_cast<std::size_t>(std::ceil(p / 100.0 * static_cast<double>(v.size())));
   return v[std::min(v.size() - 1, rank == 0 ? 0 : rank - 1)];
 }
 
@@ -104,8 +105,8 @@ int run_pipeline_bench(const PipelineBenchOptions& opt, std::ostream& out) {
   out << "pipeline overhead benchmark: in-process mocap at " << opt.mocap_rate_hz
       << " Hz, instant link, CPU optimizer K = " << opt.rollouts << " (" << opt.model
       << "), station " << opt.station_path << ", " << opt.seconds << " s flying\n";
-  out << "real-time set-up: " << (rt::realtime_ok(all) ? "all items ok" : rt::summarize_problems(all))
-      << "\n";
+  out << "real-time set-up: "
+      << (rt::realtime_ok(all) ? "all items ok" : rt::summarize_problems(all)) << "\n";
   sleep_s(0.5);
   p.set_phase(Phase::kFlying);
   sleep_s(opt.seconds);
@@ -129,12 +130,13 @@ int run_pipeline_bench(const PipelineBenchOptions& opt, std::ostream& out) {
                       {"radio (ring -> send begins)", &parts_log.radio},
                       {"total overhead per plan cycle", &parts_log.total}};
   out << "\noverhead per plan cycle (" << parts_log.total.size() << " cycles), us:\n"
-      << std::left << std::setw(42) << "part" << std::right << std::setw(9) << "p50"
-      << std::setw(9) << "p99" << std::setw(9) << "p99.9" << std::setw(9) << "max\n";
+      << std::left << std::setw(42) << "part" << std::right << std::setw(9) << "p50" << std::setw(9)
+      << "p99" << std::setw(9) << "p99.9" << std::setw(9) << "max\n";
   std::ostringstream js;
-  js << std::setprecision(6) << "{\"benchmark\": \"pipeline overhead\", \"mocap_rate_hz\": "
-     << opt.mocap_rate_hz << ", \"rollouts\": " << opt.rollouts << ", \"seconds\": "
-     << opt.seconds << ", \"cycles\": " << parts_log.total.size() << ", \"parts_us\": {";
+  js << std::setprecision(6)
+     << "{\"benchmark\": \"pipeline overhead\", \"mocap_rate_hz\": " << opt.mocap_rate_hz
+     << ", \"rollouts\": " << opt.rollouts << ", \"seconds\": " << opt.seconds
+     << ", \"cycles\": " << parts_log.total.size() << ", \"parts_us\": {";
   bool first = true;
   for (const Row& r : rows) {
     const double p50 = pct(*r.v, 50) * 1e-3, p99 = pct(*r.v, 99) * 1e-3,
@@ -150,8 +152,8 @@ int run_pipeline_bench(const PipelineBenchOptions& opt, std::ostream& out) {
   out << std::defaultfloat;
   const double p99 = pct(parts_log.total, 99) * 1e-3;
   out << "\npipeline overhead p99 " << std::fixed << std::setprecision(1) << p99
-      << " us (target <= " << opt.target_us << " us): "
-      << (p99 <= opt.target_us ? "met" : "NOT met") << std::defaultfloat << "\n";
+      << " us (target <= " << opt.target_us
+      << " us): " << (p99 <= opt.target_us ? "met" : "NOT met") << std::defaultfloat << "\n";
   js << "}, \"overhead_p99_us\": " << p99 << ", \"target_us\": " << opt.target_us
      << ", \"pipeline\": " << report_json(rep) << "}\n";
   if (!opt.json_path.empty()) {

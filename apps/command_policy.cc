@@ -38,7 +38,8 @@ std::string InterimPolicyConfig::validate() const {
   // The vehicle levels out after 500 ms without a setpoint (crazyflie-protocol.md §5.5); a hold
   // longer than that would outlive the reason to hold.
   if (!(hold_ms >= 0.0 && hold_ms <= 500.0)) e += "hold_ms must be in [0, 500]; ";
-  if (!(stop_after_ms >= 0.0 && stop_after_ms <= 2000.0)) e += "stop_after_ms must be in [0, 2000]; ";
+  if (!(stop_after_ms >= 0.0 && stop_after_ms <= 2000.0))
+    e += "stop_after_ms must be in [0, 2000]; ";
   if (!e.empty()) e.resize(e.size() - 2);
   return e;
 }

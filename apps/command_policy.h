@@ -13,7 +13,8 @@
 //              previous plan's command (the new plan was made for a state at t0 and starts there).
 //              No plan on time: the last plan command is held for hold_ms from the first cycle
 //              without one, then zero thrust until a plan is on time again.
-//   kStopping  zero thrust for stop_after_ms from the first stopping cycle, then notify-setpoint-stop
+//   kStopping  zero thrust for stop_after_ms from the first stopping cycle, then
+//   notify-setpoint-stop
 //              (kStop) on every later cycle.
 // Pure: state is explicit, time comes in the input. step() is noexcept, O(1), allocation-free.
 #pragma once
@@ -28,8 +29,8 @@ struct CommanderInput {
   TimeNs now_ns = 0;     // the commander's wake-up
   TimeNs effect_ns = 0;  // when a command written now takes effect on the vehicle
   Phase phase = Phase::kArming;
-  const Stamped<Plan>* plan = nullptr;      // newest plan (nullptr: none yet)
-  const Stamped<Plan>* previous = nullptr;  // the one before it (nullptr: none)
+  const Stamped<Plan>* plan = nullptr;                          // newest plan (nullptr: none yet)
+  const Stamped<Plan>* previous = nullptr;                      // the one before it (nullptr: none)
   rt::PlanTimeliness timeliness = rt::PlanTimeliness::kNoPlan;  // of the newest, at now_ns
 };
 
@@ -50,7 +51,7 @@ class CommandPolicy {
 };
 
 struct InterimPolicyConfig {
-  double hold_ms = 100.0;       // last plan command held this long when no plan is on time
+  double hold_ms = 100.0;        // last plan command held this long when no plan is on time
   double stop_after_ms = 100.0;  // zero thrust this long before notify-setpoint-stop
   std::string validate() const;
 };

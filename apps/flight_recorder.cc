@@ -94,9 +94,9 @@ void FlightRecorder::on_rx(const RxRecord& r) {
 void FlightRecorder::on_estimate(const EstimateRecord& r) {
   ++records_;
   const EstimateMsg& e = r.msg;
-  estimates_ << e.seq << ',' << e.valid << ',' << r.frames << ',' << e.tick_ns << ','
-             << e.target_ns << ',' << e.chain.frame_measured_ns << ',' << e.chain.frame_arrival_ns
-             << ',' << e.chain.frame_pushed_ns << ',' << e.chain.estimate_published_ns;
+  estimates_ << e.seq << ',' << e.valid << ',' << r.frames << ',' << e.tick_ns << ',' << e.target_ns
+             << ',' << e.chain.frame_measured_ns << ',' << e.chain.frame_arrival_ns << ','
+             << e.chain.frame_pushed_ns << ',' << e.chain.estimate_published_ns;
   for (int i = 0; i < 9; ++i) estimates_ << ',' << e.predicted[i];
   estimates_ << ',' << r.frames_used << ',' << r.frames_occluded << ',' << r.frames_rejected << ','
              << r.restarts << '\n';
@@ -143,9 +143,9 @@ void FlightRecorder::on_radio(const RadioRecord& r) {
   const LinkStats& s = r.stats;
   radio_ << r.cmd.seq << ',' << to_string(r.cmd.source) << ',' << r.popped_ns << ','
          << r.send_begin_ns << ',' << r.send_end_ns << ',' << r.encoded << ','
-         << to_string(r.status) << ',' << r.result.acked << ',' << r.result.retries << ','
-         << s.sent << ',' << s.acked << ',' << s.retries << ',' << s.lost << ',' << s.ack_rate
-         << ',' << s.rssi_dbm << '\n';
+         << to_string(r.status) << ',' << r.result.acked << ',' << r.result.retries << ',' << s.sent
+         << ',' << s.acked << ',' << s.retries << ',' << s.lost << ',' << s.ack_rate << ','
+         << s.rssi_dbm << '\n';
 }
 
 void FlightRecorder::on_idle(TimeNs) { drain_telemetry(); }
@@ -225,8 +225,8 @@ TrialResult FlightRecorder::finish(TimeNs flight_start_ns, TimeNs end_ns, bool c
     // command applied over (mono_ns[j-1], mono_ns[j]].
     double sum[kControlDim] = {}, covered = 0.0;
     const TimeNs a = k.tick_ns, b = k.tick_ns + period;
-    for (std::size_t j = std::max<std::size_t>(hint, 1); j < truth_.size() && truth_[j - 1].mono_ns < b;
-         ++j) {
+    for (std::size_t j = std::max<std::size_t>(hint, 1);
+         j < truth_.size() && truth_[j - 1].mono_ns < b; ++j) {
       const TimeNs lo = std::max(a, truth_[j - 1].mono_ns), hi = std::min(b, truth_[j].mono_ns);
       if (hi <= lo) continue;
       const double w = static_cast<double>(hi - lo);

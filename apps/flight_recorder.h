@@ -30,10 +30,10 @@
 namespace pi2rh {
 
 struct RecorderConfig {
-  std::string dir;                    // session folder (exists)
+  std::string dir;  // session folder (exists)
   Task task;
   double control_period_ms = 20.0;
-  std::uint16_t telemetry_port = 0;   // 0: no telemetry (no truth: NaN columns, no score)
+  std::uint16_t telemetry_port = 0;  // 0: no telemetry (no truth: NaN columns, no score)
   std::string telemetry_address = "127.0.0.1";
   double pass_radius_m = 1.0;
 };

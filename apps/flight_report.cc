@@ -45,7 +45,8 @@ std::string json_escape(const std::string& s) {
 void print_latency_table(const PipelineReport& r, std::ostream& out) {
   out << std::left << std::setw(44) << "latency (us)" << std::right << std::setw(10) << "p50"
       << std::setw(10) << "p99" << std::setw(10) << "p99.9" << std::setw(10) << "max"
-      << std::setw(9) << "count" << "\n";
+      << std::setw(9) << "count"
+      << "\n";
   for (int i = 0; i < kHistCount; ++i) {
     const rt::HistogramSnapshot& s = r.hist[static_cast<size_t>(i)];
     out << std::left << std::setw(44) << hist_label(static_cast<Hist>(i)) << std::right
@@ -83,17 +84,17 @@ std::string report_json(const PipelineReport& r) {
   std::ostringstream js;
   js << std::setprecision(9) << "{\"histograms\": [";
   for (int i = 0; i < kHistCount; ++i)
-    js << (i ? ", " : "") << rt::to_json(r.hist[static_cast<size_t>(i)], to_string(static_cast<Hist>(i)));
+    js << (i ? ", " : "")
+       << rt::to_json(r.hist[static_cast<size_t>(i)], to_string(static_cast<Hist>(i)));
   js << "], \"stages\": [";
   for (size_t i = 0; i < r.stages.size(); ++i) {
     const rt::StageCounts& s = r.stages[i];
-    js << (i ? ", " : "") << "{\"name\": \"" << std::string(s.name) << "\", \"budget_ns\": "
-       << s.budget_ns << ", \"completions\": " << s.completions << ", \"misses\": " << s.misses
-       << ", \"worst_ns\": " << s.worst_ns << "}";
+    js << (i ? ", " : "") << "{\"name\": \"" << std::string(s.name)
+       << "\", \"budget_ns\": " << s.budget_ns << ", \"completions\": " << s.completions
+       << ", \"misses\": " << s.misses << ", \"worst_ns\": " << s.worst_ns << "}";
   }
   js << "], \"plan_deadline\": {\"plans\": " << r.plan_deadline_plans
-     << ", \"late\": " << r.plan_deadline_late << ", \"lapses\": " << r.plan_deadline_lapses
-     << "}";
+     << ", \"late\": " << r.plan_deadline_late << ", \"lapses\": " << r.plan_deadline_lapses << "}";
   const RingOverflows& o = r.overflows;
   js << ", \"overflows\": {\"total\": " << o.total() << ", \"frames\": " << o.frames
      << ", \"sent_commands\": " << o.sent_commands << ", \"commands\": " << o.commands
@@ -108,13 +109,16 @@ std::string report_json(const PipelineReport& r) {
      << ", \"rx_errors\": " << r.rx_errors << ", \"estimates\": " << r.estimates
      << ", \"estimates_invalid\": " << r.estimates_invalid << ", \"plan_outcomes\": {";
   for (size_t i = 0; i < r.plan_outcomes.size(); ++i)
-    js << (i ? ", " : "") << "\"" << to_string(static_cast<PlanOutcome>(i)) << "\": " << r.plan_outcomes[i];
+    js << (i ? ", " : "") << "\"" << to_string(static_cast<PlanOutcome>(i))
+       << "\": " << r.plan_outcomes[i];
   js << "}, \"command_sources\": {";
   for (size_t i = 0; i < r.command_sources.size(); ++i)
-    js << (i ? ", " : "") << "\"" << to_string(static_cast<CommandSource>(i)) << "\": " << r.command_sources[i];
-  js << "}, \"sends\": " << r.sends << ", \"acks\": " << r.acks << ", \"send_errors\": "
-     << r.send_errors << ", \"encode_errors\": " << r.encode_errors << "}";
-  js << ", \"realtime\": {\"ok\": " << (rt::realtime_ok(r.rt) ? "true" : "false") << ", \"checks\": [";
+    js << (i ? ", " : "") << "\"" << to_string(static_cast<CommandSource>(i))
+       << "\": " << r.command_sources[i];
+  js << "}, \"sends\": " << r.sends << ", \"acks\": " << r.acks
+     << ", \"send_errors\": " << r.send_errors << ", \"encode_errors\": " << r.encode_errors << "}";
+  js << ", \"realtime\": {\"ok\": " << (rt::realtime_ok(r.rt) ? "true" : "false")
+     << ", \"checks\": [";
   for (size_t i = 0; i < r.rt.checks.size(); ++i) {
     const rt::RtCheck& c = r.rt.checks[i];
     js << (i ? ", " : "") << "{\"item\": \"" << rt::to_string(c.item) << "\", \"outcome\": \""

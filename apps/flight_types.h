@@ -66,7 +66,7 @@ struct PlanMsg {
   std::uint64_t seq = 0;
   Stamped<Plan> plan;  // plan.value.t0_ns = the estimate's target_ns
   Chain chain;
-  int waypoint = 0;   // active waypoint the plan flies to
+  int waypoint = 0;  // active waypoint the plan flies to
   int legs_done = 0;
 };
 

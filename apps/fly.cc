@@ -64,8 +64,8 @@ struct FlyOptions {
   std::string out_dir;
   bool plots = true;
   bool allow_non_rt = false;
-  bool start_vehicle = true;        // false: --link udp://HOST:PORT (already running)
-  std::string hardware_link;        // radio://...: hardware named
+  bool start_vehicle = true;              // false: --link udp://HOST:PORT (already running)
+  std::string hardware_link;              // radio://...: hardware named
   std::vector<std::string> vehicle_args;  // fault flags for the sim-vehicle
   PipelineConfig pipeline;
 };
@@ -171,7 +171,8 @@ FlyCommand::FlyCommand(CLI::App& root) : f_(std::make_unique<Flags>()) {
       ->capture_default_str();
   a->add_option("--mocap-dropout", f.dropout, "vehicle fault: no mocap for D s from S (S:D)");
   a->add_option("--mocap-freeze", f.freeze, "vehicle fault: mocap frozen for D s from S (S:D)");
-  a->add_option("--mocap-delay", f.delay, "vehicle fault: mocap MS ms late for D s from S (S:D:MS)");
+  a->add_option("--mocap-delay", f.delay,
+                "vehicle fault: mocap MS ms late for D s from S (S:D:MS)");
   a->add_option("--garbage-hz", f.garbage_hz, "vehicle fault: malformed mocap datagrams per s");
   a->add_option("--link-loss", f.link_loss, "vehicle fault: uplink loss probability");
   a->add_option("--ack-loss", f.ack_loss, "vehicle fault: ack loss probability");
@@ -250,7 +251,8 @@ FlyOptions resolve(const auto& f) {
   number("--link-loss", f.link_loss, 1.0);
   number("--ack-loss", f.ack_loss, 1.0);
   if (!o.start_vehicle && !o.vehicle_args.empty())
-    throw ConfigError("fault flags act on the simulated vehicle this command starts; not with --link");
+    throw ConfigError(
+        "fault flags act on the simulated vehicle this command starts; not with --link");
   o.vehicle_args.push_back("--seed");
   o.vehicle_args.push_back(std::to_string(f.vehicle_seed));
 
@@ -349,18 +351,17 @@ int FlyCommand::run() const {
   } catch (const std::runtime_error& e) {
     throw ConfigError(e.what());
   }
-  const std::string link_uri =
-      "udp://" + st.vehicle_host + ":" + std::to_string(st.vehicle_port);
+  const std::string link_uri = "udp://" + st.vehicle_host + ":" + std::to_string(st.vehicle_port);
 
-  std::cout << "pi2rh fly: task " << o.task_path << ", model " << o.model << ", K = "
-            << o.optimizer.rollouts << ", T = " << o.optimizer.horizon << ", "
+  std::cout << "pi2rh fly: task " << o.task_path << ", model " << o.model
+            << ", K = " << o.optimizer.rollouts << ", T = " << o.optimizer.horizon << ", "
             << o.optimizer.iterations << " iterations/step, backend "
             << to_string(o.optimizer.backend) << "\n  vehicle: "
             << (o.start_vehicle ? "simulated (pi2rh sim-vehicle, started here)" : "external")
             << " on " << link_uri << "; mocap object '" << st.object << "' on port "
             << st.mocap_port << "\n  session folder: " << dir << "\n";
 
-  struct sigaction sa{};
+  struct sigaction sa {};
   sa.sa_handler = on_sigint;
   sigaction(SIGINT, &sa, nullptr);
   sigaction(SIGTERM, &sa, nullptr);
@@ -369,10 +370,10 @@ int FlyCommand::run() const {
   ChildProcess vehicle;
   const std::string vehicle_log = dir + "/sim_vehicle.log";
   if (o.start_vehicle) {
-    std::vector<std::string> argv = {self_executable(), "sim-vehicle", "--task", o.task_path,
-                                     "--station", o.station_path, "--report",
-                                     dir + "/sim_vehicle.json", "--parent-pid",
-                                     std::to_string(getpid())};
+    std::vector<std::string> argv = {
+        self_executable(), "sim-vehicle",           "--task",   o.task_path,
+        "--station",       o.station_path,          "--report", dir + "/sim_vehicle.json",
+        "--parent-pid",    std::to_string(getpid())};
     if (!o.sim_path.empty()) {
       argv.push_back("--sim");
       argv.push_back(o.sim_path);
@@ -491,8 +492,8 @@ int FlyCommand::run() const {
   if (g_sigint.load()) {
     stop_reason = "SIGINT before the flight";
   } else if (!pipeline.progress().estimate_valid) {
-    stop_reason = "the estimate did not become valid within " +
-                  std::to_string(st.estimator_timeout_s) + " s";
+    stop_reason =
+        "the estimate did not become valid within " + std::to_string(st.estimator_timeout_s) + " s";
     rc = kExitFailure;
   } else {
     sleep_s(st.arming_s);
@@ -549,10 +550,10 @@ int FlyCommand::run() const {
       const int n = std::max(1, o.task.n_waypoints);
       std::cerr << "\r  t " << std::fixed << std::setprecision(1)
                 << ns_to_s(now - p.flight_start_ns) << " s  lap "
-                << std::min(o.task.laps, p.legs_done / n + 1) << "/" << o.task.laps
-                << "  waypoint " << p.waypoint << "  plans " << p.plans << "  frames " << p.frames
-                << "  ack rate " << std::setprecision(2) << p.link.ack_rate << "   "
-                << std::defaultfloat << std::flush;
+                << std::min(o.task.laps, p.legs_done / n + 1) << "/" << o.task.laps << "  waypoint "
+                << p.waypoint << "  plans " << p.plans << "  frames " << p.frames << "  ack rate "
+                << std::setprecision(2) << p.link.ack_rate << "   " << std::defaultfloat
+                << std::flush;
     }
   }
   if (flew) std::cerr << "\n";
@@ -565,8 +566,8 @@ int FlyCommand::run() const {
 
   // ---- results ----
   const PipelineReport report = pipeline.report();
-  TrialResult r = recorder->finish(flight_start != 0 ? flight_start : end_ns, end_ns, completed,
-                                   timed_out);
+  TrialResult r =
+      recorder->finish(flight_start != 0 ? flight_start : end_ns, end_ns, completed, timed_out);
   std::cout << "\nflight: " << outcome_text(r) << " (" << stop_reason << ")\n";
   const std::string table = format_results({r}, o.model, std::cout);
   std::cout << "\nper-stage latency (" << report.hist[static_cast<size_t>(Hist::kEndToEnd)].count
@@ -584,8 +585,8 @@ int FlyCommand::run() const {
     std::ofstream sj(dir + "/summary.json");  // the Table 3 form of `pi2rh experiment`
     sj << table;
     std::ofstream fj(dir + "/flight.json");
-    fj << "{\"outcome\": \"" << outcome_text(r) << "\", \"stop_reason\": \""
-       << stop_reason << "\", \"log_records\": " << recorder->records()
+    fj << "{\"outcome\": \"" << outcome_text(r) << "\", \"stop_reason\": \"" << stop_reason
+       << "\", \"log_records\": " << recorder->records()
        << ", \"trial_rows\": " << recorder->rows_written()
        << ", \"telemetry_samples\": " << recorder->telemetry_count()
        << ", \"bad_telemetry\": " << recorder->bad_telemetry()

@@ -10,9 +10,9 @@
 // Same task, controller, model and optimizer flags and files as `pi2rh experiment`; the station
 // file (configs/station/sim.yaml) gives the sockets, the real-time plan and the pipeline timing.
 // Sequence: validate everything and open every socket (bad config, unknown object name, port in
-// use, task outside the flight space: exit 2 before anything flies); start the vehicle; lock memory;
-// pre-flight checks (the vehicle acknowledges, the object is in the mocap stream: exit 2 if not);
-// start the threads (real-time set-up reported once; hardware would refuse without
+// use, task outside the flight space: exit 2 before anything flies); start the vehicle; lock
+// memory; pre-flight checks (the vehicle acknowledges, the object is in the mocap stream: exit 2 if
+// not); start the threads (real-time set-up reported once; hardware would refuse without
 // --allow-non-rt); wait for a valid estimate; arm (zero thrust); fly with progress on stderr until
 // the task is done, the vehicle touches something, the task's time runs out or SIGINT; stop
 // (zero thrust, notify-stop); print the Table 3 row, the latency table and deadline misses, ring

@@ -80,8 +80,8 @@ std::string PipelineConfig::validate() const {
   // The estimate for a tick must still be fresh when the plan made from it starts to act.
   if (expected_compute_ms + link_latency_ms >= estimator.stale_timeout_ms)
     e << "expected_compute_ms + link_latency_ms must stay below the estimator's stale timeout; ";
-  const ThreadRtConfig* threads[] = {&rx_thread,        &estimator_thread, &optimizer_thread,
-                                     &worker_threads,   &commander_thread, &radio_thread};
+  const ThreadRtConfig* threads[] = {&rx_thread,      &estimator_thread, &optimizer_thread,
+                                     &worker_threads, &commander_thread, &radio_thread};
   const char* names[] = {"rx", "estimator", "optimizer", "workers", "commander", "radio"};
   for (int i = 0; i < 6; ++i) {
     if (std::string s = rt::validate(threads[i]->rt()); !s.empty())
@@ -238,7 +238,8 @@ Pipeline::Pipeline(const PipelineConfig& cfg, const Parts& parts)
   if (std::string e = cfg.validate(); !e.empty()) throw std::invalid_argument(e);
   if (parts.mocap == nullptr || parts.link == nullptr || parts.optimizer == nullptr ||
       parts.policy == nullptr || parts.encoder == nullptr)
-    throw std::invalid_argument("pipeline: mocap source, link, optimizer, policy and encoder needed");
+    throw std::invalid_argument(
+        "pipeline: mocap source, link, optimizer, policy and encoder needed");
   Impl& m = *impl_;
   m.cfg = cfg;
   m.parts = parts;
@@ -249,8 +250,8 @@ Pipeline::Pipeline(const PipelineConfig& cfg, const Parts& parts)
   m.mocap_latency = ms_to_ns(cfg.mocap_latency_ms);
   m.receive_timeout = ms_to_ns(cfg.receive_timeout_ms);
   m.logger_period = ms_to_ns(cfg.logger_period_ms);
-  m.plan_budget = rt::PlanBudget{ms_to_ns(cfg.plan_compute_budget_ms),
-                                 ms_to_ns(cfg.plan_max_age_ms)};
+  m.plan_budget =
+      rt::PlanBudget{ms_to_ns(cfg.plan_compute_budget_ms), ms_to_ns(cfg.plan_max_age_ms)};
   m.plan_deadline.emplace(m.plan_budget);
   const rt::StageBudget budgets[] = {{"mocap_rx", ms_to_ns(cfg.rx_budget_ms)},
                                      {"estimator", ms_to_ns(cfg.estimator_budget_ms)},
@@ -294,9 +295,8 @@ rt::RtReport Pipeline::start(TimeNs grid_origin_ns) {
   for (const T& t : threads) {
     Impl* self = &m;
     auto loop = t.loop;
-    const std::string err = t.thread->start(t.name, t.cfg->stack_bytes, [self, loop] {
-      (self->*loop)();
-    });
+    const std::string err =
+        t.thread->start(t.name, t.cfg->stack_bytes, [self, loop] { (self->*loop)(); });
     if (!err.empty()) {
       stop();
       throw std::runtime_error(err);
@@ -367,8 +367,10 @@ PipelineReport Pipeline::report() const {
   const Impl& m = *impl_;
   PipelineReport r;
   r.hist.resize(kHistCount);
-  for (int i = 0; i < kHistCount; ++i) m.hist[static_cast<size_t>(i)].snapshot(r.hist[static_cast<size_t>(i)]);
-  for (int s = 0; s < kStageCount; ++s) r.stages[static_cast<size_t>(s)] = m.stages.counts(static_cast<size_t>(s));
+  for (int i = 0; i < kHistCount; ++i)
+    m.hist[static_cast<size_t>(i)].snapshot(r.hist[static_cast<size_t>(i)]);
+  for (int s = 0; s < kStageCount; ++s)
+    r.stages[static_cast<size_t>(s)] = m.stages.counts(static_cast<size_t>(s));
   r.plan_deadline_plans = m.plan_deadline->plans();
   r.plan_deadline_late = m.plan_deadline->late_plans();
   r.plan_deadline_lapses = m.plan_deadline->lapses();
@@ -385,7 +387,8 @@ PipelineReport Pipeline::report() const {
   r.rx_errors = m.rx_errors.load();
   r.estimates = m.estimates.load();
   r.estimates_invalid = m.estimates_invalid.load();
-  for (size_t i = 0; i < r.plan_outcomes.size(); ++i) r.plan_outcomes[i] = m.plan_outcomes[i].load();
+  for (size_t i = 0; i < r.plan_outcomes.size(); ++i)
+    r.plan_outcomes[i] = m.plan_outcomes[i].load();
   for (size_t i = 0; i < r.command_sources.size(); ++i)
     r.command_sources[i] = m.command_sources[i].load();
   r.encode_errors = m.encode_errors.load();
@@ -408,10 +411,9 @@ PipelineReport Pipeline::report() const {
 
 TimeNs Pipeline::overhead_ns(const CommandMsg& cmd, TimeNs send_begin_ns) noexcept {
   const Chain& c = cmd.chain;
-  return (c.frame_pushed_ns - c.frame_arrival_ns) +
-         (c.estimate_published_ns - c.frame_pushed_ns) + (c.plan_begin_ns - c.plan_woke_ns) +
-         (c.plan_published_ns - c.plan_end_ns) + (cmd.pushed_ns - cmd.woke_ns) +
-         (send_begin_ns - cmd.pushed_ns);
+  return (c.frame_pushed_ns - c.frame_arrival_ns) + (c.estimate_published_ns - c.frame_pushed_ns) +
+         (c.plan_begin_ns - c.plan_woke_ns) + (c.plan_published_ns - c.plan_end_ns) +
+         (cmd.pushed_ns - cmd.woke_ns) + (send_begin_ns - cmd.pushed_ns);
 }
 
 // ---- mocap receiver ----
@@ -566,8 +568,8 @@ void Pipeline::Impl::optimizer_loop() {
             plan_out.chain = rec.chain;
             plan.publish(plan_out);
             bump(plans_published, std::uint64_t{1});
-            hist[static_cast<size_t>(Hist::kEstimateToPlan)].record(
-                rec.chain.plan_published_ns - e.chain.estimate_published_ns);
+            hist[static_cast<size_t>(Hist::kEstimateToPlan)].record(rec.chain.plan_published_ns -
+                                                                    e.chain.estimate_published_ns);
             rec.u0 = plan_out.plan.value.u[0];
             rec.outcome = PlanOutcome::kPlanned;
           } else {
@@ -686,8 +688,7 @@ void Pipeline::Impl::radio_loop() {
           const Chain& c = rec.cmd.chain;
           hist[static_cast<size_t>(Hist::kPlanToCommand)].record(rec.send_begin_ns -
                                                                  c.plan_published_ns);
-          hist[static_cast<size_t>(Hist::kEndToEnd)].record(rec.send_begin_ns -
-                                                            c.frame_arrival_ns);
+          hist[static_cast<size_t>(Hist::kEndToEnd)].record(rec.send_begin_ns - c.frame_arrival_ns);
           hist[static_cast<size_t>(Hist::kOverhead)].record(
               Pipeline::overhead_ns(rec.cmd, rec.send_begin_ns));
         }

@@ -51,9 +51,9 @@ namespace pi2rh::flight {
 
 // One thread's real-time settings (rt/thread_setup.h RtConfig's per-thread part).
 struct ThreadRtConfig {
-  int fifo_priority = 0;                  // 0: not SCHED_FIFO
-  std::vector<int> cpus;                  // empty: not pinned
-  std::size_t stack_bytes = 1 << 20;      // the thread's stack (rt/rt_thread.h)
+  int fifo_priority = 0;              // 0: not SCHED_FIFO
+  std::vector<int> cpus;              // empty: not pinned
+  std::size_t stack_bytes = 1 << 20;  // the thread's stack (rt/rt_thread.h)
   std::size_t prefault_stack_bytes = 256 << 10;
   rt::RtConfig rt() const;  // as an RtConfig with the process items off
   static ThreadRtConfig fifo(int priority) {
@@ -209,8 +209,8 @@ class Pipeline {
     Optimizer* optimizer = nullptr;
     CommandPolicy* policy = nullptr;
     CommandEncoder* encoder = nullptr;
-    LogSink* sink = nullptr;              // may be null: records are drained and dropped
-    ThreadProbe* probe = nullptr;         // may be null
+    LogSink* sink = nullptr;                 // may be null: records are drained and dropped
+    ThreadProbe* probe = nullptr;            // may be null
     const WorkerRtSetup* workers = nullptr;  // may be null: its report joins report().rt
   };
 

@@ -22,12 +22,12 @@ struct SimTelemetry {
   std::uint32_t magic = kTelemetryMagic;
   std::uint32_t version = kTelemetryVersion;
   std::uint64_t seq = 0;
-  TimeNs mono_ns = 0;        // CLOCK_MONOTONIC instant the state describes (end of the step)
-  double sim_time_s = 0.0;   // truth simulator time (0 until launch: the vehicle is held)
+  TimeNs mono_ns = 0;       // CLOCK_MONOTONIC instant the state describes (end of the step)
+  double sim_time_s = 0.0;  // truth simulator time (0 until launch: the vehicle is held)
   double state[kStateDim] = {};
-  float applied[kControlDim] = {};  // the command the truth simulator flew over this step
-  std::uint8_t contact = 0;         // pi2rh::Contact
-  std::uint8_t launched = 0;        // 1 once the first thrust command arrived
+  float applied[kControlDim] = {};   // the command the truth simulator flew over this step
+  std::uint8_t contact = 0;          // pi2rh::Contact
+  std::uint8_t launched = 0;         // 1 once the first thrust command arrived
   std::uint8_t firmware_output = 0;  // pi2rh::FwOutput
   std::uint8_t final_packet = 0;     // 1: the vehicle is shutting down
   std::uint32_t mocap_frames_sent = 0;

@@ -382,26 +382,41 @@ void Vehicle::write_report(const std::string& path) const {
   std::ostringstream js;
   js.precision(9);
   const SimVehicleCounters& l = link_.counters();
-  js << "{\"stop_reason\": \"" << stop_reason_ << "\", \"launched\": " << (launched_ ? "true" : "false")
+  js << "{\"stop_reason\": \"" << stop_reason_
+     << "\", \"launched\": " << (launched_ ? "true" : "false")
      << ", \"flight_time_s\": " << (launched_ ? truth_.time_s() : 0.0) << ", \"contact\": \""
      << contact_id(contact_) << "\", \"contact_time_s\": " << contact_time_s_
      << ", \"steps\": " << c_.steps << ", \"mocap\": {\"captured\": " << mocap_.frames_captured()
      << ", \"dropped_by_model\": " << mocap_.frames_dropped() << ", \"sent\": " << c_.frames_sent
-     << ", \"dropped_by_fault\": " << c_.frames_dropped_fault << ", \"frozen\": " << c_.frames_frozen
-     << ", \"delayed\": " << c_.frames_delayed << ", \"garbage_sent\": " << c_.garbage_sent
-     << ", \"send_errors\": " << c_.send_errors << "}, \"link\": {\"datagrams\": " << l.datagrams
-     << ", \"delivered\": " << l.delivered << ", \"duplicates\": " << l.duplicates
-     << ", \"dropped_uplink\": " << l.dropped_uplink << ", \"dropped_acks\": " << l.dropped_acks
+     << ", \"dropped_by_fault\": " << c_.frames_dropped_fault
+     << ", \"frozen\": " << c_.frames_frozen << ", \"delayed\": " << c_.frames_delayed
+     << ", \"garbage_sent\": " << c_.garbage_sent << ", \"send_errors\": " << c_.send_errors
+     << "}, \"link\": {\"datagrams\": " << l.datagrams << ", \"delivered\": " << l.delivered
+     << ", \"duplicates\": " << l.duplicates << ", \"dropped_uplink\": " << l.dropped_uplink
+     << ", \"dropped_acks\": " << l.dropped_acks
      << ", \"dropped_link_down\": " << l.dropped_link_down << ", \"acks_sent\": " << l.acks_sent
-     << ", \"ring_full\": " << c_.crtp_ring_full << "}, \"firmware\": {\"rejected\": "
-     << c_.firmware_rejected << ", \"supervisor_state\": "
-     << static_cast<int>(firmware_.supervisor_state()) << ", \"lock_reason\": "
-     << static_cast<int>(firmware_.lock_reason()) << ", \"packets\": {";
-  const char* names[] = {"rpyt",     "stop",   "manual",         "notify_stop", "ext_position",
-                         "ext_pose", "ext_pose_packed", "param_set", "arm",    "emergency_stop",
-                         "emergency_stop_watchdog", "echo", "null", "unsupported", "malformed"};
+     << ", \"ring_full\": " << c_.crtp_ring_full
+     << "}, \"firmware\": {\"rejected\": " << c_.firmware_rejected
+     << ", \"supervisor_state\": " << static_cast<int>(firmware_.supervisor_state())
+     << ", \"lock_reason\": " << static_cast<int>(firmware_.lock_reason()) << ", \"packets\": {";
+  const char* names[] = {"rpyt",
+                         "stop",
+                         "manual",
+                         "notify_stop",
+                         "ext_position",
+                         "ext_pose",
+                         "ext_pose_packed",
+                         "param_set",
+                         "arm",
+                         "emergency_stop",
+                         "emergency_stop_watchdog",
+                         "echo",
+                         "null",
+                         "unsupported",
+                         "malformed"};
   for (int k = 0; k < static_cast<int>(FwPacketKind::kCount); ++k)
-    js << (k ? ", " : "") << "\"" << names[k] << "\": " << firmware_.count(static_cast<FwPacketKind>(k));
+    js << (k ? ", " : "") << "\"" << names[k]
+       << "\": " << firmware_.count(static_cast<FwPacketKind>(k));
   js << "}}, \"telemetry_sent\": " << c_.telemetry_sent << ", \"realtime\": \""
      << (rt::realtime_ok(rt_report_) ? "ok" : "not real-time") << "\"}\n";
   std::ofstream f(path);
@@ -477,10 +492,13 @@ int SimVehicleCommand::run() const {
   o.firmware.version_yyyymm = f.firmware_version;
   o.firmware.max_thrust_per_motor_n = o.station.max_thrust_per_motor_n;
   if (std::string e = o.firmware.validate(); !e.empty()) throw ConfigError("--firmware: " + e);
-  if (!f.dropout.empty()) o.faults.mocap_dropout = parse_fault_window("--mocap-dropout", f.dropout, false);
-  if (!f.freeze.empty()) o.faults.mocap_freeze = parse_fault_window("--mocap-freeze", f.freeze, false);
+  if (!f.dropout.empty())
+    o.faults.mocap_dropout = parse_fault_window("--mocap-dropout", f.dropout, false);
+  if (!f.freeze.empty())
+    o.faults.mocap_freeze = parse_fault_window("--mocap-freeze", f.freeze, false);
   if (!f.delay.empty()) o.faults.mocap_delay = parse_fault_window("--mocap-delay", f.delay, true);
-  if (!f.link_down.empty()) o.faults.link_down = parse_fault_window("--link-down", f.link_down, false);
+  if (!f.link_down.empty())
+    o.faults.link_down = parse_fault_window("--link-down", f.link_down, false);
   auto prob = [](const char* flag, double p) {
     if (!(p >= 0.0 && p <= 1.0)) throw ConfigError(std::string(flag) + " must be in [0, 1]");
     return p;
@@ -496,7 +514,7 @@ int SimVehicleCommand::run() const {
     prctl(PR_SET_PDEATHSIG, SIGTERM);
     if (getppid() != o.parent_pid) return kExitOk;  // the station is gone already
   }
-  struct sigaction sa{};
+  struct sigaction sa {};
   sa.sa_handler = on_signal;
   sigaction(SIGTERM, &sa, nullptr);
   sigaction(SIGINT, &sa, nullptr);

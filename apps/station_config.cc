@@ -19,13 +19,14 @@ void read_thread(const std::string& path, const YAML::Node& n, const std::string
   if (n["priority"]) t->fifo_priority = get<int>(path, n["priority"], name + ".priority");
   if (n["cpus"]) t->cpus = get<std::vector<int>>(path, n["cpus"], name + ".cpus");
   if (n["stack_kib"])
-    t->stack_bytes = static_cast<std::size_t>(number_in(path, n["stack_kib"], name + ".stack_kib",
-                                                        64, 1 << 20)) << 10;
+    t->stack_bytes =
+        static_cast<std::size_t>(number_in(path, n["stack_kib"], name + ".stack_kib", 64, 1 << 20))
+        << 10;
   if (n["prefault_stack_kib"])
-    t->prefault_stack_bytes = static_cast<std::size_t>(number_in(
-                                  path, n["prefault_stack_kib"], name + ".prefault_stack_kib", 0,
-                                  1 << 20))
-                              << 10;
+    t->prefault_stack_bytes =
+        static_cast<std::size_t>(
+            number_in(path, n["prefault_stack_kib"], name + ".prefault_stack_kib", 0, 1 << 20))
+        << 10;
 }
 
 std::uint16_t port(const std::string& path, const YAML::Node& n, const std::string& key) {
@@ -64,7 +65,8 @@ void read_station(const std::string& path, const YAML::Node& root, StationConfig
     str(l, "setpoint_format", &c->setpoint_format);
     num(l, "max_thrust_per_motor_n", &c->max_thrust_per_motor_n, 0.01, 1.0);
   }
-  if (root["telemetry_port"]) c->telemetry_port = port(path, root["telemetry_port"], "telemetry_port");
+  if (root["telemetry_port"])
+    c->telemetry_port = port(path, root["telemetry_port"], "telemetry_port");
   if (const YAML::Node f = root["flight_space"]) {
     check_keys(path, f, {"x_m", "y_m", "z_m"}, "flight_space");
     if (f["x_m"]) read_range(path, f["x_m"], "flight_space.x_m", c->flight_space.x_m);
@@ -72,10 +74,10 @@ void read_station(const std::string& path, const YAML::Node& root, StationConfig
     if (f["z_m"]) read_range(path, f["z_m"], "flight_space.z_m", c->flight_space.z_m);
   }
   if (const YAML::Node p = root["preflight"]) {
-    check_keys(path, p,
-               {"vehicle_timeout_s", "mocap_timeout_s", "estimator_timeout_s", "arming_s",
-                "stop_s"},
-               "preflight");
+    check_keys(
+        path, p,
+        {"vehicle_timeout_s", "mocap_timeout_s", "estimator_timeout_s", "arming_s", "stop_s"},
+        "preflight");
     num(p, "vehicle_timeout_s", &c->vehicle_timeout_s, 0.1, 60);
     num(p, "mocap_timeout_s", &c->mocap_timeout_s, 0.1, 60);
     num(p, "estimator_timeout_s", &c->estimator_timeout_s, 0.1, 60);
@@ -89,11 +91,11 @@ void read_station(const std::string& path, const YAML::Node& root, StationConfig
   }
   flight::PipelineConfig& pc = c->pipeline;
   if (const YAML::Node t = root["timing"]) {
-    check_keys(path, t,
-               {"commander_period_ms", "expected_compute_ms", "link_latency_ms",
-                "receive_timeout_ms", "plan_compute_budget_ms", "plan_max_age_ms",
-                "logger_period_ms", "tick_after_frame_ms"},
-               "timing");
+    check_keys(
+        path, t,
+        {"commander_period_ms", "expected_compute_ms", "link_latency_ms", "receive_timeout_ms",
+         "plan_compute_budget_ms", "plan_max_age_ms", "logger_period_ms", "tick_after_frame_ms"},
+        "timing");
     num(t, "commander_period_ms", &pc.commander_period_ms, -1e9, 1e9);
     num(t, "expected_compute_ms", &pc.expected_compute_ms, -1e9, 1e9);
     num(t, "link_latency_ms", &pc.link_latency_ms, -1e9, 1e9);
@@ -114,10 +116,9 @@ void read_station(const std::string& path, const YAML::Node& root, StationConfig
     check_keys(path, m, {"lock", "prefault_heap_mib"}, "memory");
     if (m["lock"]) c->lock_memory = get<bool>(path, m["lock"], "memory.lock");
     if (m["prefault_heap_mib"])
-      c->prefault_heap_bytes =
-          static_cast<std::size_t>(number_in(path, m["prefault_heap_mib"], "prefault_heap_mib", 0,
-                                             4096))
-          << 20;
+      c->prefault_heap_bytes = static_cast<std::size_t>(number_in(path, m["prefault_heap_mib"],
+                                                                  "prefault_heap_mib", 0, 4096))
+                               << 20;
   }
   if (const YAML::Node t = root["threads"]) {
     check_keys(path, t, {"mocap", "estimator", "optimizer", "workers", "commander", "radio"},
@@ -137,7 +138,8 @@ void read_station(const std::string& path, const YAML::Node& root, StationConfig
     if (s["priority"]) c->sim.fifo_priority = get<int>(path, s["priority"], "sim_vehicle.priority");
     if (s["cpus"]) c->sim.cpus = get<std::vector<int>>(path, s["cpus"], "sim_vehicle.cpus");
     if (s["mocap_source_port"])
-      c->sim.mocap_source_port = port(path, s["mocap_source_port"], "sim_vehicle.mocap_source_port");
+      c->sim.mocap_source_port =
+          port(path, s["mocap_source_port"], "sim_vehicle.mocap_source_port");
     str(s, "extra_object", &c->sim.extra_object);
     num(s, "idle_exit_s", &c->sim.idle_exit_s, 0.5, 3600);
   }

@@ -25,12 +25,12 @@ struct FlightSpace {
 };
 
 struct SimVehicleSettings {
-  double step_ms = 2.0;                 // truth simulator step in real time
-  int fifo_priority = 60;               // its simulation thread (0: SCHED_OTHER)
-  std::vector<int> cpus;                // empty: not pinned
+  double step_ms = 2.0;                     // truth simulator step in real time
+  int fifo_priority = 60;                   // its simulation thread (0: SCHED_OTHER)
+  std::vector<int> cpus;                    // empty: not pinned
   std::uint16_t mocap_source_port = 51002;  // the stream's source port (the station checks it)
-  std::string extra_object = "wand";    // a second, static object in every datagram ("" none)
-  double idle_exit_s = 5.0;             // exit after this long without a CRTP packet (once one came)
+  std::string extra_object = "wand";        // a second, static object in every datagram ("" none)
+  double idle_exit_s = 5.0;  // exit after this long without a CRTP packet (once one came)
 };
 
 struct StationConfig {

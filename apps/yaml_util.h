@@ -43,8 +43,8 @@ T get(const std::string& path, const YAML::Node& n, const std::string& key) {
 
 // A number in [lo, hi]: finite as a double and as the float it becomes (1e39 passes the first test
 // and is inf as a float), and inside the physically meaningful range the caller states.
-inline double number_in(const std::string& path, const YAML::Node& n, const std::string& key, double lo,
-                 double hi) {
+inline double number_in(const std::string& path, const YAML::Node& n, const std::string& key,
+                        double lo, double hi) {
   const double v = get<double>(path, n, key);
   if (!std::isfinite(v) || !(v >= lo && v <= hi)) {
     std::ostringstream m;
@@ -54,17 +54,16 @@ inline double number_in(const std::string& path, const YAML::Node& n, const std:
   return v;
 }
 
-inline float float_in(const std::string& path, const YAML::Node& n, const std::string& key, double lo,
-               double hi) {
+inline float float_in(const std::string& path, const YAML::Node& n, const std::string& key,
+                      double lo, double hi) {
   return static_cast<float>(number_in(path, n, key, lo, hi));
 }
 
 // Any number a float holds; the cores' validate() applies the physical ranges.
 inline constexpr double kFloatMax = 3.0e38;
 
-
-inline void check_keys(const std::string& path, const YAML::Node& n, const std::set<std::string>& allowed,
-                const std::string& where) {
+inline void check_keys(const std::string& path, const YAML::Node& n,
+                       const std::set<std::string>& allowed, const std::string& where) {
   if (!n.IsMap())
     fail(path, (where.empty() ? std::string("the file") : where) + " must be a mapping");
   for (const auto& kv : n) {
@@ -76,8 +75,8 @@ inline void check_keys(const std::string& path, const YAML::Node& n, const std::
   }
 }
 
-inline void read_pair(const std::string& path, const YAML::Node& n, const std::string& key, float* lo,
-               float* hi) {
+inline void read_pair(const std::string& path, const YAML::Node& n, const std::string& key,
+                      float* lo, float* hi) {
   if (!n.IsSequence() || n.size() != 2) fail(path, "key '" + key + "' must be [min, max]");
   *lo = float_in(path, n[0], key, -kFloatMax, kFloatMax);
   *hi = float_in(path, n[1], key, -kFloatMax, kFloatMax);
@@ -87,7 +86,6 @@ inline void read_pair(const std::string& path, const YAML::Node& n, const std::s
 inline float any_float(const std::string& path, const YAML::Node& n, const std::string& key) {
   return float_in(path, n, key, -kFloatMax, kFloatMax);
 }
-
 
 // Runs a reader; any YAML error it meets (a sequence where a number belongs, a key that is not a
 // name) becomes a ConfigError naming the file, never a YAML exception.

@@ -44,8 +44,8 @@ class Doorbell {
   static_assert(sizeof(std::atomic<std::uint32_t>) == sizeof(std::uint32_t));
   alignas(kCacheLine) std::atomic<std::uint32_t> seq_{0};
   std::atomic<std::uint32_t> sleeping_{0};
-  std::atomic<std::uint64_t> rings_{0};  // ring() calls (diagnostics)
-  std::atomic<std::uint64_t> wakes_{0};  // of which issued a FUTEX_WAKE
+  std::atomic<std::uint64_t> rings_{0};         // ring() calls (diagnostics)
+  std::atomic<std::uint64_t> wakes_{0};         // of which issued a FUTEX_WAKE
   alignas(kCacheLine) std::uint32_t seen_ = 0;  // consumer's
 };
 

@@ -122,7 +122,9 @@ class RecordingLink final : public Link {
     return Status::kOk;
   }
   LinkStats stats() const override { return stats_; }
-  std::size_t count() const { return std::min<std::size_t>(n_.load(std::memory_order_acquire), kMax); }
+  std::size_t count() const {
+    return std::min<std::size_t>(n_.load(std::memory_order_acquire), kMax);
+  }
   const SentPacket& packet(std::size_t i) const { return packets_[i]; }
 
  private:
@@ -154,7 +156,9 @@ class ConstantOptimizer final : public Optimizer {
   const OptimizerStats& stats() const noexcept override { return stats_; }
   const char* backend_name() const noexcept override { return "constant"; }
   void stall(TimeNs ns) { stall_.store(ns); }
-  std::size_t count() const { return std::min<std::size_t>(n_.load(std::memory_order_acquire), kMax); }
+  std::size_t count() const {
+    return std::min<std::size_t>(n_.load(std::memory_order_acquire), kMax);
+  }
   const Stamped<State>& state(std::size_t i) const { return states_[i]; }
 
  private:

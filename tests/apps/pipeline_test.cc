@@ -4,6 +4,8 @@
 // (closed forms below), and an optimizer stall or a mocap dropout ends in the interim policy's
 // hold-then-zero-thrust. Real threads and clocks, but no assertion on how fast anything ran: every
 // expected value follows from the recorded stamps.
+#include "apps/pipeline.h"
+
 #include <algorithm>
 #include <cmath>
 #include <cstdlib>
@@ -11,7 +13,6 @@
 #include <doctest/doctest.h>
 
 #include "apps/config_io.h"
-#include "apps/pipeline.h"
 #include "tests/apps/pipeline_fakes.h"
 
 using namespace pi2rh;
@@ -107,7 +108,8 @@ TEST_CASE("every cycle is logged, the counts agree, and each packet is the comma
     CHECK(r.encode_errors == 0);
     // Estimates were made from every frame (one estimate may take several frames).
     std::uint64_t frames_in_estimates = 0;
-    for (const EstimateRecord& e : rig.sink.estimates) frames_in_estimates += static_cast<std::uint64_t>(e.frames);
+    for (const EstimateRecord& e : rig.sink.estimates)
+      frames_in_estimates += static_cast<std::uint64_t>(e.frames);
     CHECK(frames_in_estimates == r.rx_ok);
     REQUIRE(r.plan_outcomes[static_cast<size_t>(PlanOutcome::kPlanned)] > 10);
     CHECK(r.command_sources[static_cast<size_t>(CommandSource::kPlan)] > 10);
@@ -164,7 +166,8 @@ TEST_CASE("the estimate for the optimizer is predicted to tick + compute + link 
     const Stamped<State>& s = rig.optimizer.state(i);
     if ((s.measured_ns - origin - lead) % period != 0) ++off_grid;
     for (int a = 0; a < 3; ++a) {
-      worst_pos = std::max(worst_pos, std::abs(s.value[kPx + a] - rig.mocap.position(a, s.measured_ns)));
+      worst_pos =
+          std::max(worst_pos, std::abs(s.value[kPx + a] - rig.mocap.position(a, s.measured_ns)));
       worst_vel = std::max(worst_vel, std::abs(s.value[kVx + a] - v[a]));
     }
   }

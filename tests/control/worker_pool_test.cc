@@ -1,6 +1,8 @@
 // WorkerPool: every part runs exactly once per run whoever runs it, the init hook runs once on
 // each worker thread, and run() finishes without a worker that never started (the bounded-wait
 // rule of control/worker_pool.h).
+#include "control/worker_pool.h"
+
 #include <atomic>
 #include <chrono>
 #include <set>
@@ -8,8 +10,6 @@
 #include <vector>
 
 #include <doctest/doctest.h>
-
-#include "control/worker_pool.h"
 
 using namespace pi2rh;
 

@@ -1,11 +1,12 @@
 // Doorbell: a ring before the wait is not lost, a wait without a ring ends at its deadline and not
 // before, and a producer/consumer pair hammering a ring + doorbell loses no wake-up.
+#include "rt/doorbell.h"
+
 #include <cstdint>
 #include <thread>
 
 #include <doctest/doctest.h>
 
-#include "rt/doorbell.h"
 #include "rt/periodic_timer.h"
 #include "rt/spsc_ring.h"
 
