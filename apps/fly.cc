@@ -141,6 +141,7 @@ struct FlyCommand::Flags {
   std::uint64_t vehicle_seed = 1;
   std::string dropout, freeze, delay, link_down;
   double garbage_hz = 0.0, link_loss = 0.0, ack_loss = 0.0;
+  double latency_ms = -1.0;  // < 0: the station file's expected_compute_ms
   FlagLayer<OptimizerConfig> optimizer;
 };
 
@@ -177,6 +178,9 @@ FlyCommand::FlyCommand(CLI::App& root) : f_(std::make_unique<Flags>()) {
   a->add_option("--link-loss", f.link_loss, "vehicle fault: uplink loss probability");
   a->add_option("--ack-loss", f.ack_loss, "vehicle fault: ack loss probability");
   a->add_option("--link-down", f.link_down, "vehicle fault: link down for D s from S (S:D)");
+  a->add_option("--latency-ms", f.latency_ms,
+                "expected compute: a plan's first command takes effect this long (plus the link "
+                "latency) after its tick (default: the station file's timing.expected_compute_ms)");
   add_optimizer_flags(a, f.optimizer);
 }
 
@@ -263,7 +267,9 @@ FlyOptions resolve(const auto& f) {
   pc.estimator = o.estimator;
   pc.control_period_ms = static_cast<double>(o.optimizer.dt_s) * 1e3;
   pc.mocap_latency_ms = o.station.mocap_latency_ms;
-  if (std::string e = pc.validate(); !e.empty()) throw ConfigError(f.station_path + ": " + e);
+  if (f.latency_ms >= 0.0) pc.expected_compute_ms = f.latency_ms;
+  if (std::string e = pc.validate(); !e.empty())
+    throw ConfigError("pipeline (" + f.station_path + ", --latency-ms): " + e);
   const double horizon_ms = o.optimizer.horizon * o.optimizer.dt_s * 1e3;
   if (horizon_ms <= pc.control_period_ms + pc.expected_compute_ms + pc.link_latency_ms)
     throw ConfigError("the horizon (" + std::to_string(horizon_ms) +
