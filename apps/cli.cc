@@ -5,6 +5,8 @@
 #include <iostream>
 
 #include "apps/bench.h"
+#include "apps/fly.h"
+#include "apps/sim_vehicle.h"
 #include "apps/train.h"
 #include "control/cpu_optimizer.h"
 #include "models/lwpr_dynamics_file.h"
@@ -130,6 +132,39 @@ OptimizerFactory model_factory(const std::string& model, const QuadParams& param
   throw ConfigError("unknown --model '" + model + "' (expected analytic or lwpr:FILE)");
 }
 
+void add_optimizer_flags(CLI::App* a, FlagLayer<OptimizerConfig>& o) {
+  o.add(a, "--seed", &OptimizerConfig::seed,
+        "base seed (trial i flies with a seed derived from it)");
+  o.add(a, "--rollouts", &OptimizerConfig::rollouts, "rollouts K");
+  o.add(a, "--horizon", &OptimizerConfig::horizon, "rollout steps T");
+  o.add(a, "--iterations", &OptimizerConfig::iterations, "optimizer iterations per control step");
+  o.add(a, "--lambda", &OptimizerConfig::lambda, "temperature");
+  o.add(a, "--noise-hold", &OptimizerConfig::noise_hold_steps,
+        "steps each sampled perturbation is held");
+  o.add(a, "--threads", &OptimizerConfig::threads, "CPU threads for rollouts");
+  const OptimizerConfig d;
+  o.add_with<std::vector<float>>(
+       a, "--noise-std", "exploration std: roll rate, pitch rate, yaw rate (rad/s), thrust (N)",
+       std::vector<float>(d.noise_std, d.noise_std + kControlDim),
+       [](OptimizerConfig& c, const std::vector<float>& v) {
+         for (int i = 0; i < kControlDim; ++i) c.noise_std[i] = v[static_cast<size_t>(i)];
+       })
+      ->expected(kControlDim);
+  o.add_with<std::string>(
+      a, "--backend", "where rollouts run: cpu or cuda", "cpu",
+      [](OptimizerConfig& c, const std::string& v) { c.backend = backend_flag(v); });
+  o.add(a, "--subrollouts", &OptimizerConfig::subrollouts,
+        "sub-rollouts M per rollout (learned models; the paper's §3.2)");
+  o.add_with<std::string>(
+      a, "--variance",
+      "sigma^2 sub-rollouts draw from: auto (mean at M = 1, else mixture), mean, mixture (Eq. 1), "
+      "confidence (LWPR's bound squared)",
+      "auto", [](OptimizerConfig& c, const std::string& v) { c.variance = variance_flag(v); });
+  o.add_with<std::string>(
+      a, "--cuda-kernel", "CUDA rollout kernel: auto, fast or plain", "auto",
+      [](OptimizerConfig& c, const std::string& v) { c.cuda_kernel = cuda_kernel_flag(v); });
+}
+
 void ensure_parent_dir(const std::string& path) {
   const std::filesystem::path parent = std::filesystem::path(path).parent_path();
   if (!parent.empty()) std::filesystem::create_directories(parent);
@@ -142,6 +177,8 @@ int run_cli(int argc, const char* const* argv) {
   const ExperimentCommand experiment(app);
   const TrainCommand train(app);
   const BenchCommand bench(app);
+  const FlyCommand fly(app);
+  const SimVehicleCommand sim_vehicle(app);
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {
@@ -153,6 +190,8 @@ int run_cli(int argc, const char* const* argv) {
     if (experiment.parsed()) return experiment.run();
     if (train.parsed()) return train.run();
     if (bench.parsed()) return bench.run();
+    if (fly.parsed()) return fly.run();
+    if (sim_vehicle.parsed()) return sim_vehicle.run();
     return kExitBadInput;  // require_subcommand(1) makes this unreachable
   } catch (const ConfigError& e) {
     std::cerr << "pi2rh: config error: " << e.what() << "\n";

@@ -77,6 +77,10 @@ void check_model_config(const std::string& model, const OptimizerConfig& cfg);
 // The variance probe (apps/experiment.h) of --model lwpr:FILE (null for analytic); ConfigError for an unreadable file.
 VarianceProbe model_variance_probe(const std::string& model, const QuadParams& params);
 
+// The optimizer's flags, the same for every command that plans (experiment, fly): --seed,
+// --rollouts, --horizon, --iterations, --lambda, --noise-hold, --threads, --noise-std, --backend.
+void add_optimizer_flags(CLI::App* app, FlagLayer<OptimizerConfig>& layer);
+
 // Creates the folder a file will be written into.
 void ensure_parent_dir(const std::string& path);
 

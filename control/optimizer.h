@@ -8,6 +8,7 @@
 #include <string>
 
 #include "control/task.h"
+#include "control/worker_thread_init.h"
 #include "core/status.h"
 #include "core/types.h"
 #include "models/quad_params.h"
@@ -60,6 +61,9 @@ struct OptimizerConfig {
   // on body rates at 50 Hz averages out before it moves the vehicle, so held noise explores more.
   int noise_hold_steps = 5;
   int threads = 2;  // CPU worker threads, caller included
+  // Run by each CPU worker thread on itself when it starts (priority, affinity, stack prefault
+  // from the real-time shell); none by default. Not a tuning value: files and flags never set it.
+  WorkerThreadInit worker_init{};
   std::uint64_t seed = 1;
   // Sub-rollouts (the paper's §3.2; control/subrollout.h): the M sub-rollouts of a rollout fly its
   // sampled control sequence, each drawing its own accelerations from N(mean, sigma^2) of the
