@@ -64,10 +64,27 @@ class FlagLayer {
 OptimizerFactory model_factory(const std::string& model, const QuadParams& params, const Task& task,
                                Backend backend = Backend::kCpu);
 
-// --backend cpu | cuda as a Backend; ConfigError for anything else.
+// --backend cpu | cuda as a Backend; ConfigError for anything else. The same for --variance
+// (auto | mean | mixture | confidence) and --cuda-kernel (auto | plain | fast).
 Backend backend_flag(const std::string& name);
 // --weighting per_step | total; ConfigError for anything else.
 Weighting weighting_flag(const std::string& name);
+SubrolloutVariance variance_flag(const std::string& name);
+CudaKernel cuda_kernel_flag(const std::string& name);
+
+// A deterministic model (analytic) flies M = 1 without sampling only: ConfigError otherwise,
+// naming the flags, before any optimizer is built.
+void check_model_config(const std::string& model, const OptimizerConfig& cfg);
+
+// The variance probe (apps/experiment.h) of --model lwpr:FILE (null for analytic); ConfigError for an unreadable file.
+VarianceProbe model_variance_probe(const std::string& model, const QuadParams& params);
+
+// The optimizer's flags, the same for every command that plans (experiment, fly): --seed,
+// --rollouts, --horizon, --iterations, --lambda, --noise-hold, --threads, --noise-std, --backend,
+// --subrollouts, --variance, --cuda-kernel, --weighting, --terminal-weight, --terminal-grid,
+// --terminal-clearance, --stall-time, --stall-progress, --stall-noise-scale,
+// --stall-terminal-scale.
+void add_optimizer_flags(CLI::App* app, FlagLayer<OptimizerConfig>& layer);
 
 // Creates the folder a file will be written into.
 void ensure_parent_dir(const std::string& path);

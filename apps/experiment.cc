@@ -55,10 +55,37 @@ std::string default_run_dir(const std::string& model) {
 
 }  // namespace
 
+TrialVariance trajectory_variance(const FlightLog& flight, const VarianceProbe& probe) {
+  TrialVariance v;
+  for (size_t i = 0; i < flight.x.size(); ++i) {
+    float x[kStateDim], u[kControlDim];
+    for (int j = 0; j < kStateDim; ++j) x[j] = static_cast<float>(flight.x[i][j]);
+    for (int c = 0; c < kControlDim; ++c) u[c] = flight.u[i][c];
+    double mix[3], conf[3];
+    probe(x, u, mix, conf);
+    for (int o = 0; o < 3; ++o) {
+      v.mixture[o] += mix[o];
+      v.confidence[o] += conf[o];
+    }
+    ++v.steps;
+  }
+  for (int o = 0; o < 3 && v.steps > 0; ++o) {
+    v.mixture[o] /= static_cast<double>(v.steps);
+    v.confidence[o] /= static_cast<double>(v.steps);
+  }
+  return v;
+}
+
 std::string format_results(const std::vector<TrialResult>& results, const std::string& model,
-                           std::ostream& out) {
+                           std::ostream& out, const OptimizerConfig& settings,
+                           const std::vector<TrialVariance>* variance) {
   std::ostringstream js;
-  js << std::fixed << std::setprecision(4) << "{\"model\": \"" << model << "\", \"trials\": [";
+  js << std::fixed << std::setprecision(4) << "{\"model\": \"" << model
+     << "\", \"settings\": {\"rollouts\": " << settings.rollouts
+     << ", \"iterations\": " << settings.iterations << ", \"subrollouts\": " << settings.subrollouts
+     << ", \"variance\": \"" << to_string(settings.effective_variance()) << "\", \"backend\": \""
+     << to_string(settings.backend) << "\", \"horizon\": " << settings.horizon
+     << ", \"lambda\": " << settings.lambda << "}, \"trials\": [";
   out << "\n"
       << std::left << std::setw(6) << "trial" << std::setw(22) << "outcome" << std::right
       << std::setw(6) << "laps" << std::setw(10) << "time s" << std::setw(12) << "total cost"
@@ -116,13 +143,37 @@ std::string format_results(const std::vector<TrialResult>& results, const std::s
      << ", \"left_arena\": " << left << ", \"timed_out\": " << timeout
      << ", \"trapped\": " << trapped << ", \"time_s\": " << t / n
      << ", \"total_cost\": " << c / n << ", \"cost_per_s\": " << cps / n
-     << ", \"closest_passes_mean_m\": " << cp / n << "}}\n";
+     << ", \"closest_passes_mean_m\": " << cp / n << "}";
+  if (variance && !variance->empty()) {
+    // Table 4: every trial's trajectory mean, then the mean over all trials (crashed ones too:
+    // the variance along where the optimizer chose to fly).
+    double mix[3] = {0, 0, 0}, conf[3] = {0, 0, 0};
+    js << std::setprecision(5) << ", \"table4\": {\"per_trial\": [";
+    for (size_t i = 0; i < variance->size(); ++i) {
+      const TrialVariance& v = (*variance)[i];
+      js << (i ? ", " : "") << "{\"mixture\": [" << v.mixture[0] << ", " << v.mixture[1] << ", "
+         << v.mixture[2] << "], \"confidence\": [" << v.confidence[0] << ", " << v.confidence[1]
+         << ", " << v.confidence[2] << "], \"steps\": " << v.steps << "}";
+      for (int o = 0; o < 3; ++o) {
+        mix[o] += v.mixture[o] / static_cast<double>(variance->size());
+        conf[o] += v.confidence[o] / static_cast<double>(variance->size());
+      }
+    }
+    js << "], \"mixture\": [" << mix[0] << ", " << mix[1] << ", " << mix[2]
+       << "], \"confidence\": [" << conf[0] << ", " << conf[1] << ", " << conf[2] << "]}";
+    out << "\nTable 4 (" << model << ", M = " << settings.subrollouts
+        << "): mean predicted variance of x'', y'', z'' along the flown trajectories, (m/s^2)^2\n"
+        << std::setprecision(3) << "  Eq. 1 mixture variance: " << mix[0] << " / " << mix[1]
+        << " / " << mix[2] << "\n  confidence bound^2:     " << conf[0] << " / " << conf[1]
+        << " / " << conf[2] << "\n  paper (M = 1 .. 32): .27/.39/1.39 .. .20/.32/1.14\n";
+  }
+  js << "}\n";
   return js.str();
 }
 
 std::vector<TrialResult> run_experiment(const ExperimentOptions& opt,
                                         const OptimizerFactory& factory, std::ostream& out,
-                                        std::ostream& progress) {
+                                        std::ostream& progress, const VarianceProbe& probe) {
   namespace fs = std::filesystem;
   const std::string dir = opt.out_dir.empty() ? default_run_dir(opt.model_name) : opt.out_dir;
   fs::create_directories(dir);
@@ -134,12 +185,14 @@ std::vector<TrialResult> run_experiment(const ExperimentOptions& opt,
   out << "pi2rh experiment: task " << opt.task_name << ", model " << opt.model_name << ", "
       << opt.trials << " trials, K = " << opt.optimizer.rollouts
       << ", T = " << opt.optimizer.horizon << ", " << opt.optimizer.iterations
-      << " iterations/step, lambda " << opt.optimizer.lambda << ", weighting "
-      << to_string(opt.optimizer.weighting) << ", backend "
+      << " iterations/step, M = " << opt.optimizer.subrollouts << " sub-rollouts (variance "
+      << to_string(opt.optimizer.effective_variance()) << "), lambda " << opt.optimizer.lambda
+      << ", weighting " << to_string(opt.optimizer.weighting) << ", backend "
       << to_string(opt.optimizer.backend) << ", compute latency " << opt.lockstep.compute_latency_ms
       << " ms\n  run folder: " << dir << "\n";
   std::vector<TrialResult> results;
   std::vector<FlightLog> flights;
+  std::vector<TrialVariance> variance;
   for (int trial = 0; trial < opt.trials; ++trial) {
     OptimizerConfig oc = opt.optimizer;
     oc.seed = trial_seed(opt.optimizer.seed, trial);
@@ -167,8 +220,10 @@ std::vector<TrialResult> run_experiment(const ExperimentOptions& opt,
              << " laps), " << wall << " s wall            \n"
              << std::flush;
     results.push_back(r);
+    if (probe) variance.push_back(trajectory_variance(flights.back(), probe));
   }
-  const std::string js = format_results(results, opt.model_name, out);
+  const std::string js =
+      format_results(results, opt.model_name, out, opt.optimizer, probe ? &variance : nullptr);
   {
     std::ofstream sj(dir + "/summary.json");
     sj << js;
@@ -252,46 +307,7 @@ ExperimentCommand::ExperimentCommand(CLI::App& root) : f_(std::make_unique<Flags
   a->add_option("--sim", f.sim_path, "simulator file (YAML): truth / mocap / estimator overrides");
   a->add_option("--out", f.out_dir, "run folder (default runs/<time>_<model>)");
   a->add_flag("--no-plots", f.no_plots, "do not draw the PNG plots");
-  FlagLayer<OptimizerConfig>& o = f.optimizer;
-  o.add(a, "--seed", &OptimizerConfig::seed,
-        "base seed (trial i flies with a seed derived from it)");
-  o.add(a, "--rollouts", &OptimizerConfig::rollouts, "rollouts K");
-  o.add(a, "--horizon", &OptimizerConfig::horizon, "rollout steps T");
-  o.add(a, "--iterations", &OptimizerConfig::iterations, "optimizer iterations per control step");
-  o.add(a, "--lambda", &OptimizerConfig::lambda, "temperature");
-  o.add(a, "--noise-hold", &OptimizerConfig::noise_hold_steps,
-        "steps each sampled perturbation is held");
-  o.add(a, "--threads", &OptimizerConfig::threads, "CPU threads for rollouts");
-  const OptimizerConfig d;
-  o.add_with<std::vector<float>>(
-       a, "--noise-std", "exploration std: roll rate, pitch rate, yaw rate (rad/s), thrust (N)",
-       std::vector<float>(d.noise_std, d.noise_std + kControlDim),
-       [](OptimizerConfig& c, const std::vector<float>& v) {
-         for (int i = 0; i < kControlDim; ++i) c.noise_std[i] = v[static_cast<size_t>(i)];
-       })
-      ->expected(kControlDim);
-  o.add_with<std::string>(
-      a, "--backend", "where rollouts run: cpu or cuda", "cpu",
-      [](OptimizerConfig& c, const std::string& v) { c.backend = backend_flag(v); });
-  o.add_with<std::string>(
-      a, "--weighting",
-      "per_step (the paper's Eq. 2: cost-to-go per step) or total (MPPI: one weight a rollout)",
-      to_string(d.weighting),
-      [](OptimizerConfig& c, const std::string& v) { c.weighting = weighting_flag(v); });
-  o.add(a, "--terminal-weight", &OptimizerConfig::terminal_weight,
-        "terminal cost per metre of geodesic distance to the waypoint (0: the paper's none)");
-  o.add(a, "--terminal-grid", &OptimizerConfig::terminal_grid_m,
-        "grid spacing of the terminal cost's distance field, m");
-  o.add(a, "--terminal-clearance", &OptimizerConfig::terminal_clearance_m,
-        "the distance field grows each pole by the vehicle radius plus this, m");
-  o.add(a, "--stall-time", &OptimizerConfig::stall_time_s,
-        "more exploration after this long without progress to the waypoint, s (0: off)");
-  o.add(a, "--stall-progress", &OptimizerConfig::stall_progress_m,
-        "progress that resets the stall timer, m");
-  o.add(a, "--stall-noise-scale", &OptimizerConfig::stall_noise_scale,
-        "noise std factor while stalled");
-  o.add(a, "--stall-terminal-scale", &OptimizerConfig::stall_terminal_scale,
-        "terminal cost factor while stalled");
+  add_optimizer_flags(a, f.optimizer);
   f.lockstep.add(a, "--latency-ms", &LockstepConfig::compute_latency_ms,
                  "compute latency: a plan takes effect this long after its state");
   f.lockstep.add_with<double>(
@@ -328,6 +344,7 @@ ExperimentOptions ExperimentCommand::resolve() const {
   ex.plots = !f.no_plots;
   ex.model_name = f.model;
   if (std::string e = ex.validate(); !e.empty()) throw ConfigError(e);
+  check_model_config(ex.model_name, ex.optimizer);
   return ex;
 }
 
@@ -348,7 +365,8 @@ int ExperimentCommand::run() const {
   }
   const OptimizerFactory factory = model_factory(ex.model_name, ex.lockstep.model_params,
                                                  ex.lockstep.task, ex.optimizer.backend);
-  const auto results = run_experiment(ex, factory, std::cout, std::cerr);
+  const auto results = run_experiment(ex, factory, std::cout, std::cerr,
+                                      model_variance_probe(ex.model_name, ex.lockstep.model_params));
   int failed = 0;
   for (const auto& r : results) failed += r.completed ? 0 : 1;
   if (failed > 0) {

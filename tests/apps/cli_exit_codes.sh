@@ -74,6 +74,20 @@ expect_msg 2 "not yet on the cuda backend" experiment --controller configs/contr
 expect_msg 2 "unknown --weighting" bench --weighting mppi
 # A layout run whose layouts do not all complete (0.4 s each) is a runtime failure.
 expect 1 experiment --task "$tmp/short.yaml" --layouts random:1 --rollouts 64 --no-plots --out "$tmp/lay"
+# Sub-rollouts: the analytic model is deterministic; bad values are config errors before any flight.
+expect_msg 2 'analytic model is deterministic: --subrollouts must be 1' experiment --subrollouts 4 \
+  --trials 1 --no-plots --out "$tmp/m4"
+expect_msg 2 'analytic model is deterministic' experiment --variance mixture --trials 1 --no-plots \
+  --out "$tmp/m1"
+expect_msg 2 'subrollouts must be in \[1, 32\]' experiment --subrollouts 40 --trials 1 --no-plots
+expect_msg 2 "unknown --variance 'eq1'" experiment --variance eq1
+expect_msg 2 "unknown --cuda-kernel 'fastest'" bench --cuda-kernel fastest
+expect_msg 2 'analytic model is deterministic' bench --subrollouts 1 4
+# The sampled sub-rollout path has no per-step costs and no terminal cost: refused, not ignored.
+printf 'subrollouts: 4\nweighting: per_step\n' >"$tmp/sampled.yaml"
+expect_msg 2 "not yet on sampled sub-rollouts" experiment --controller "$tmp/sampled.yaml" \
+  --trials 1 --no-plots --out "$tmp/sampled_run"
+expect_msg 2 "not yet on sampled sub-rollouts" fly --controller "$tmp/sampled.yaml" --out "$tmp/sampled_fly"
 printf 'backend: gpu\n' >"$tmp/badbackend.yaml"
 expect_msg 2 "key 'backend' must be cpu or cuda" experiment --controller "$tmp/badbackend.yaml"
 # A trial that does not complete (0.4 s is too short for the leg) is a runtime failure.

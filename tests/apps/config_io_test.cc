@@ -272,10 +272,16 @@ stall_terminal_scale: 7
   CHECK(oc.stall_progress_m == 0.2f);
   CHECK(oc.stall_noise_scale == 3.5f);
   CHECK(oc.stall_terminal_scale == 7.f);
-  // backend: cuda reaches its field too (the CPU-only options above are off then).
+  // backend: cuda and the sub-rollout keys reach their fields too (the CPU-only, unsampled
+  // options above are off then).
   OptimizerConfig cu;
-  load_optimizer_config(write_tmp("cuda_ctrl.yaml", "backend: cuda\n"), &cu);
+  load_optimizer_config(write_tmp("cuda_ctrl.yaml", "backend: cuda\nsubrollouts: 8\n"
+                                                    "variance: confidence\ncuda_kernel: plain\n"),
+                        &cu);
   CHECK(cu.backend == Backend::kCuda);  // the default is kCpu
+  CHECK(cu.subrollouts == 8);            // the default is 1
+  CHECK(cu.variance == SubrolloutVariance::kConfidence);  // the default is kAuto
+  CHECK(cu.cuda_kernel == CudaKernel::kPlain);            // the default is kAuto
 }
 
 TEST_CASE("weighting is per_step or total; the CPU-only options are refused on cuda") {
@@ -296,6 +302,36 @@ TEST_CASE("weighting is per_step or total; the CPU-only options are refused on c
                        doctest::Contains("terminal_weight"), ConfigError);
   CHECK_THROWS_WITH_AS(load_optimizer_config(write_tmp("s_bad.yaml", "stall_noise_scale: 0.5\n"), &oc),
                        doctest::Contains("stall_noise_scale"), ConfigError);
+}
+
+TEST_CASE("the controller's sub-rollout keys are range-checked and name the key") {
+  OptimizerConfig oc;
+  CHECK_THROWS_WITH_AS(load_optimizer_config(write_tmp("m_big.yaml", "subrollouts: 33\n"), &oc),
+                       doctest::Contains("subrollouts must be in [1, 32]"), ConfigError);
+  CHECK_THROWS_WITH_AS(load_optimizer_config(write_tmp("v_bad.yaml", "variance: eq1\n"), &oc),
+                       doctest::Contains("key 'variance' must be"), ConfigError);
+  CHECK_THROWS_WITH_AS(
+      load_optimizer_config(write_tmp("v_mean.yaml", "subrollouts: 4\nvariance: mean\n"), &oc),
+      doctest::Contains("identical copies"), ConfigError);
+  CHECK_THROWS_WITH_AS(load_optimizer_config(write_tmp("k_bad.yaml", "cuda_kernel: fastest\n"), &oc),
+                       doctest::Contains("key 'cuda_kernel' must be"), ConfigError);
+}
+
+TEST_CASE("per_step, the terminal cost and stall settings are refused with sampled sub-rollouts") {
+  OptimizerConfig oc;
+  for (const char* key : {"weighting: per_step\n", "terminal_weight: 1\n", "stall_time_s: 2\n"}) {
+    CAPTURE(key);
+    for (const char* sampled : {"subrollouts: 4\n", "variance: mixture\n", "variance: confidence\n"}) {
+      CAPTURE(sampled);
+      CHECK_THROWS_WITH_AS(
+          load_optimizer_config(write_tmp("sampled.yaml", std::string(key) + sampled), &oc),
+          doctest::Contains("not yet on sampled sub-rollouts"), ConfigError);
+    }
+    // M = 1 with the mean model is the unsampled path: accepted.
+    OptimizerConfig ok;
+    CHECK_NOTHROW(load_optimizer_config(
+        write_tmp("unsampled.yaml", std::string(key) + "subrollouts: 1\nvariance: mean\n"), &ok));
+  }
 }
 
 TEST_CASE("the controller's backend key takes cpu or cuda only") {
