@@ -9,4 +9,5 @@ cd "$(dirname "$0")/.."
 bash tools/deps.sh
 cmake -S . -B build -G Ninja -DCMAKE_BUILD_TYPE=Release >/dev/null
 cmake --build build --target pi2rh -j"$(nproc)"
-./build/apps/pi2rh fly --task configs/tasks/paper.yaml --model analytic "$@"
+./build/apps/pi2rh fly --task configs/tasks/paper.yaml --controller configs/controllers/default.yaml \
+  --model analytic "$@"
