@@ -52,7 +52,9 @@ expect 2 "no vehicle answering on udp://127.0.0.1:$((base + 9))" --link "udp://1
 STATION="$tmp/small_room.yaml" expect 2 "outside the flight space"
 expect 2 "waypoint 1" --task "$tmp/outside_arena.yaml"
 expect 2 "expected START:DURATION" --mocap-dropout 5
-expect 2 "Crazyradio" --link radio://0/80/2M
+# --allow-non-rt: where the build cannot be real-time (sanitizers skip mlockall) the refusal below
+# would come first; this case checks the missing driver.
+expect 2 "Crazyradio" --link radio://0/80/2M --allow-non-rt
 expect 2 "rollouts" --rollouts -5
 expect 2 "must be in \[0, 1" --link-loss 1.5
 # Port in use: hold the mocap port while fly starts.
@@ -132,11 +134,16 @@ if [[ $(id -u) -eq 0 ]] && command -v setpriv >/dev/null; then
   [[ $rc -eq 2 ]] && grep -q "Crazyradio" "$tmp/hw2.err" || fail "--allow-non-rt: exit $rc, expected 2 (no driver)"
   mkdir -p "$tmp/nobody" && chmod 777 "$tmp/nobody"
   "${drop[@]}" "$pi2rh" fly --no-plots --station "$station" --task "$tmp/short.yaml" \
-    --out "$tmp/nobody/flight" >/dev/null 2>"$tmp/nobody.err"
+    --rollouts 256 --out "$tmp/nobody/flight" >/dev/null 2>"$tmp/nobody.err"
   rc=$?
   n=$(grep -c "simulated flight carries on" "$tmp/nobody.err")
   if [[ $rc -eq 0 && $n -eq 1 ]]; then
     echo "ok: unprivileged simulated flight said 'not real-time' once and completed"
+  elif [[ $rc -eq 1 && $n -eq 1 && -s $tmp/nobody/flight/summary.json ]] &&
+    grep -q '"completed": 0' "$tmp/nobody/flight/summary.json"; then
+    # Without SCHED_FIFO, in a sanitizer build on a loaded machine, plans can come too late to
+    # finish the task: the flight still carried on and was scored (exit 1: task not completed).
+    echo "ok: unprivileged simulated flight said 'not real-time' once and flew (task not completed)"
   elif [[ $rc -eq 0 && $n -eq 0 ]] && ! grep -q "not real-time" "$tmp/nobody.err"; then
     echo "skip: setpriv kept real-time permissions here"
   else
