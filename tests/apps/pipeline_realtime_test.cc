@@ -98,7 +98,13 @@ TEST_CASE("the hook counts a registered thread's allocations, and only its") {
   t.join();
   void* volatile other = std::malloc(8);  // this thread is not registered
   std::free(other);
+#if defined(__SANITIZE_ADDRESS__)
+  // AddressSanitizer supplies its own operator new, which never reaches the hooked malloc (and
+  // replacing it here mixes two allocators): only malloc and calloc are seen in that build.
+  CHECK(mine.load() == 2);
+#else
   CHECK(mine.load() == 3);
+#endif
 }
 
 struct Counts {

@@ -2,7 +2,6 @@
 
 #include <cerrno>
 #include <cstddef>
-#include <new>
 
 extern "C" {
 void* __libc_malloc(std::size_t);
@@ -57,47 +56,3 @@ int posix_memalign(void** out, std::size_t align, std::size_t n) {
   return 0;
 }
 }
-
-// The C++ allocation functions, routed through the counted malloc above. Release builds would
-// count them anyway (libstdc++'s operator new calls malloc), but AddressSanitizer supplies its own
-// operator new that never reaches malloc, so without these an ASan build misses every `new`.
-namespace {
-std::size_t nonzero(std::size_t n) noexcept { return n == 0 ? 1 : n; }
-void* aligned_or_null(std::size_t n, std::align_val_t a) noexcept {
-  std::size_t align = static_cast<std::size_t>(a);
-  if (align < sizeof(void*)) align = sizeof(void*);
-  void* p = nullptr;
-  return posix_memalign(&p, align, nonzero(n)) == 0 ? p : nullptr;
-}
-}  // namespace
-
-void* operator new(std::size_t n) {
-  if (void* p = malloc(nonzero(n))) return p;
-  throw std::bad_alloc();
-}
-void* operator new[](std::size_t n) { return operator new(n); }
-void* operator new(std::size_t n, const std::nothrow_t&) noexcept { return malloc(nonzero(n)); }
-void* operator new[](std::size_t n, const std::nothrow_t&) noexcept { return malloc(nonzero(n)); }
-void* operator new(std::size_t n, std::align_val_t a) {
-  if (void* p = aligned_or_null(n, a)) return p;
-  throw std::bad_alloc();
-}
-void* operator new[](std::size_t n, std::align_val_t a) { return operator new(n, a); }
-void* operator new(std::size_t n, std::align_val_t a, const std::nothrow_t&) noexcept {
-  return aligned_or_null(n, a);
-}
-void* operator new[](std::size_t n, std::align_val_t a, const std::nothrow_t&) noexcept {
-  return aligned_or_null(n, a);
-}
-void operator delete(void* p) noexcept { free(p); }
-void operator delete[](void* p) noexcept { free(p); }
-void operator delete(void* p, std::size_t) noexcept { free(p); }
-void operator delete[](void* p, std::size_t) noexcept { free(p); }
-void operator delete(void* p, std::align_val_t) noexcept { free(p); }
-void operator delete[](void* p, std::align_val_t) noexcept { free(p); }
-void operator delete(void* p, std::size_t, std::align_val_t) noexcept { free(p); }
-void operator delete[](void* p, std::size_t, std::align_val_t) noexcept { free(p); }
-void operator delete(void* p, const std::nothrow_t&) noexcept { free(p); }
-void operator delete[](void* p, const std::nothrow_t&) noexcept { free(p); }
-void operator delete(void* p, std::align_val_t, const std::nothrow_t&) noexcept { free(p); }
-void operator delete[](void* p, std::align_val_t, const std::nothrow_t&) noexcept { free(p); }
