@@ -28,7 +28,7 @@ using namespace flight;
 class OverheadParts final : public LogSink {
  public:
   void on_radio(const RadioRecord& r) override {
-    if (!r.cmd.first_of_plan) return;
+    if (!r.first_written) return;
     const Chain& c = r.cmd.chain;
     rx.push_back(c.frame_pushed_ns - c.frame_arrival_ns);
     estimator.push_back(c.estimate_published_ns - c.frame_pushed_ns);

@@ -52,7 +52,8 @@ FlightRecorder::FlightRecorder(const RecorderConfig& cfg) : cfg_(cfg) {
                        "pushed_ns,effect_ns,plan_seq,u_p,u_q,u_r,u_thrust_n,pushed");
   radio_ = open_csv(d + "/radio.csv",
                     "seq,source,popped_ns,send_begin_ns,send_end_ns,encoded,status,acked,retries,"
-                    "sent,acked_total,retries_total,lost,ack_rate,rssi_dbm");
+                    "sent,acked_total,retries_total,lost,ack_rate,rssi_dbm,skipped,first_written,"
+                    "skipped_total");
   truth_.reserve(1 << 16);
   ticks_.reserve(1 << 13);
   if (cfg.telemetry_port != 0) {
@@ -145,7 +146,8 @@ void FlightRecorder::on_radio(const RadioRecord& r) {
          << r.send_begin_ns << ',' << r.send_end_ns << ',' << r.encoded << ','
          << to_string(r.status) << ',' << r.result.acked << ',' << r.result.retries << ',' << s.sent
          << ',' << s.acked << ',' << s.retries << ',' << s.lost << ',' << s.ack_rate << ','
-         << s.rssi_dbm << '\n';
+         << s.rssi_dbm << ',' << r.skipped << ',' << r.first_written << ',' << r.skipped_total
+         << '\n';
 }
 
 void FlightRecorder::on_idle(TimeNs) { drain_telemetry(); }

@@ -78,6 +78,8 @@ void print_deadlines(const PipelineReport& r, std::ostream& out) {
   out << "timer overruns: optimizer " << r.optimizer_overruns << " (" << r.optimizer_skipped
       << " periods skipped), commander " << r.commander_overruns << " (" << r.commander_skipped
       << " skipped)\n";
+  out << "radio: " << r.sends << " sent, " << r.radio_skipped
+      << " skipped (setpoints with a newer command queued behind them)\n";
 }
 
 std::string report_json(const PipelineReport& r) {
@@ -116,7 +118,8 @@ std::string report_json(const PipelineReport& r) {
     js << (i ? ", " : "") << "\"" << to_string(static_cast<CommandSource>(i))
        << "\": " << r.command_sources[i];
   js << "}, \"sends\": " << r.sends << ", \"acks\": " << r.acks
-     << ", \"send_errors\": " << r.send_errors << ", \"encode_errors\": " << r.encode_errors << "}";
+     << ", \"send_errors\": " << r.send_errors << ", \"encode_errors\": " << r.encode_errors
+     << ", \"radio_skipped\": " << r.radio_skipped << "}";
   js << ", \"realtime\": {\"ok\": " << (rt::realtime_ok(r.rt) ? "true" : "false")
      << ", \"checks\": [";
   for (size_t i = 0; i < r.rt.checks.size(); ++i) {

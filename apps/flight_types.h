@@ -87,6 +87,7 @@ struct CommandMsg {
   CommandKind kind = CommandKind::kSetpoint;
   CommandSource source = CommandSource::kZeroThrust;
   bool first_of_plan = false;  // the first command taken from a plan: its Chain is complete
+  bool from_newest = false;    // taken from the newest plan (PlanUsed::kNewest)
   Control u;                   // rad/s, N
   TimeNs deadline_ns = 0;      // the commander's grid instant
   TimeNs woke_ns = 0;
@@ -149,12 +150,18 @@ struct CommandRecord {
   bool pushed = false;  // into the ring to the radio (false: ring full, counted)
 };
 
+// One per command popped from the ring: written to the link, or skipped (apps/pipeline.h,
+// "Radio": a setpoint with a newer command queued right behind it; then not encoded, not sent,
+// send stamps = popped_ns).
 struct RadioRecord {
   CommandMsg cmd;
   TimeNs popped_ns = 0;
   TimeNs send_begin_ns = 0;
   TimeNs send_end_ns = 0;
-  bool encoded = false;
+  bool skipped = false;
+  bool first_written = false;       // the first command of its plan written (the latency samples)
+  std::uint64_t skipped_total = 0;  // skipped so far, this one included
+  bool encoded = false;             // false when skipped or when the encoder refused it
   Status status = Status::kOk;
   LinkResult result;
   LinkStats stats;

@@ -199,6 +199,7 @@ struct Pipeline::Impl {
   std::array<std::atomic<std::uint64_t>, kCommandSources> command_sources{};
   std::atomic<std::uint64_t> commands_total{0};
   std::atomic<std::uint64_t> encode_errors{0}, send_errors{0}, sends{0}, acks{0};
+  std::atomic<std::uint64_t> radio_skipped{0};
   std::atomic<std::uint64_t> opt_overruns{0}, opt_skipped{0}, cmd_overruns{0}, cmd_skipped{0};
   std::atomic<std::uint64_t> plans_published{0};
   MocapRxStats last_rx{};
@@ -229,6 +230,14 @@ struct Pipeline::Impl {
   void optimizer_loop();
   void commander_loop();
   void radio_loop();
+  // The radio thread's: writes one command to the link, or logs it as skipped.
+  struct RadioState {
+    bool thrust_lock_open = false;          // a zero-thrust setpoint has been written (kOk)
+    std::uint64_t newest_written_plan = 0;  // plan seq of the newest plan with a command written
+    std::uint64_t skipped = 0;
+  };
+  void radio_write(RadioRecord& rec, RadioState& st);
+  void radio_skip(RadioRecord& rec, RadioState& st);
   void logger_loop();
   bool drain_logs();
 };
@@ -395,6 +404,7 @@ PipelineReport Pipeline::report() const {
   r.send_errors = m.send_errors.load();
   r.sends = m.sends.load();
   r.acks = m.acks.load();
+  r.radio_skipped = m.radio_skipped.load();
   r.optimizer_overruns = m.opt_overruns.load();
   r.optimizer_skipped = m.opt_skipped.load();
   r.commander_overruns = m.cmd_overruns.load();
@@ -639,6 +649,7 @@ void Pipeline::Impl::commander_loop() {
     if (d.used == PlanUsed::kNewest) {
       m.chain = current_plan.chain;
       m.first_of_plan = current_plan.seq != used_plan_seq;
+      m.from_newest = true;
       used_plan_seq = current_plan.seq;
     } else if (d.used == PlanUsed::kPrevious) {
       m.chain = previous_plan.chain;
@@ -659,45 +670,87 @@ void Pipeline::Impl::commander_loop() {
 
 // ---- radio ----
 
+bool radio_skips(const CommandMsg& cmd, const CommandMsg& behind, bool thrust_lock_open) noexcept {
+  if (cmd.kind != CommandKind::kSetpoint) return false;  // events are always sent
+  if (behind.kind == CommandKind::kStop) return false;   // the setpoint a stop leaves in force
+  if (!thrust_lock_open && cmd.u[kThrust] == 0.0f) return false;  // opens the thrust lock
+  return true;
+}
+
+void Pipeline::Impl::radio_write(RadioRecord& rec, RadioState& st) {
+  CrtpPacket pkt;
+  rec.encoded = parts.encoder->encode(rec.cmd, &pkt);
+  rec.result = LinkResult{};
+  if (!rec.encoded) {
+    bump(encode_errors, std::uint64_t{1});
+    rec.send_begin_ns = rec.send_end_ns = rec.popped_ns;
+  } else {
+    rec.send_begin_ns = rt::monotonic_now_ns();
+    rec.status = parts.link->send(pkt, rec.result, rec.send_begin_ns);
+    rec.send_end_ns = rt::monotonic_now_ns();
+    bump(sends, std::uint64_t{1});
+    if (rec.status != Status::kOk) bump(send_errors, std::uint64_t{1});
+    if (rec.result.acked) bump(acks, std::uint64_t{1});
+    if (rec.status == Status::kOk && rec.cmd.kind == CommandKind::kSetpoint) {
+      (void)sent.push(SentCommand{rec.send_begin_ns + link_latency, rec.cmd.u});
+      if (rec.cmd.u[kThrust] == 0.0f) st.thrust_lock_open = true;
+    }
+    hist[static_cast<size_t>(Hist::kRadioSend)].record(rec.send_end_ns - rec.send_begin_ns);
+    // Plan seqs grow, and a plan's commands as newest are consecutive: the first of them that
+    // is written (its first_of_plan one unless that was skipped) takes the latency samples.
+    const Chain& c = rec.cmd.chain;
+    if (rec.cmd.from_newest && c.plan_seq > st.newest_written_plan) {
+      st.newest_written_plan = c.plan_seq;
+      rec.first_written = true;
+      hist[static_cast<size_t>(Hist::kPlanToCommand)].record(rec.send_begin_ns -
+                                                             c.plan_published_ns);
+      hist[static_cast<size_t>(Hist::kEndToEnd)].record(rec.send_begin_ns - c.frame_arrival_ns);
+      hist[static_cast<size_t>(Hist::kOverhead)].record(
+          Pipeline::overhead_ns(rec.cmd, rec.send_begin_ns));
+    }
+  }
+  rec.skipped_total = st.skipped;
+  stages.record(kStageRadio, rec.cmd.pushed_ns, rec.send_end_ns);
+  rec.stats = parts.link->stats();
+  link_stats.publish(rec.stats);
+  (void)log_radio.push(rec);
+}
+
+void Pipeline::Impl::radio_skip(RadioRecord& rec, RadioState& st) {
+  rec.skipped = true;
+  rec.encoded = false;
+  rec.send_begin_ns = rec.send_end_ns = rec.popped_ns;
+  rec.skipped_total = ++st.skipped;
+  bump(radio_skipped, std::uint64_t{1});
+  rec.stats = parts.link->stats();
+  (void)log_radio.push(rec);
+}
+
 void Pipeline::Impl::radio_loop() {
   thread_ready(4, cfg.radio_thread, "radio");
   signal_ready("radio");
+  RadioState st;
+  RadioRecord rec, behind;
   for (bool last = false; !last;) {
     last = stop_flag[4].load(std::memory_order_acquire);  // then the commands are complete
     if (!last) radio_bell.wait_until(rt::monotonic_now_ns() + receive_timeout);
-    RadioRecord rec;
-    while (commands.pop(rec.cmd)) {
-      rec.popped_ns = rt::monotonic_now_ns();
-      CrtpPacket pkt;
-      rec.encoded = parts.encoder->encode(rec.cmd, &pkt);
-      rec.result = LinkResult{};
-      if (!rec.encoded) {
-        bump(encode_errors, std::uint64_t{1});
-        rec.send_begin_ns = rec.send_end_ns = rec.popped_ns;
+    if (!commands.pop(rec.cmd)) continue;
+    rec.popped_ns = rt::monotonic_now_ns();
+    // One command of look-ahead, popped once the previous send has returned: whatever queued
+    // up during a slow send is judged against what is behind it.
+    for (;;) {
+      behind = RadioRecord{};
+      const bool more = commands.pop(behind.cmd);
+      if (more) behind.popped_ns = rt::monotonic_now_ns();
+      if (more && radio_skips(rec.cmd, behind.cmd, st.thrust_lock_open)) {
+        radio_skip(rec, st);
       } else {
-        rec.send_begin_ns = rt::monotonic_now_ns();
-        rec.status = parts.link->send(pkt, rec.result, rec.send_begin_ns);
-        rec.send_end_ns = rt::monotonic_now_ns();
-        bump(sends, std::uint64_t{1});
-        if (rec.status != Status::kOk) bump(send_errors, std::uint64_t{1});
-        if (rec.result.acked) bump(acks, std::uint64_t{1});
-        if (rec.status == Status::kOk && rec.cmd.kind == CommandKind::kSetpoint)
-          (void)sent.push(SentCommand{rec.send_begin_ns + link_latency, rec.cmd.u});
-        hist[static_cast<size_t>(Hist::kRadioSend)].record(rec.send_end_ns - rec.send_begin_ns);
-        if (rec.cmd.first_of_plan) {
-          const Chain& c = rec.cmd.chain;
-          hist[static_cast<size_t>(Hist::kPlanToCommand)].record(rec.send_begin_ns -
-                                                                 c.plan_published_ns);
-          hist[static_cast<size_t>(Hist::kEndToEnd)].record(rec.send_begin_ns - c.frame_arrival_ns);
-          hist[static_cast<size_t>(Hist::kOverhead)].record(
-              Pipeline::overhead_ns(rec.cmd, rec.send_begin_ns));
-        }
+        radio_write(rec, st);
       }
-      stages.record(kStageRadio, rec.cmd.pushed_ns, rec.send_end_ns);
-      rec.stats = parts.link->stats();
-      link_stats.publish(rec.stats);
-      (void)log_radio.push(rec);
+      if (!more) break;
+      rec = behind;
     }
+    rec = RadioRecord{};
   }
   probe_exit("radio");
 }

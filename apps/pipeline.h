@@ -14,9 +14,33 @@
 //              falls when a fresh plan's t0 is one link latency away; rt::PlanDeadline checks the
 //              newest plan; CommandPolicy::step() (apps/command_policy.h) decides the command
 //              -> command ring -> doorbell
-//   radio      doorbell (bounded wait); command ring -> CommandEncoder -> Link::send; sent-command
-//              ring -> estimator
+//   radio      doorbell (bounded wait); command ring -> CommandEncoder -> Link::send, newest
+//              first (below); sent-command ring -> estimator
 //   logger     not real-time: drains one log ring per real-time thread into a LogSink
+//
+// Radio, skip-to-newest. The vehicle should fly the newest decided command, so after a slow
+// Link::send (lost acks, a USB stall) the radio does not work through the backlog: a command it
+// pops is skipped when radio_skips() says so for the command queued right behind it (a one-
+// command look-ahead, taken once the previous send has returned), else encoded and sent. A
+// skipped command is not encoded, not sent, not handed to the estimator (the prediction
+// integrates only what the vehicle got) and completes no radio stage; it is logged
+// (RadioRecord::skipped: every decided command has its CommandRecord and its RadioRecord) and
+// counted (PipelineReport::radio_skipped). The rule: a setpoint is state, a newer one replaces
+// it; any other kind is an event, never skipped:
+//   - a command that is not a setpoint (today kStop, notify-setpoint-stop) is always sent, in
+//     order. An e-stop or arming request, once the supervisor sends them, is an event too; the
+//     setpoints before it are skipped (an e-stop cuts the motors whatever the setpoint and
+//     nothing may delay it; a disarmed vehicle ignores setpoints): radio_skips() is the one
+//     place a new kind is classified;
+//   - the setpoint right before a kStop is sent: notify-setpoint-stop only relaxes the priority
+//     of the setpoint in force, which stays in force (crazyflie-protocol.md §5.3), so that must
+//     be the newest one decided before the stop (kStopping's zero thrust), not an older plan
+//     command;
+//   - until a zero-thrust setpoint has been written (kOk), zero-thrust setpoints are not skipped:
+//     the firmware's thrust lock opens only on one (§5.1, §5.5), so it is the arming command of
+//     auto-arming firmware.
+// The latency samples (kPlanToCommand, kEndToEnd, kOverhead) are taken at the first command of
+// each plan that is written, whether or not earlier ones of that plan were skipped.
 //
 // Every cycle of every real-time thread pushes one log record; a full ring drops the record and
 // counts it (report().overflows). Latency histograms per stage (Hist) and deadline misses per
@@ -100,6 +124,10 @@ class CommandEncoder {
   virtual ~CommandEncoder() = default;
   virtual bool encode(const CommandMsg& cmd, CrtpPacket* out) noexcept = 0;
 };
+
+// Whether the radio skips `cmd` because `behind` is queued right behind it ("Radio" above).
+// thrust_lock_open: a zero-thrust setpoint has been written. Pure, noexcept.
+bool radio_skips(const CommandMsg& cmd, const CommandMsg& behind, bool thrust_lock_open) noexcept;
 
 // Receives every log record, on the logger thread (not real-time: may allocate, write files).
 class LogSink {
@@ -194,6 +222,7 @@ struct PipelineReport {
   std::array<std::uint64_t, 5> plan_outcomes{};  // indexed by PlanOutcome
   std::array<std::uint64_t, kCommandSources> command_sources{};
   std::uint64_t encode_errors = 0, send_errors = 0, sends = 0, acks = 0;
+  std::uint64_t radio_skipped = 0;  // commands superseded in the radio's ring, not sent
   std::uint64_t optimizer_overruns = 0, optimizer_skipped = 0;
   std::uint64_t commander_overruns = 0, commander_skipped = 0;
   std::uint64_t worker_parts = 0;  // not tracked by the pipeline (0)

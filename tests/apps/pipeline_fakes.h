@@ -98,12 +98,22 @@ struct SentPacket {
   Control u;
 };
 
-// Records every packet (up to kMax), acks each at once.
+// Records every packet (up to kMax), acks each at once. hold_next() makes the next send() a
+// stall the test controls: it publishes the packet's seq (held_seq(), 0 before) and waits inside
+// until release() (bounded: 10 s, so a failing test cannot hang), then records and acks it.
 class RecordingLink final : public Link {
  public:
   static constexpr std::size_t kMax = 1 << 16;
   RecordingLink() : packets_(kMax) {}
   Status send(const CrtpPacket& p, LinkResult& r, TimeNs now_ns) override {
+    if (hold_.exchange(false)) {
+      std::uint64_t seq = 0;
+      std::memcpy(&seq, p.data + 1, 8);
+      held_seq_.store(seq);
+      const TimeNs give_up = rt::monotonic_now_ns() + 10 * kNsPerS;
+      while (!release_.load() && rt::monotonic_now_ns() < give_up)
+        sleep_until(rt::monotonic_now_ns() + 100'000);
+    }
     const std::uint64_t i = n_.load(std::memory_order_relaxed);
     if (i < kMax) {
       SentPacket& s = packets_[i];
@@ -126,10 +136,15 @@ class RecordingLink final : public Link {
     return std::min<std::size_t>(n_.load(std::memory_order_acquire), kMax);
   }
   const SentPacket& packet(std::size_t i) const { return packets_[i]; }
+  void hold_next() { hold_.store(true); }
+  void release() { release_.store(true); }
+  std::uint64_t held_seq() const { return held_seq_.load(); }
 
  private:
   std::vector<SentPacket> packets_;
   std::atomic<std::uint64_t> n_{0};
+  std::atomic<bool> hold_{false}, release_{false};
+  std::atomic<std::uint64_t> held_seq_{0};
   LinkStats stats_;
 };
 

@@ -2,13 +2,15 @@
 // logged and accounted for, the command that reaches the link is the one the policy decided, the
 // estimate handed to the optimizer is predicted to when the plan's first command takes effect
 // (closed forms below), and an optimizer stall or a mocap dropout ends in the interim policy's
-// hold-then-zero-thrust. Real threads and clocks, but no assertion on how fast anything ran: every
-// expected value follows from the recorded stamps.
+// hold-then-zero-thrust; after a stalled send the radio writes the newest command and skips the
+// older setpoints, never a stop. Real threads and clocks, but no assertion on how fast anything
+// ran: every expected value follows from the recorded stamps, or from a stall the test holds.
 #include "apps/pipeline.h"
 
 #include <algorithm>
 #include <cmath>
 #include <cstdlib>
+#include <set>
 
 #include <doctest/doctest.h>
 
@@ -75,6 +77,26 @@ struct Rig {
         policy(pc) {}
 };
 
+// Polls done() every poll_ns until it holds (true) or timeout_ns passes (false).
+template <class Pred>
+bool wait_for(Pred done, TimeNs timeout_ns = 5 * kNsPerS, TimeNs poll_ns = kMs / 2) {
+  const TimeNs give_up = rt::monotonic_now_ns() + timeout_ns;
+  while (!done()) {
+    if (rt::monotonic_now_ns() > give_up) return false;
+    run_for(poll_ns);
+  }
+  return true;
+}
+
+// The radio records of the commands written to the link (not skipped), in order.
+std::vector<const RadioRecord*> written(const test::CollectingSink& sink) {
+  std::vector<const RadioRecord*> w;
+  for (const RadioRecord& r : sink.radio) {
+    if (!r.skipped) w.push_back(&r);
+  }
+  return w;
+}
+
 const double kStill[3] = {0.0, 0.0, 0.0};
 const double kStart[3] = {-1.6, -1.2, 1.0};  // the paper task's first waypoint
 
@@ -87,11 +109,23 @@ TEST_CASE("every cycle is logged, the counts agree, and each packet is the comma
     p.start();
     run_for(300 * kMs);
     p.set_phase(Phase::kFlying);
-    run_for(700 * kMs);
+    // The shell's reader (progress(), report()) while the threads run, as `pi2rh fly` polls.
+    std::uint64_t last_commands = 0;
+    int regressions = 0;
+    for (int i = 0; i < 14; ++i) {
+      run_for(50 * kMs);
+      const Progress pr = p.progress();
+      regressions += pr.commands < last_commands ? 1 : 0;
+      last_commands = pr.commands;
+      (void)p.report();
+    }
+    CHECK(regressions == 0);
+    CHECK(last_commands > 0);
     p.set_phase(Phase::kStopping);
     run_for(200 * kMs);
     p.stop();
     const PipelineReport r = p.report();
+    CHECK(p.progress().commands == rig.sink.commands.size());
     CHECK(r.overflows.total() == 0);
     // One record per cycle of each thread.
     CHECK(rig.sink.rx.size() == r.rx_ok + r.rx_timeouts + r.rx_errors);
@@ -106,6 +140,11 @@ TEST_CASE("every cycle is logged, the counts agree, and each packet is the comma
     CHECK(rig.sink.radio.size() == rig.sink.commands.size());
     CHECK(r.sends == rig.link.count());
     CHECK(r.encode_errors == 0);
+    // Every decided command was written or skipped (a loaded machine may delay the radio so
+    // that two commands queue: then the older is skipped), and the counter agrees with the log.
+    const std::vector<const RadioRecord*> sent = written(rig.sink);
+    CHECK(r.sends + r.radio_skipped == rig.sink.commands.size());
+    CHECK(rig.sink.radio.size() - sent.size() == r.radio_skipped);
     // Estimates were made from every frame (one estimate may take several frames).
     std::uint64_t frames_in_estimates = 0;
     for (const EstimateRecord& e : rig.sink.estimates)
@@ -115,12 +154,18 @@ TEST_CASE("every cycle is logged, the counts agree, and each packet is the comma
     CHECK(r.command_sources[static_cast<size_t>(CommandSource::kPlan)] > 10);
     CHECK(r.command_sources[static_cast<size_t>(CommandSource::kStop)] > 0);
 
-    // Each packet, in order, is the command record of the same sequence number, with its u.
-    REQUIRE(rig.link.count() == rig.sink.commands.size());
+    // The radio saw the decided commands in order; each packet, in order, is the command
+    // record of the same sequence number, with its u.
+    std::size_t out_of_order = 0;
+    for (std::size_t i = 0; i < rig.sink.radio.size(); ++i)
+      out_of_order += rig.sink.radio[i].cmd.seq != rig.sink.commands[i].msg.seq ? 1 : 0;
+    CHECK(out_of_order == 0);
+    REQUIRE(rig.link.count() == sent.size());
     std::size_t mismatches = 0;
     for (std::size_t i = 0; i < rig.link.count(); ++i) {
       const test::SentPacket& s = rig.link.packet(i);
-      const CommandMsg& m = rig.sink.commands[i].msg;
+      REQUIRE(sent[i]->cmd.seq >= 1);
+      const CommandMsg& m = rig.sink.commands[sent[i]->cmd.seq - 1].msg;
       if (s.seq != m.seq || s.kind != m.kind || !same(s.u, m.u)) ++mismatches;
     }
     CHECK(mismatches == 0);
@@ -131,11 +176,14 @@ TEST_CASE("every cycle is logged, the counts agree, and each packet is the comma
       if (c.msg.source == CommandSource::kZeroThrust) CHECK(same(c.msg.u, Control{}));
     }
     CHECK(rig.sink.commands.back().msg.kind == CommandKind::kStop);
-    // The latency histograms saw every first command of a plan.
-    std::uint64_t firsts = 0;
-    for (const CommandRecord& c : rig.sink.commands) firsts += c.msg.first_of_plan ? 1 : 0;
-    CHECK(r.hist[static_cast<size_t>(Hist::kEndToEnd)].count == firsts);
-    CHECK(r.hist[static_cast<size_t>(Hist::kOverhead)].count == firsts);
+    // The latency histograms took one sample per plan that had a command of its own (as the
+    // newest plan) written to the link.
+    std::set<std::uint64_t> plans_written;
+    for (const RadioRecord* w : sent) {
+      if (w->cmd.from_newest) plans_written.insert(w->cmd.chain.plan_seq);
+    }
+    CHECK(r.hist[static_cast<size_t>(Hist::kEndToEnd)].count == plans_written.size());
+    CHECK(r.hist[static_cast<size_t>(Hist::kOverhead)].count == plans_written.size());
     CHECK(r.hist[static_cast<size_t>(Hist::kRx)].count == r.rx_ok);
     CHECK(r.stages[kStageRx].completions == r.rx_ok);
     CHECK(r.stages[kStageCommander].completions == rig.sink.commands.size());
@@ -197,7 +245,7 @@ TEST_CASE("the prediction integrates the commands already sent (closed form unde
   // The first command of 1.3 x hover written to the link, and when it took effect.
   TimeNs first_applied = 0;
   for (const RadioRecord& r : rig.sink.radio) {
-    if (r.cmd.source == CommandSource::kPlan) {
+    if (r.cmd.source == CommandSource::kPlan && !r.skipped) {
       first_applied = r.send_begin_ns + s_to_ns(cfg.link_latency_ms * 1e-3);
       break;
     }
@@ -277,9 +325,14 @@ TEST_CASE("optimizer stall: the last plan command is held for hold_ms, then zero
     CHECK(cmds[i].msg.source == CommandSource::kZeroThrust);
     CHECK(same(cmds[i].msg.u, Control{}));
   }
-  // What reached the link is the same sequence.
-  REQUIRE(rig.link.count() == cmds.size());
-  for (std::size_t k = 0; k < cmds.size(); ++k) CHECK(same(rig.link.packet(k).u, cmds[k].msg.u));
+  // What reached the link is the same sequence, less what the radio skipped.
+  const std::vector<const RadioRecord*> sent = written(rig.sink);
+  REQUIRE(rig.link.count() == sent.size());
+  for (std::size_t k = 0; k < sent.size(); ++k) {
+    CHECK(rig.link.packet(k).seq == sent[k]->cmd.seq);
+    REQUIRE(cmds[sent[k]->cmd.seq - 1].msg.seq == sent[k]->cmd.seq);
+    CHECK(same(rig.link.packet(k).u, cmds[sent[k]->cmd.seq - 1].msg.u));
+  }
 }
 
 TEST_CASE("mocap dropout: no estimate, no plan, hold then zero thrust; plans resume after") {
@@ -365,7 +418,9 @@ TEST_CASE("a full log ring drops records and counts each one: logged + dropped =
   Pipeline p(rig.cfg, rig.parts());
   p.start();
   rig.sink.block_rx(true);  // the logger hangs in its first rx record
-  run_for(1500 * kMs);
+  // Until the mocap thread has made more records than the ring holds and some were dropped (a
+  // loaded machine or a sanitizer build makes fewer than 5 kHz: it takes longer, bounded at 20 s).
+  CHECK(wait_for([&] { return p.report().overflows.log_rx >= 100; }, 20 * kNsPerS, 50 * kMs));
   rig.sink.block_rx(false);
   run_for(100 * kMs);
   p.stop();
@@ -386,4 +441,250 @@ TEST_CASE("a bad config or a missing part is refused before any thread starts") 
   PipelineConfig c2 = test_config();
   c2.radio_thread.fifo_priority = 99;  // above rt::kMaxFifoPriority
   CHECK_THROWS_AS(Pipeline(c2, rig.parts()), std::invalid_argument);
+}
+
+TEST_CASE("radio_skips: only a setpoint with a newer command behind it, not before a stop") {
+  CommandMsg sp, zero, stop;
+  sp.u[kThrust] = 0.3f;
+  stop.kind = CommandKind::kStop;
+  struct Case {
+    const CommandMsg* cmd;
+    const CommandMsg* behind;
+    bool lock_open;
+    bool skips;
+  };
+  const Case cases[] = {
+      {&sp, &sp, true, true},      // a newer setpoint replaces it
+      {&sp, &zero, true, true},    // whatever its thrust
+      {&sp, &sp, false, true},     // the thrust lock matters only for zero-thrust setpoints
+      {&zero, &sp, true, true},    // zero thrust once the lock is open: a setpoint like any
+      {&zero, &sp, false, false},  // the first zero thrust opens the lock: kept
+      {&zero, &zero, false, false},
+      {&sp, &stop, true, false},  // the setpoint a stop leaves in force
+      {&zero, &stop, true, false},
+      {&stop, &sp, true, false},  // events are never skipped
+      {&stop, &stop, true, false},
+      {&stop, &sp, false, false},
+  };
+  for (const Case& c : cases) {
+    CAPTURE(&c - cases);
+    CHECK(radio_skips(*c.cmd, *c.behind, c.lock_open) == c.skips);
+  }
+}
+
+namespace {
+
+// Step k of this policy decides command k (the commander numbers its commands from 1 after
+// reset()): a setpoint with roll rate k (so each packet says which command it is) and thrust
+// 0.3 N, zero thrust for k < zero_until. Relative to the seq b that the link holds
+// (RecordingLink::held_seq, 0 until a send is held): command b + stop_at is a kStop, b + zero_at
+// has zero thrust, and step b + block_at blocks inside step() until open() (bounded, 10 s). So
+// while the link holds b, exactly the commands b + 1 .. b + block_at - 1 are queued for the radio,
+// whatever the machine's load.
+class StallScript final : public CommandPolicy {
+ public:
+  StallScript(const test::RecordingLink& link, int block_at) : link_(link), block_at_(block_at) {}
+  int zero_until = 0, stop_at = 0, zero_at = 0;
+  void reset() noexcept override { k_ = 0; }
+  CommandDecision step(const CommanderInput&) noexcept override {
+    const std::uint64_t k = ++k_;
+    CommandDecision d;
+    d.source = CommandSource::kOther;
+    d.u[kCmdP] = static_cast<float>(k);
+    d.u[kThrust] = k < static_cast<std::uint64_t>(zero_until) ? 0.0f : 0.3f;
+    const std::uint64_t b = link_.held_seq();
+    if (b == 0) return d;
+    if (zero_at > 0 && k == b + static_cast<std::uint64_t>(zero_at)) d.u[kThrust] = 0.0f;
+    if (stop_at > 0 && k == b + static_cast<std::uint64_t>(stop_at)) {
+      d.kind = CommandKind::kStop;
+      d.source = CommandSource::kStop;
+      d.u = Control{};
+    }
+    if (k == b + static_cast<std::uint64_t>(block_at_)) {
+      blocked_at_.store(k);
+      const TimeNs give_up = rt::monotonic_now_ns() + 10 * kNsPerS;
+      while (!open_.load() && rt::monotonic_now_ns() < give_up)
+        sleep_until(rt::monotonic_now_ns() + 100'000);
+    }
+    return d;
+  }
+  std::uint64_t blocked_at() const { return blocked_at_.load(); }
+  void open() { open_.store(true); }
+
+ private:
+  const test::RecordingLink& link_;
+  const int block_at_;
+  std::uint64_t k_ = 0;
+  std::atomic<std::uint64_t> blocked_at_{0};
+  std::atomic<bool> open_{false};
+};
+
+struct StallResult {
+  std::uint64_t held = 0;  // the seq whose send stalled
+  std::vector<RadioRecord> radio;
+  std::vector<test::SentPacket> packets;
+  std::vector<CommandRecord> commands;
+  PipelineReport report;
+};
+
+// Flies `script` for a while (hold_first: the very first send stalls instead), stalls one send
+// until the script blocks (block_at - 1 commands queued behind it), releases it, waits for
+// `writes_after` more packets, then lets the script go on, and stops.
+StallResult run_stall(StallScript& script, test::RecordingLink& link, bool hold_first,
+                      std::size_t writes_after) {
+  Rig rig(test_config(), 100.0, kStart, kStill, hover_u(QuadParams{}));
+  Pipeline::Parts parts = rig.parts();
+  parts.link = &link;
+  parts.policy = &script;
+  StallResult out;
+  {
+    Pipeline p(rig.cfg, parts);
+    struct Unblock {  // a failed REQUIRE must not leave the commander or the radio stuck
+      StallScript& s;
+      test::RecordingLink& l;
+      ~Unblock() {
+        s.open();
+        l.release();
+      }
+    } unblock{script, link};
+    if (hold_first) link.hold_next();
+    p.start();
+    if (!hold_first) {
+      run_for(200 * kMs);
+      link.hold_next();
+    }
+    REQUIRE(wait_for([&] { return link.held_seq() != 0; }));
+    REQUIRE(wait_for([&] { return script.blocked_at() != 0; }));
+    const std::size_t before = link.count();  // the held packet is not recorded yet
+    link.release();
+    const bool drained = wait_for([&] { return link.count() >= before + 1 + writes_after; });
+    run_for(20 * kMs);  // a wrong implementation would write more now
+    script.open();
+    run_for(100 * kMs);
+    p.stop();
+    CHECK(drained);
+    out.report = p.report();
+  }
+  out.held = link.held_seq();
+  out.radio = rig.sink.radio;
+  out.commands = rig.sink.commands;
+  for (std::size_t i = 0; i < link.count(); ++i) out.packets.push_back(link.packet(i));
+  return out;
+}
+
+// The radio records of commands held + 1 .. held + n, in order, and the packets after held's.
+struct AfterStall {
+  std::vector<const RadioRecord*> radio;
+  std::vector<std::uint64_t> packet_seqs;
+};
+AfterStall after_stall(const StallResult& r, int n) {
+  AfterStall a;
+  std::size_t i = 0;
+  while (i < r.radio.size() && r.radio[i].cmd.seq != r.held) ++i;
+  REQUIRE(i < r.radio.size());
+  CHECK(!r.radio[i].skipped);
+  for (int k = 1; k <= n && i + static_cast<std::size_t>(k) < r.radio.size(); ++k)
+    a.radio.push_back(&r.radio[i + static_cast<std::size_t>(k)]);
+  REQUIRE(a.radio.size() == static_cast<std::size_t>(n));
+  std::size_t j = 0;
+  while (j < r.packets.size() && r.packets[j].seq != r.held) ++j;
+  REQUIRE(j < r.packets.size());
+  for (++j; j < r.packets.size(); ++j) a.packet_seqs.push_back(r.packets[j].seq);
+  return a;
+}
+
+// The log and the counters agree: one radio record per decided command, in order; the skipped
+// ones counted; the packets are exactly the written ones, each with its command's kind and u.
+void check_accounting(const StallResult& r) {
+  REQUIRE(r.radio.size() == r.commands.size());
+  std::uint64_t skipped = 0;
+  std::vector<std::uint64_t> written_seqs;
+  for (std::size_t i = 0; i < r.radio.size(); ++i) {
+    CHECK(r.radio[i].cmd.seq == r.commands[i].msg.seq);
+    if (r.radio[i].skipped) {
+      ++skipped;
+      CHECK(r.radio[i].skipped_total == skipped);
+    } else {
+      written_seqs.push_back(r.radio[i].cmd.seq);
+    }
+  }
+  CHECK(r.report.radio_skipped == skipped);
+  CHECK(r.report.sends == written_seqs.size());
+  REQUIRE(r.packets.size() == written_seqs.size());
+  for (std::size_t i = 0; i < r.packets.size(); ++i) {
+    CHECK(r.packets[i].seq == written_seqs[i]);
+    const CommandMsg& m = r.commands[r.packets[i].seq - 1].msg;
+    CHECK(r.packets[i].kind == m.kind);
+    CHECK(same(r.packets[i].u, m.u));
+  }
+}
+
+}  // namespace
+
+TEST_CASE("after a stalled send the radio writes the newest command and skips the queued ones") {
+  // Held: command b. Queued meanwhile: b+1 .. b+4 (b+2 with zero thrust, the thrust lock long
+  // open). Expected: b+1, b+2, b+3 skipped (3 = 4 queued - the newest), b+4 the next packet.
+  test::RecordingLink link;
+  StallScript script(link, 5);
+  script.zero_until = 3;  // commands 1 and 2: zero thrust, opening the lock
+  script.zero_at = 2;
+  const StallResult r = run_stall(script, link, false, 1);
+  REQUIRE(r.held > 2);
+  CHECK(script.blocked_at() == r.held + 5);
+  const AfterStall a = after_stall(r, 4);
+  for (int k = 0; k < 3; ++k) {
+    CAPTURE(k);
+    CHECK(a.radio[static_cast<size_t>(k)]->skipped);
+    CHECK(!a.radio[static_cast<size_t>(k)]->encoded);
+  }
+  CHECK(!a.radio[3]->skipped);
+  REQUIRE(!a.packet_seqs.empty());
+  CHECK(a.packet_seqs[0] == r.held + 4);
+  CHECK(r.report.radio_skipped >= 3);
+  check_accounting(r);
+}
+
+TEST_CASE("a stop queued behind a stalled send is still sent, in order, after its setpoint") {
+  // Held: b. Queued: b+1 .. b+6, b+3 a kStop. Expected: b+1 skipped; b+2 written (the setpoint
+  // the stop leaves in force); b+3 the stop; b+4, b+5 skipped; b+6 written.
+  test::RecordingLink link;
+  StallScript script(link, 7);
+  script.zero_until = 3;
+  script.stop_at = 3;
+  const StallResult r = run_stall(script, link, false, 3);
+  CHECK(script.blocked_at() == r.held + 7);
+  const AfterStall a = after_stall(r, 6);
+  const bool skipped[6] = {true, false, false, true, true, false};
+  for (int k = 0; k < 6; ++k) {
+    CAPTURE(k);
+    CHECK(a.radio[static_cast<size_t>(k)]->skipped == skipped[k]);
+  }
+  REQUIRE(a.packet_seqs.size() >= 3);
+  CHECK(a.packet_seqs[0] == r.held + 2);
+  CHECK(a.packet_seqs[1] == r.held + 3);
+  CHECK(a.packet_seqs[2] == r.held + 6);
+  std::size_t stops = 0;
+  for (const test::SentPacket& p : r.packets) stops += p.kind == CommandKind::kStop ? 1 : 0;
+  CHECK(stops == 1);
+  check_accounting(r);
+}
+
+TEST_CASE("before the thrust lock is open, a queued zero-thrust setpoint is not skipped") {
+  // The very first send (command 1, 0.3 N) stalls; queued: 2, 3 (zero thrust), 4. Expected: 2
+  // skipped, 3 written (it opens the thrust lock), 4 written. (The same script with the lock
+  // open skips the zero-thrust command: the first stall test.)
+  test::RecordingLink link;
+  StallScript script(link, 4);
+  script.zero_at = 2;
+  const StallResult r = run_stall(script, link, true, 2);
+  REQUIRE(r.held == 1);
+  const AfterStall a = after_stall(r, 3);
+  CHECK(a.radio[0]->skipped);
+  CHECK(!a.radio[1]->skipped);
+  CHECK(a.radio[1]->cmd.u[kThrust] == 0.0f);
+  CHECK(!a.radio[2]->skipped);
+  REQUIRE(a.packet_seqs.size() >= 2);
+  CHECK(a.packet_seqs[0] == 3);
+  CHECK(a.packet_seqs[1] == 4);
+  check_accounting(r);
 }
