@@ -1,12 +1,22 @@
-add_library(pi2rh_app STATIC cli.cc config_io.cc lockstep.cc experiment.cc bench.cc bench_lwpr.cc
-  train.cc spawn.cc layout_generator.cc layout_runner.cc command_policy.cc pipeline.cc
+# The flight pipeline and its command policy, and the YAML config loaders: libraries of their own
+# so that the pipeline tests link only these (the ThreadSanitizer stage of tools/run_tests.sh
+# builds them alone).
+add_library(pi2rh_pipeline STATIC command_policy.cc pipeline.cc)
+target_link_libraries(pi2rh_pipeline PUBLIC pi2rh_control pi2rh_estimation pi2rh_rt)
+pi2rh_warnings(pi2rh_pipeline)
+add_library(pi2rh_config STATIC config_io.cc)
+target_link_libraries(pi2rh_config PUBLIC pi2rh_control pi2rh_sim pi2rh_estimation yaml-cpp)
+pi2rh_warnings(pi2rh_config)
+
+add_library(pi2rh_app STATIC cli.cc lockstep.cc experiment.cc bench.cc bench_lwpr.cc
+  train.cc spawn.cc layout_generator.cc layout_runner.cc
   trial_log.cc station_config.cc flight_report.cc flight_recorder.cc fly.cc sim_vehicle.cc
   bench_pipeline.cc)
 # bench_lwpr.cc instantiates the flat LWPR predictor: time it compiled as the rollouts are.
 set_source_files_properties(bench_lwpr.cc PROPERTIES COMPILE_OPTIONS
   "-O3;-fno-math-errno;-fno-trapping-math;-fopenmp-simd;$<$<BOOL:${PI2RH_NATIVE}>:-march=native>")
-target_link_libraries(pi2rh_app PUBLIC pi2rh_control pi2rh_sim pi2rh_estimation pi2rh_models_lwpr
-  pi2rh_rt pi2rh_drivers yaml-cpp CLI11::CLI11)
+target_link_libraries(pi2rh_app PUBLIC pi2rh_pipeline pi2rh_config pi2rh_control pi2rh_sim
+  pi2rh_estimation pi2rh_models_lwpr pi2rh_rt pi2rh_drivers yaml-cpp CLI11::CLI11)
 pi2rh_warnings(pi2rh_app)
 # --backend cuda: the CUDA backend when this build has it; otherwise the flag says so at start-up.
 if(PI2RH_HAVE_CUDA)

@@ -1,8 +1,9 @@
 #!/usr/bin/env bash
 # README command 2: install what is missing, build, and run every test — in a release build and
-# again under AddressSanitizer + UndefinedBehaviorSanitizer — then the rt/ concurrency tests under
-# ThreadSanitizer, then a 45 s libFuzzer run of the Vicon parser. GPU-labelled tests are skipped
-# here (this machine has no GPU; tools/device_tests.sh runs them on the GPU machine).
+# again under AddressSanitizer + UndefinedBehaviorSanitizer — then the rt/ and pipeline
+# concurrency tests under ThreadSanitizer, then a 45 s libFuzzer run of the Vicon parser.
+# GPU-labelled tests are skipped here (this machine has no GPU; tools/device_tests.sh runs them on
+# the GPU machine).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 bash tools/deps.sh
@@ -14,14 +15,18 @@ cmake -S . -B build-asan -G Ninja -DCMAKE_BUILD_TYPE=RelWithDebInfo -DPI2RH_SANI
 cmake --build build-asan -j"$jobs"
 ASAN_OPTIONS=detect_leaks=1 UBSAN_OPTIONS=print_stacktrace=1:halt_on_error=1 \
   ctest --test-dir build-asan --output-on-failure -LE gpu -j"$jobs"
-# ThreadSanitizer (issue 6): only rt_test (channels, histogram, timer and thread set-up under
-# producer/consumer stress), built by clang-16 in its own build dir. CUDA is left out there
-# (an empty CMAKE_CUDA_COMPILER skips check_language). A TSan report fails the run.
+# ThreadSanitizer (issue 6): the tests labelled `tsan`, built by clang-16 in their own build dir:
+# rt_test (channels, histogram, timer and thread set-up under producer/consumer stress) and
+# pipeline_test (every pipeline thread with in-process fakes, and with the Vicon receiver, the
+# CPU optimizer's workers and the simulated link on loopback sockets). CUDA is left out there (an
+# empty CMAKE_CUDA_COMPILER skips check_language). A TSan report fails the run.
+tsan_start=$SECONDS
 cmake -S . -B build-tsan -G Ninja -DCMAKE_BUILD_TYPE=RelWithDebInfo -DCMAKE_CXX_COMPILER=clang++-16 \
   -DCMAKE_CUDA_COMPILER= -DPI2RH_TSAN=ON >/dev/null
-cmake --build build-tsan --target rt_test -j"$jobs"
+cmake --build build-tsan --target rt_test pipeline_test -j"$jobs"
 TSAN_OPTIONS=halt_on_error=1:external_symbolizer_path=/usr/bin/addr2line \
-  ctest --test-dir build-tsan --output-on-failure -R '^rt_test$'
+  ctest --test-dir build-tsan --output-on-failure -L tsan
+echo "TSan stage: $((SECONDS - tsan_start)) s (build and run)"
 # libFuzzer (realtime.md §7: fuzz the mocap parser in CI, briefly): the Vicon datagram parser and
 # frame sequencer under ASan + UBSan with their invariants (tests/fuzz/vicon_fuzz.cc), built by
 # clang-16 in its own build dir, 45 s from a generated seed corpus. A crash, a sanitizer report or

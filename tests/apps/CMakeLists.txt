@@ -1,5 +1,10 @@
 pi2rh_test(NAME apps_test SOURCES config_io_test.cc lockstep_test.cc lockstep_log_test.cc cli_test.cc
-  spawn_test.cc layout_generator_test.cc pipeline_test.cc flight_shell_test.cc LIBS pi2rh_app)
+  spawn_test.cc layout_generator_test.cc flight_shell_test.cc LIBS pi2rh_app)
+# The flight pipeline's threads with in-process fakes, and with the real drivers on loopback
+# sockets (no privileges). Label `tsan`: the ThreadSanitizer stage of tools/run_tests.sh builds
+# and runs it with rt_test.
+pi2rh_test(NAME pipeline_test SOURCES pipeline_test.cc pipeline_drivers_test.cc
+  LIBS pi2rh_pipeline pi2rh_config pi2rh_drivers LABELS tsan)
 # Exit codes of the real binary, checked exactly (0 ok, 1 runtime failure, 2 bad input).
 add_test(NAME cli_exit_codes COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli_exit_codes.sh
   $<TARGET_FILE:pi2rh> ${CMAKE_BINARY_DIR}/cli_exit_codes)
