@@ -198,6 +198,7 @@ FlyOptions resolve(const auto& f) {
   if (!f.sim_path.empty()) load_sim_config(f.sim_path, &o.truth, &o.mocap, &o.estimator);
   f.optimizer.apply(&o.optimizer);
   if (std::string e = o.optimizer.validate(o.params); !e.empty()) throw ConfigError(e);
+  check_model_config(o.model, o.optimizer);  // as experiment: a config error before any start-up
   load_station_config(f.station_path, &o.station);
   if (!f.object.empty()) {
     if (f.object.size() > 24) throw ConfigError("--object must be 1..24 characters");

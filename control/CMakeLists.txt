@@ -11,7 +11,7 @@ pi2rh_hot_loops(pi2rh_control)
 target_compile_options(pi2rh_control PUBLIC $<$<COMPILE_LANGUAGE:CXX>:-fopenmp-simd>)
 
 # Compile-only check that the per-step weighting and the terminal cost compile as device code
-# (no GPU needed; the CUDA backend in gpu/ calls these functions once it takes per_step).
+# (no GPU needed; the CUDA backend in gpu/ calls these functions).
 if(PI2RH_HAVE_CUDA)
   add_library(pi2rh_control_device_check STATIC pi2_device_compile_check.cu)
   target_link_libraries(pi2rh_control_device_check PRIVATE pi2rh_control_device)

@@ -164,19 +164,6 @@ std::string OptimizerConfig::validate(const QuadParams& vehicle) const {
   if (!(stall_terminal_scale >= 1.f && stall_terminal_scale <= kMaxStallTerminalScale))
     e << "stall_terminal_scale must be in [1, " << kMaxStallTerminalScale << "] (got "
       << stall_terminal_scale << "); ";
-  // Until the CUDA backend takes them (control/pi2_weighting.h, NavigationCost::terminal,
-  // control/progress_watch.h), these run on the CPU backend only: refused rather than ignored.
-  if (backend == Backend::kCuda &&
-      (weighting == Weighting::kPerStep || terminal_weight > 0.f || stall_time_s > 0.f))
-    e << "weighting per_step, terminal_weight and stall_time_s are not yet on the cuda backend "
-         "(use --backend cpu); ";
-  // The sampled sub-rollout path (control/sampling_optimizer.h sampled_rollouts, and the CUDA
-  // backend's) computes neither per-step costs nor the terminal cost: refused rather than ignored.
-  if (samples_model() &&
-      (weighting == Weighting::kPerStep || terminal_weight > 0.f || stall_time_s > 0.f))
-    e << "weighting per_step, terminal_weight and stall_time_s are not yet on sampled "
-         "sub-rollouts (subrollouts > 1, or variance mixture or confidence): use subrollouts 1 "
-         "and variance auto or mean; ";
   if (subrollouts < 1 || subrollouts > kMaxSubrollouts) {
     e << "subrollouts must be in [1, " << kMaxSubrollouts << "] (got " << subrollouts << "); ";
   } else if (static_cast<double>(rollouts) * subrollouts * horizon > kMaxSubrolloutSteps) {

@@ -68,7 +68,8 @@ struct OptimizerConfig {
   std::uint64_t seed = 1;
   // kTotal: one weight per rollout from its total cost (MPPI's form); kPerStep: the paper's Eq. 2,
   // step i's perturbation weighed by the cost-to-go from step i (control/pi2_weighting.h). The
-  // paper's controller files say per_step; the default stays total, the CUDA backend's form.
+  // paper's controller files say per_step; the default stays total (MPPI's form). Every backend
+  // and rollout path takes both, the terminal cost and the stall exploration below.
   Weighting weighting = Weighting::kTotal;
   // Terminal cost-to-go: terminal_weight (cost per metre) times the geodesic distance around the
   // poles from a rollout's last state to the active waypoint (control/distance_field.h), on a grid
@@ -106,6 +107,23 @@ struct OptimizerConfig {
   std::string validate() const;
   std::string validate(const QuadParams& vehicle) const;
 };
+
+// The exploration of one plan() (OptimizerConfig::stall_time_s): while stalled, the noise std
+// noise_std x stall_noise_scale capped at each channel's command range and the terminal cost's
+// factor stall_terminal_scale; else noise_std and 1. inv_var[c] = 1 / sd[c]^2 (0 where sd[c] is
+// 0), the control-cost term's factor. Shared by the CPU and CUDA backends, so both sample alike.
+inline void stall_exploration(const OptimizerConfig& cfg, const QuadParams& qp, bool stalled,
+                              float sd[kControlDim], float inv_var[kControlDim],
+                              float* terminal_scale) noexcept {
+  const float limit[kControlDim] = {qp.max_rate_rp_rad_s, qp.max_rate_rp_rad_s,
+                                    qp.max_rate_yaw_rad_s, qp.max_thrust_n()};
+  for (int c = 0; c < kControlDim; ++c) {
+    const float s = cfg.noise_std[c] * cfg.stall_noise_scale;
+    sd[c] = stalled ? (s < limit[c] ? s : limit[c]) : cfg.noise_std[c];
+    inv_var[c] = sd[c] > 0.f ? 1.f / (sd[c] * sd[c]) : 0.f;
+  }
+  *terminal_scale = stalled ? cfg.stall_terminal_scale : 1.f;
+}
 
 struct OptimizerStats {
   std::uint64_t plans = 0;          // successful plan() calls

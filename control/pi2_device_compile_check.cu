@@ -1,8 +1,8 @@
 // Compile-only check (built wherever nvcc is found, no GPU needed): the per-step weighting and
 // update math (control/pi2_weighting.h) and the terminal cost's field lookup
-// (control/distance_field.h, NavigationCost::terminal) compile as device code, in the shapes the
-// CUDA backend will call them: one thread per rollout for the cost-to-go and the terminal cost,
-// one thread per step for a weight row, one per (step, channel) for the update.
+// (control/distance_field.h, NavigationCost::terminal) compile as device code, in shapes like the
+// CUDA backend's (gpu/plain_rollout.h): one thread per rollout for the cost-to-go and the terminal
+// cost, one thread per step for a weight row, one per (step, channel) for the update.
 #include "control/pi2_weighting.h"
 #include "control/task.h"
 

@@ -1,6 +1,6 @@
 // The weighting and update math of PI^2, shared by every backend (host/device, no allocation):
-// the CPU backend (control/sampling_optimizer.h) and, once it takes per-step weighting, the CUDA
-// backend call these same functions, so both round alike.
+// the CPU backend (control/sampling_optimizer.h) and the CUDA backend (gpu/fast_rollout.h,
+// gpu/plain_rollout.h) call these same functions, so both round alike.
 //
 // Two weightings (OptimizerConfig::weighting):
 // - kTotal (MPPI's form): one weight per rollout from its total cost S_k,
@@ -51,6 +51,17 @@ PI2RH_HD void pi2_cost_to_go(float* s, int t_n, size_t stride) {
   }
   if (!finite_f(acc)) {
     for (int t = 0; t < t_n; ++t) s[static_cast<size_t>(t) * stride] = NAN;
+  }
+}
+
+// The suffix sums of pi2_cost_to_go without its non-finite rule, in place: s[t * stride] becomes
+// q_t + (q_t+1 + ...), the same adds in the same order. A sub-rollout's cost-to-go before its
+// rollout takes the mean (subrollout_cost_to_go, control/subrollout.h applies the rule then).
+PI2RH_HD void pi2_suffix_sums(float* s, int t_n, size_t stride) {
+  float acc = 0.f;
+  for (int t = t_n - 1; t >= 0; --t) {
+    acc = s[static_cast<size_t>(t) * stride] + acc;
+    s[static_cast<size_t>(t) * stride] = acc;
   }
 }
 

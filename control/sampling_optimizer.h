@@ -32,9 +32,11 @@
 // cost S_k is the mean of its M sub-rollouts' costs, each drawing its own accelerations from the
 // learned model's N(mean, sigma^2) at every step (control/subrollout_tile.h). Otherwise
 // (M = 1, variance mean or auto) rollouts use the model's mean, as below. Models without noise
-// inputs (kNoiseDim 0, the analytic model) accept only the latter. The sampled path computes no
-// per-step costs and no terminal cost, so OptimizerConfig::validate refuses weighting per_step,
-// terminal_weight and stall_time_s together with it.
+// inputs (kNoiseDim 0, the analytic model) accept only the latter. Each sub-rollout adds the
+// terminal cost of its own last state, so S_k is the mean of (running + terminal) over them; with
+// kPerStep the rollout's cost-to-go at step t is the mean (subrollout_mean) of its sub-rollouts'
+// cost-to-go at t (subrollout_cost_to_go, control/subrollout.h). Stall exploration scales the
+// noise and the terminal cost on either path alike.
 //
 // Determinism: a plan is a pure function of (config, model, cost, state, goal, warm start,
 // iterations run so far), bit-identical for any thread count within one binary (other compiler
@@ -107,6 +109,12 @@ class SamplingOptimizer final : public Optimizer {
     const bool per_step = cfg.weighting == Weighting::kPerStep;
     step_cost_.assign(per_step ? t * stride_ : 0, 0.f);
     step_weights_.assign(per_step ? t * stride_ : 0, 0.f);
+    // Sampled per-step: each worker's per-sub-rollout step costs of one tile.
+    sub_step_.assign(
+        per_step && cfg.samples_model()
+            ? static_cast<size_t>(cfg.threads) * static_cast<size_t>(cfg.subrollouts) * t * kTile
+            : 0,
+        0.f);
     stall_.configure(s_to_ns(cfg.stall_time_s), cfg.stall_progress_m);
     for (int c = 0; c < kControlDim; ++c) noise_sd_[c] = cfg.noise_std[c];
     pool_.configure(std::min(cfg.threads, static_cast<int>(stride_ / kTile)), cfg.worker_init);
@@ -193,9 +201,7 @@ class SamplingOptimizer final : public Optimizer {
   static constexpr size_t kBlock = kPi2UpdateBlock, kLanes = kPi2UpdateLanes;
   // Models may step a whole tile at once (host only; learned models, whose per-step work is a
   // loop over receptive fields that would otherwise sit inside the rollout loop).
-  static constexpr bool kHasTerminal = requires(const Cost& c, const float* x) {
-    { c.terminal(x) } -> std::convertible_to<float>;
-  };
+  static constexpr bool kHasTerminal = HasTerminalCost<Cost>;
   static constexpr bool kTileModel =
       requires(const Model& m, float (&x)[kStateDim][kTile], const float (&u)[kControlDim][kTile]) {
     m.template step_tile<kTile>(x, u, 0.02f);
@@ -230,14 +236,13 @@ class SamplingOptimizer final : public Optimizer {
     auto* self = static_cast<SamplingOptimizer*>(ctx);
     int begin, end;
     self->worker_range(worker, n_workers, &begin, &end);
-    // The sampled path computes neither per-step costs nor the terminal cost: OptimizerConfig
-    // refuses weighting per_step, terminal_weight and stall_time_s with a sampling config.
+    // The sampled path writes its rollouts' cost-to-go itself (the mean of the sub-rollouts').
     if (self->cfg_.samples_model()) {
-      if constexpr (Model::kNoiseDim > 0) self->sampled_rollouts(begin, end);
+      if constexpr (Model::kNoiseDim > 0) self->sampled_rollouts(begin, end, worker);
     } else {
       self->rollouts(begin, end);
+      if (self->cfg_.weighting == Weighting::kPerStep) self->cost_to_go_rows(begin, end);
     }
-    if (self->cfg_.weighting == Weighting::kPerStep) self->cost_to_go_rows(begin, end);
   }
 
   // kPerStep: worker w of n weighs the steps [t_n w / n, t_n (w + 1) / n).
@@ -262,13 +267,7 @@ class SamplingOptimizer final : public Optimizer {
   void set_exploration(const Stamped<State>& state, const Goal& goal) noexcept {
     const double p[3] = {state.value[kPx], state.value[kPy], state.value[kPz]};
     const bool stalled = stall_.update(state.measured_ns, p, goal.position_m);
-    const QuadParams& qp = model_.params();
-    const float limit[kControlDim] = {qp.max_rate_rp_rad_s, qp.max_rate_rp_rad_s,
-                                      qp.max_rate_yaw_rad_s, qp.max_thrust_n()};
-    for (int c = 0; c < kControlDim; ++c)
-      noise_sd_[c] = stalled ? std::min(cfg_.noise_std[c] * cfg_.stall_noise_scale, limit[c])
-                             : cfg_.noise_std[c];
-    terminal_scale_ = stalled ? cfg_.stall_terminal_scale : 1.f;
+    stall_exploration(cfg_, model_.params(), stalled, noise_sd_, noise_inv_var_, &terminal_scale_);
   }
 
   static void update_job(void* ctx, int worker, int n_workers) {
@@ -459,9 +458,10 @@ class SamplingOptimizer final : public Optimizer {
     }
   }
 
-  // Sampled sub-rollouts (control/subrollout.h) of rollouts [begin, end), tile by tile:
-  // cost_sum_[k] = subrollout_mean of the tile path's sub-rollout costs.
-  void sampled_rollouts(int begin, int end) noexcept {
+  // Sampled sub-rollouts (control/subrollout.h) of rollouts [begin, end), tile by tile, by worker
+  // `worker`: cost_sum_[k] = subrollout_mean of the tile path's sub-rollout costs (terminal cost
+  // included); kPerStep: the cost-to-go rows, the mean of the sub-rollouts' cost-to-go.
+  void sampled_rollouts(int begin, int end, int worker) noexcept {
     SubrolloutTileArgs a;
     a.stream = stream_;
     a.sub_stream = subrollout_stream(stream_);
@@ -471,9 +471,15 @@ class SamplingOptimizer final : public Optimizer {
     a.dt = cfg_.dt_s;
     a.lam_ctrl = cfg_.lambda * cost_.control_cost_scale();
     for (int c = 0; c < kControlDim; ++c) {
-      a.sd[c] = cfg_.noise_std[c];
-      a.inv_var[c] = a.sd[c] > 0.f ? 1.f / (a.sd[c] * a.sd[c]) : 0.f;
+      a.sd[c] = noise_sd_[c];
+      a.inv_var[c] = noise_inv_var_[c];
       a.hover[c] = 0.f;
+    }
+    a.terminal_scale = terminal_scale_;
+    if (cfg_.weighting == Weighting::kPerStep) {
+      a.step_cost = step_cost_.data();
+      a.sub_step = &sub_step_[static_cast<size_t>(worker) * static_cast<size_t>(a.m_n) *
+                              static_cast<size_t>(a.t_n) * kTile];
     }
     a.hover[kThrust] = model_.params().hover_thrust_n();
     for (int i = 0; i < kStateDim; ++i) a.x0[i] = x0_[i];
@@ -517,8 +523,10 @@ class SamplingOptimizer final : public Optimizer {
   std::vector<float> lane_sum_;  // [horizon][kControlDim][kLanes] over all blocks
   std::vector<float> step_cost_;     // kPerStep: [horizon][stride_] step costs, then cost-to-go
   std::vector<float> step_weights_;  // kPerStep: [horizon][stride_]
+  std::vector<float> sub_step_;      // kPerStep, sampled: [threads][M][horizon][kTile]
   ProgressWatch stall_;
   float noise_sd_[kControlDim] = {};  // the noise std of the current plan()
+  float noise_inv_var_[kControlDim] = {};  // 1 / noise_sd_^2 (0 where noise_sd_ is 0)
   float terminal_scale_ = 1.f;        // the terminal cost's factor in the current plan()
   OptimizerStats stats_;
 };

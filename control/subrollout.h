@@ -8,7 +8,12 @@
 // cost is s_m = sum_t (q(x_m,t+1) + lambda scale ctrl_k,t) in step order (the running state cost
 // with its sticky crash flag, plus the rollout's control-cost term), and the rollout's cost is
 //   S_k = subrollout_mean(s_0 .. s_M-1)
-// which is what gets weighted. With M = 1 and no sampling (variance mean) a rollout is the plain
+// which is what gets weighted; the terminal cost of each sub-rollout's last state (when the cost
+// has one) is part of its s_m. With per-step weighting (control/pi2_weighting.h) sub-rollout m's
+// cost-to-go S_m,t = (its step costs from t on, terminal included: pi2_suffix_sums) and the
+// rollout's is subrollout_cost_to_go: S_t,k = subrollout_mean(S_0,t .. S_M-1,t), NaN at every
+// step when S_0,k is not finite (pi2_cost_to_go's rule; M = 1 gives pi2_cost_to_go itself).
+// With M = 1 and no sampling (variance mean) a rollout is the plain
 // mean-model rollout of control/sampling_optimizer.h.
 //
 // Noise (counter-based on seed, iteration, rollout, sub-rollout, step and output): the iteration's
@@ -22,6 +27,7 @@
 #include <cstdint>
 
 #include "control/noise.h"
+#include "control/pi2_weighting.h"
 #include "core/hd.h"
 
 namespace pi2rh {
@@ -72,6 +78,15 @@ PI2RH_HD float subrollout_mean(const float* s, int m_n, int stride = 1) {
     }
   }
   return a[0] / static_cast<float>(m_n);
+}
+
+// Step t's cost-to-go of a rollout from its M sub-rollouts' suffix sums (pi2_suffix_sums), sub-
+// rollout m's step t at s[m * m_stride + t * t_stride]: subrollout_mean of step t's, or NaN when
+// step 0's mean is not finite (then every step of the rollout is NaN and weighs 0, as under
+// pi2_cost_to_go).
+PI2RH_HD float subrollout_cost_to_go(const float* s, int m_n, int m_stride, int t_stride, int t) {
+  if (!finite_f(subrollout_mean(s, m_n, m_stride))) return NAN;
+  return subrollout_mean(s + static_cast<long>(t) * t_stride, m_n, m_stride);
 }
 
 }  // namespace pi2rh

@@ -75,6 +75,13 @@ class WaypointTracker {
   int legs_done_ = 0;
 };
 
+// The terminal cost-to-go of the navigation task: weight times the field's geodesic distance at
+// the state's (x, y), 0 without a field (f.d null). NavigationCost::terminal, and the CUDA fast
+// kernel, which takes the field from its per-plan parameter block (gpu/fast_rollout.h).
+PI2RH_HD float navigation_terminal(const DistanceFieldView& f, float weight, const float* x) {
+  return f.d ? weight * field_lookup(f, x[kPx], x[kPy]) : 0.f;
+}
+
 // The rollout cost of the navigation task: the paper's state cost toward the active waypoint,
 // plus an optional terminal cost-to-go, terminal_weight times the geodesic distance
 // (control/distance_field.h) from the rollout's last state to the active waypoint. The paper's
@@ -105,7 +112,7 @@ struct NavigationCost {
     return state_cost(params, arena, x, goal.position_m, crashed);
   }
   PI2RH_HD float terminal(const float* x) const {
-    return active.d ? terminal_weight * field_lookup(active, x[kPx], x[kPy]) : 0.f;
+    return navigation_terminal(active, terminal_weight, x);
   }
   PI2RH_HD float control_cost_scale() const { return params.control_cost_scale; }
 };

@@ -13,8 +13,8 @@ namespace pi2rh::cuda {
 
 template <class Model>
 __global__ void __launch_bounds__(kFastThreads, kFastBlocksPerSm)
-    fast_kernel(Model model, FastArgs a, int iteration, DevBlock* blk, float* eps,
-                float* cost_out) {
+    fast_kernel(Model model, FastArgs a, int iteration, DevBlock* blk, float* eps, float* cost_out,
+                float* step_cost) {
   extern __shared__ float sm[];
   // The task geometry in shared memory: the cost loops over the active obstacles with a run-time
   // index, which on a by-value kernel parameter would copy it to local memory.
@@ -45,6 +45,7 @@ __global__ void __launch_bounds__(kFastThreads, kFastBlocksPerSm)
   fast_sub_costs(a, s_cp, v, tid, nt);
   __syncthreads();
   fast_rollout_costs(a, v, cost_out, tid, nt);
+  if (a.per_step) fast_step_cost_to_go(a, v, step_cost, tid, nt);
 }
 
 }  // namespace pi2rh::cuda

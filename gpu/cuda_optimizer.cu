@@ -9,12 +9,15 @@
 #include <cstdint>
 #include <string>
 #include <type_traits>
+#include <vector>
 
+#include "control/distance_field.h"
 #include "control/noise.h"
 #include "control/warm_start.h"
 #include "gpu/cuda_fast_kernel.cuh"
 #include "gpu/cuda_kernels.cuh"
 #include "gpu/cuda_optimizer.h"
+#include "gpu/plan_inputs.h"
 
 namespace pi2rh {
 namespace {
@@ -64,15 +67,22 @@ class CudaOptimizerT final : public CudaOptimizer {
     cudaFree(d_cost_);
     cudaFree(d_w_);
     cudaFree(d_part_);
+    cudaFree(d_step_cost_);
+    cudaFree(d_step_w_);
+    cudaFree(d_sub_step_);
+    cudaFree(d_fields_);
     cudaFree(d_flat_);
     cudaFreeHost(h_up_);
     cudaFreeHost(h_down_);
     if (stream_) cudaStreamDestroy(stream_);
   }
 
-  // flat/flat_bytes: the host LWPR export to upload (null for the analytic model).
+  // flat/flat_bytes: the host LWPR export to upload (null for the analytic model). fields: the
+  // task's distance fields (one per waypoint, attached to cost with host views) to upload once
+  // here; cost's views are pointed at the device copies.
   std::string configure(const OptimizerConfig& cfg, const Model& model, const NavigationCost& cost,
-                        const void* flat, size_t flat_bytes) {
+                        const void* flat, size_t flat_bytes,
+                        const std::vector<DistanceField>& fields) {
     if (std::string e = cfg.validate(model.params()); !e.empty()) return e;
     if constexpr (Model::kNoiseDim == 0) {
       if (cfg.subrollouts != 1 || cfg.samples_model())
@@ -134,14 +144,49 @@ class CudaOptimizerT final : public CudaOptimizer {
                                  static_cast<int>(fast_smem_)),
             "cudaFuncSetAttribute(shared memory)"))
       return err;
+    if (cfg.weighting == Weighting::kPerStep) {
+      if (!ok(cudaMalloc(&d_step_cost_, t * k * sizeof(float)), "cudaMalloc(step costs)") ||
+          !ok(cudaMalloc(&d_step_w_, t * k * sizeof(float)), "cudaMalloc(step weights)"))
+        return err;
+      // The plain sampled kernel's per-sub-rollout step costs (the fast one keeps them in shared
+      // memory).
+      if (cfg.samples_model() && !fast_ &&
+          !ok(cudaMalloc(&d_sub_step_,
+                         t * k * static_cast<size_t>(next_pow2(cfg.subrollouts)) * sizeof(float)),
+              "cudaMalloc(sub-rollout step costs)"))
+        return err;
+    }
+    if (!fields.empty()) {
+      size_t nodes = 0;
+      for (const DistanceField& f : fields)
+        nodes += static_cast<size_t>(f.nx()) * static_cast<size_t>(f.ny());
+      if (!ok(cudaMalloc(&d_fields_, nodes * sizeof(float)), "cudaMalloc(distance fields)"))
+        return err;
+      size_t off = 0;
+      for (int i = 0; i < cost_.n_fields; ++i) {
+        const DistanceFieldView hv = fields[static_cast<size_t>(i)].view();
+        const size_t n = static_cast<size_t>(hv.nx) * static_cast<size_t>(hv.ny);
+        if (!ok(cudaMemcpy(d_fields_ + off, hv.d, n * sizeof(float), cudaMemcpyHostToDevice),
+                "cudaMemcpy(distance field)"))
+          return err;
+        cost_.fields[i] = hv;
+        cost_.fields[i].d = d_fields_ + off;
+        off += n;
+      }
+      cost_.set_goal(Goal{});
+    }
     if (!ok(cudaMemset(d_cost_, 0, k * sizeof(float)), "cudaMemset(costs)")) return err;
+    inputs_.configure(cfg_, model_.params(), cost_);
     configured_ = true;
     capture_graph();
     reset();
     return {};
   }
 
-  void reset() noexcept override { warm_.reset(model_.params().hover_thrust_n()); }
+  void reset() noexcept override {
+    warm_.reset(model_.params().hover_thrust_n());
+    inputs_.reset();
+  }
 
   Status plan(const Stamped<State>& state, const Goal& goal, Stamped<Plan>* out) noexcept override {
     if (!configured_) return Status::kNotConfigured;
@@ -150,16 +195,7 @@ class CudaOptimizerT final : public CudaOptimizer {
     }
     const TimeNs dt_ns = s_to_ns(cfg_.dt_s);
     shift_warm_start(state.measured_ns, dt_ns);
-    for (int i = 0; i < kStateDim; ++i) h_up_->x0[i] = static_cast<float>(state.value[i]);
-    for (int i = 0; i < 3; ++i) h_up_->goal[i] = goal.position_m[i];
-    h_up_->failed_iteration = 0;
-    h_up_->min_cost = h_up_->mean_cost = h_up_->effective_samples = 0.f;
-    for (int it = 0; it < cfg_.iterations; ++it)
-      h_up_->stream[it] =
-          noise_stream(cfg_.seed, iteration_counter_ + static_cast<std::uint32_t>(it));
-    for (int t = 0; t < kMaxHorizon; ++t) {
-      for (int c = 0; c < kControlDim; ++c) h_up_->nominal[t][c] = warm_.nominal[t][c];
-    }
+    inputs_.fill(state, goal, warm_, iteration_counter_, h_up_);
     bool launched;
     if (fail_next_launch_) {
       launched = enqueue(true);
@@ -246,12 +282,7 @@ class CudaOptimizerT final : public CudaOptimizer {
     a.hold = cfg_.noise_hold_steps;
     a.m_n = cfg_.subrollouts;
     a.dt = cfg_.dt_s;
-    for (int c = 0; c < kControlDim; ++c) {
-      const float sd = cfg_.noise_std[c];
-      a.sd[c] = sd;
-      a.inv_var[c] = sd > 0.f ? 1.f / (sd * sd) : 0.f;
-      a.hover[c] = 0.f;
-    }
+    for (int c = 0; c < kControlDim; ++c) a.hover[c] = 0.f;
     a.hover[kThrust] = model_.params().hover_thrust_n();
     a.lam_ctrl = cfg_.lambda * cost_.control_cost_scale();
     return a;
@@ -269,11 +300,13 @@ class CudaOptimizerT final : public CudaOptimizer {
       f.p = next_pow2(cfg_.subrollouts);
       f.sampled = sampled ? 1 : 0;
       f.tile_order = kLearned && !sampled ? 1 : 0;
+      f.per_step = d_step_cost_ ? 1 : 0;
+      f.terminal_weight = cost_.terminal_weight;
       f.cost = cost_.params;
       f.arena = cost_.arena;
       const unsigned grid = static_cast<unsigned>((cfg_.rollouts + rpb_ - 1) / rpb_);
       cuda::fast_kernel<Model><<<grid, block ? block : cuda::kFastThreads, fast_smem_, stream_>>>(
-          model_, f, it, d_blk_, d_eps_, d_cost_);
+          model_, f, it, d_blk_, d_eps_, d_cost_, d_step_cost_);
     } else if (sampled) {
       if constexpr (Model::kNoiseDim > 0) {
         const int p = next_pow2(cfg_.subrollouts);
@@ -281,7 +314,7 @@ class CudaOptimizerT final : public CudaOptimizer {
         const unsigned grid =
             static_cast<unsigned>((threads + cuda::kRolloutBlock - 1) / cuda::kRolloutBlock);
         cuda::sampled_kernel<Model><<<grid, block ? block : cuda::kRolloutBlock, 0, stream_>>>(
-            model_, cost_, a, p, it, d_blk_, d_eps_, d_cost_);
+            model_, cost_, a, p, it, d_blk_, d_eps_, d_cost_, d_sub_step_, d_step_cost_);
       }
     } else {
       const unsigned grid =
@@ -291,11 +324,11 @@ class CudaOptimizerT final : public CudaOptimizer {
       if constexpr (kLearned) tile = model_.is_tile_capable();
       if (tile) {
         if constexpr (kLearned)
-          cuda::rollout_kernel<Model, true>
-              <<<grid, b, 0, stream_>>>(model_, cost_, a, it, d_blk_, d_eps_, d_cost_);
+          cuda::rollout_kernel<Model, true><<<grid, b, 0, stream_>>>(model_, cost_, a, it, d_blk_,
+                                                                     d_eps_, d_cost_, d_step_cost_);
       } else {
         cuda::rollout_kernel<Model, false>
-            <<<grid, b, 0, stream_>>>(model_, cost_, a, it, d_blk_, d_eps_, d_cost_);
+            <<<grid, b, 0, stream_>>>(model_, cost_, a, it, d_blk_, d_eps_, d_cost_, d_step_cost_);
       }
     }
     return cudaGetLastError() == cudaSuccess;
@@ -315,13 +348,23 @@ class CudaOptimizerT final : public CudaOptimizer {
                                                                     cfg_.lambda, it, d_blk_, d_w_);
       if (cudaGetLastError() != cudaSuccess) return false;
       const unsigned t_n = static_cast<unsigned>(cfg_.horizon);
+      // Per-step weighting: a weight row per step, and step t's update takes row t.
+      const float* w = d_w_;
+      size_t w_stride = 0;
+      if (d_step_cost_) {
+        cuda::step_weights_kernel<<<t_n, cuda::kWeightThreads, 0, stream_>>>(
+            d_step_cost_, cfg_.rollouts, cfg_.lambda, d_blk_, d_step_w_);
+        if (cudaGetLastError() != cudaSuccess) return false;
+        w = d_step_w_;
+        w_stride = static_cast<size_t>(cfg_.rollouts);
+      }
       if (update_blocks_ <= kFewUpdateBlocks) {
-        cuda::update_kernel<<<t_n, cuda::kUpdateThreads, 0, stream_>>>(d_eps_, d_w_, cfg_.rollouts,
-                                                                       params, d_blk_);
+        cuda::update_kernel<<<t_n, cuda::kUpdateThreads, 0, stream_>>>(
+            d_eps_, w, w_stride, cfg_.rollouts, params, d_blk_);
       } else {
         const dim3 grid(static_cast<unsigned>(update_blocks_), t_n);
         cuda::update_partials_kernel<<<grid, cuda::kUpdateThreads, 0, stream_>>>(
-            d_eps_, d_w_, cfg_.rollouts, d_blk_, d_part_);
+            d_eps_, w, w_stride, cfg_.rollouts, d_blk_, d_part_);
         if (cudaGetLastError() != cudaSuccess) return false;
         cuda::update_finish_kernel<<<t_n, cuda::kUpdateThreads, 0, stream_>>>(
             d_part_, update_blocks_, params, d_blk_);
@@ -376,6 +419,7 @@ class CudaOptimizerT final : public CudaOptimizer {
   int update_blocks_ = 1;  // rollout blocks of the update (kUpdateBlock rollouts each)
   std::uint32_t iteration_counter_ = 0;
   WarmStart warm_;
+  cuda::PlanInputs inputs_;  // fills h_up_ per plan (the stall watch lives here, host-side)
   OptimizerStats stats_;
   cudaStream_t stream_ = nullptr;
   cudaGraph_t graph_ = nullptr;
@@ -387,6 +431,10 @@ class CudaOptimizerT final : public CudaOptimizer {
   float* d_cost_ = nullptr;     // [rollouts]
   float* d_w_ = nullptr;        // [rollouts]
   float* d_part_ = nullptr;     // [horizon][update blocks][kControlDim][kLanes]
+  float* d_step_cost_ = nullptr;  // per-step weighting: [horizon][rollouts] cost-to-go
+  float* d_step_w_ = nullptr;     // per-step weighting: [horizon][rollouts] weights
+  float* d_sub_step_ = nullptr;   // per-step, plain sampled: [horizon][rollouts p] sub-rollouts'
+  float* d_fields_ = nullptr;     // the task's distance fields, one after the other
   void* d_flat_ = nullptr;
 };
 
@@ -395,8 +443,24 @@ std::unique_ptr<CudaOptimizer> make(const OptimizerConfig& cfg, const Model& mod
                                     const Task& task, const void* flat, size_t flat_bytes,
                                     std::string* error) {
   auto opt = std::make_unique<CudaOptimizerT<Model>>();
-  const NavigationCost cost{task.cost, task.arena, Goal{}};
-  if (std::string e = opt->configure(cfg, model, cost, flat, flat_bytes); !e.empty()) {
+  NavigationCost cost{task.cost, task.arena, Goal{}};
+  // The terminal cost's fields, built on the host as the CPU backend builds them
+  // (control/cpu_optimizer.cc), uploaded once by configure().
+  std::vector<DistanceField> fields;
+  if (cfg.terminal_weight > 0.f) {
+    if (std::string e = cfg.validate(model.params()); !e.empty()) {
+      if (error) *error = e;
+      return nullptr;
+    }
+    if (std::string e =
+            build_waypoint_fields(task, cfg.terminal_grid_m, cfg.terminal_clearance_m, &fields);
+        !e.empty()) {
+      if (error) *error = e;
+      return nullptr;
+    }
+    attach_fields(task, fields, cfg.terminal_weight, &cost);
+  }
+  if (std::string e = opt->configure(cfg, model, cost, flat, flat_bytes, fields); !e.empty()) {
     if (error) *error = e;
     return nullptr;
   }

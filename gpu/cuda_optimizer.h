@@ -1,14 +1,20 @@
 // PI^2-RH on a CUDA GPU: the same Optimizer (control/optimizer.h) and the same function as the CPU
 // backend (control/sampling_optimizer.h: noise indices, held noise, noise-free rollout 0, clamping,
-// control-cost term on the deviation from hover, NaN/inf costs weight 0, sub-rollouts, warm
-// start), compiled from the same models/ and control/ headers. Host-only header (no CUDA types),
-// so apps and tests link it from plain C++.
+// control-cost term on the deviation from hover, NaN/inf costs weight 0, sub-rollouts, total or
+// per-step weighting, the terminal cost-to-go, the stall exploration, warm start), compiled from
+// the same models/ and control/ headers. Host-only header (no CUDA types), so apps and tests link
+// it from plain C++.
 //
-// Per plan(): one upload of (state, goal, noise streams, warm-started nominal) and one download of
-// (plan, statistics), both through pinned buffers on the optimizer's own stream; in between, every
-// iteration runs on the device without a host synchronization: rollouts, weights and normalizer
-// (one block), weighted update in the CPU's summation order and nominal clamp. The whole sequence
-// is captured once into a CUDA graph and replayed (one launch per plan()). Rollout kernels
+// Per plan(): one upload of the parameter block (state, goal and its distance field, the stall
+// exploration's noise std and terminal factor from the host-side ProgressWatch, noise streams,
+// warm-started nominal: gpu/plan_inputs.h) and one download of (plan, statistics), both through
+// pinned buffers on the optimizer's own stream; in between, every iteration runs on the device
+// without a host synchronization: rollouts, weights and normalizer (one block; per-step
+// weighting also a block per step over the K x T cost-to-go), weighted update in the CPU's
+// summation order and nominal clamp. The whole sequence is captured once into a CUDA graph and
+// replayed (one launch per plan()); every per-plan value is in the uploaded block, so no kernel
+// parameter baked into the graph changes. The distance fields (terminal_weight > 0) are built and
+// uploaded once, in the factory. Rollout kernels
 // (OptimizerConfig::cuda_kernel): "fast", the factored kernel of gpu/cuda_fast_kernel.cuh
 // (analytic and LWPR models without velocity inputs); "plain", one thread per rollout or
 // sub-rollout (gpu/cuda_kernels.cuh; every model). Both give the CPU's costs bit for bit. No

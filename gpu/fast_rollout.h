@@ -14,7 +14,8 @@
 //   4. per sub-rollout: the velocity increments (noise drawn in parallel), velocity and position
 //      (a recursion of a few operations per step), the running cost of each step (in parallel),
 //      then the step-ordered cost sum with the sticky crash flag,
-//   5. the rollout's cost, the mean over its sub-rollouts.
+//   5. the rollout's cost, the mean over its sub-rollouts; with per-step weighting also its
+//      cost-to-go at every step, the mean of its sub-rollouts' (control/subrollout.h).
 // A block holds `rpb` rollouts; each phase loops over its items with the block's threads, the
 // intermediates in shared memory. Every value is computed with the float operations of
 // Model::step and the cost, in the CPU backend's order (control/sampling_optimizer.h,
@@ -26,9 +27,12 @@
 #include <type_traits>
 
 #include "control/cost.h"
+#include "control/distance_field.h"
 #include "control/optimizer.h"
+#include "control/pi2_weighting.h"
 #include "control/rollout_sample.h"
 #include "control/subrollout.h"
+#include "control/task.h"
 #include "core/hd.h"
 #include "core/types.h"
 #include "models/analytic_model.h"
@@ -37,27 +41,41 @@
 
 namespace pi2rh::cuda {
 
-// The device-side state of one plan(): uploaded whole (x0, goal, the iterations' noise streams,
-// failure flag cleared, nominal) and downloaded whole (nominal, statistics, failure flag). ~3 KB
-// each way. Everything a plan changes lives here, so the kernels' arguments stay fixed and the
-// whole plan() replays as one CUDA graph.
+// The device-side state of one plan(): uploaded whole (x0, goal, the plan's exploration and
+// terminal field, the iterations' noise streams, failure flag cleared, nominal) and downloaded
+// whole (nominal, statistics, failure flag). ~3 KB each way. Everything a plan changes lives here
+// (gpu/plan_inputs.h fills it), so the kernels' arguments stay fixed and the whole plan()
+// replays as one CUDA graph whose upload node reads the new values each launch.
 struct DevBlock {
   float x0[kStateDim];
   float goal[3];
   int failed_iteration;  // 0: none; i + 1: iteration i had no usable weights (later ones skip)
   float min_cost, mean_cost, effective_samples;
+  // The plan's exploration (stall_exploration, control/optimizer.h): noise std per channel, its
+  // 1 / std^2 (the control-cost term), and the terminal cost's factor.
+  float sd[kControlDim], inv_var[kControlDim];
+  float terminal_scale;
+  DistanceFieldView field;  // the goal's distance field (device memory); d null: no terminal cost
   std::uint32_t stream[kMaxOptimizerIterations];  // noise_stream(seed, counter + i)
   float nominal[kMaxHorizon][kControlDim];
 };
 static_assert(std::is_trivially_copyable_v<DevBlock>);
 
-// Per-optimizer constants of the rollout kernels, passed by value.
+// Per-optimizer constants of the rollout kernels, passed by value (the noise std, which the
+// stall exploration changes per plan, is in DevBlock).
 struct RolloutArgs {
   int k, t_n, hold, m_n;
   float dt;
-  float sd[kControlDim], inv_var[kControlDim], hover[kControlDim];
+  float hover[kControlDim];
   float lam_ctrl;
 };
+
+// The cost of this plan: the goal and its distance field from the device block.
+PI2RH_HD void plan_cost(NavigationCost* cost, const DevBlock* blk) {
+  PI2RH_UNROLL
+  for (int i = 0; i < 3; ++i) cost->goal.position_m[i] = blk->goal[i];
+  cost->active = blk->field;
+}
 
 // eps row pointers of rollout k at step t ([t][c][k] layout).
 PI2RH_HD void eps_rows(float* eps, int k_n, int t, int k, float* e[kControlDim]) {
@@ -76,16 +94,17 @@ PI2RH_HD float block_sample(const Model& model, const RolloutArgs& a, const DevB
   PI2RH_UNROLL
   for (int c = 0; c < kControlDim; ++c) {
     nom[c] = blk->nominal[t][c];
-    gain[c] = (nom[c] - a.hover[c]) * a.inv_var[c];
+    gain[c] = (nom[c] - a.hover[c]) * blk->inv_var[c];
   }
-  return sample_control(stream, k, t, a.t_n, a.hold, nom, a.sd, gain, model.params(), e, 0, u);
+  return sample_control(stream, k, t, a.t_n, a.hold, nom, blk->sd, gain, model.params(), e, 0, u);
 }
 
 // --- the weighted update in the CPU's order -----------------------------------------------------
 
 // SamplingOptimizer::accumulate_update and iterate(): lane l of each block of kUpdateBlock
 // rollouts sums its rollouts k = l mod kLanes in order; lane l of the total adds the blocks in
-// order; a fixed tree adds the lanes.
+// order; a fixed tree adds the lanes. w is step t's weight row: the one row (total weighting) or
+// row t of the per-step weights.
 inline constexpr int kLanes = 16, kUpdateBlock = 256;
 inline constexpr int kUpdateThreads = kControlDim * kLanes;
 
@@ -121,6 +140,8 @@ struct FastArgs {
   int p;           // the next power of two >= M
   int sampled;     // 1: sub-rollouts draw model noise (variance mixture or confidence)
   int tile_order;  // 1: the cost sum of the CPU's LWPR mean tile path (control cost first)
+  int per_step;    // 1: per-step weighting (the sub-rollouts' cost-to-go, the rollouts' rows)
+  float terminal_weight;  // NavigationCost::terminal_weight (the field is in DevBlock)
   CostParams cost;
   Arena arena;
 };
@@ -139,7 +160,10 @@ struct FastView {
   float* att;   // [rpb][T + 1][6] attitude and rates
   float* acc;   // [rpb][T][3] mean accelerations
   float* sd;    // [rpb][T][3] their sigma
-  float* sub;   // [rpb M][T][6] per sub-rollout step
+  // [rpb M][T][6] per sub-rollout step: position and velocity (4b); then the step's state cost
+  // without crash and its contact in 0 and 1, at the last step the terminal cost in 2 (4c); with
+  // per-step weighting the step cost and then the sub-rollout's cost-to-go in 3 (4d).
+  float* sub;
   float* cost;  // [rpb][p] sub-rollout costs
   int r0, nr;   // the block's first rollout and its number of rollouts
 };
@@ -315,10 +339,14 @@ PI2RH_HD void fast_step_costs(const FastArgs& a, const CostParams& cp, const Are
     const bool hit = arena_hit<float, true>(arena, x[kPx], x[kPy], x[kPz]);
     st[0] = base;
     st[1] = hit ? 1.f : 0.f;
+    // The terminal cost of the last state, as SamplingOptimizer adds it.
+    if (t == T - 1)
+      st[2] = blk->terminal_scale * navigation_terminal(blk->field, a.terminal_weight, x);
   }
 }
 
-// 4d. Each sub-rollout's cost in step order, with the sticky crash flag.
+// 4d. Each sub-rollout's cost in step order, with the sticky crash flag, then its terminal cost;
+// per-step, its step costs (the terminal added into the last) summed from the end.
 PI2RH_HD void fast_sub_costs(const FastArgs& a, const CostParams& cp, const FastView& v, int tid,
                              int nt) {
   const int T = a.r.t_n, M = a.r.m_n;
@@ -327,16 +355,25 @@ PI2RH_HD void fast_sub_costs(const FastArgs& a, const CostParams& cp, const Fast
     int cr = 0;
     float c = 0.f;
     for (int t = 0; t < T; ++t) {
-      const float* st = &v.sub[(s * T + t) * 6];
+      float* st = &v.sub[(s * T + t) * 6];
       cr |= st[1] != 0.f ? 1 : 0;
       const float q = with_crash(cp, st[0], cr);
       const float lc = v.lc[r * T + t];
+      const float stc = q + lc;
       if (a.tile_order) {
         c += lc;
         c += q;
       } else {
-        c += q + lc;
+        c += stc;
       }
+      if (a.per_step) st[3] = stc;
+    }
+    float* last = &v.sub[(s * T + T - 1) * 6];
+    const float phi = last[2];
+    c += phi;
+    if (a.per_step) {
+      last[3] += phi;
+      pi2_suffix_sums(&v.sub[s * T * 6 + 3], T, 6);
     }
     v.cost[r * a.p + m] = c;
   }
@@ -347,6 +384,18 @@ PI2RH_HD void fast_rollout_costs(const FastArgs& a, const FastView& v, float* co
                                  int nt) {
   for (int r = tid; r < v.nr; r += nt)
     cost_out[v.r0 + r] = subrollout_mean(&v.cost[r * a.p], a.r.m_n);
+}
+
+// 5b. Per-step weighting: the rollouts' cost-to-go rows step_cost[t][k] (after 4d's barrier, with
+// 5 in the same phase).
+PI2RH_HD void fast_step_cost_to_go(const FastArgs& a, const FastView& v, float* step_cost, int tid,
+                                   int nt) {
+  const int T = a.r.t_n, M = a.r.m_n;
+  for (int i = tid; i < v.nr * T; i += nt) {
+    const int t = i / v.nr, r = i % v.nr;
+    step_cost[static_cast<size_t>(t) * static_cast<size_t>(a.r.k) + static_cast<size_t>(v.r0 + r)] =
+        subrollout_cost_to_go(&v.sub[r * M * T * 6 + 3], M, T * 6, 6, t);
+  }
 }
 
 }  // namespace pi2rh::cuda

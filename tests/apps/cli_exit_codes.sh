@@ -65,12 +65,15 @@ if ! command -v nvidia-smi >/dev/null 2>&1; then
   printf 'backend: cuda\n' >"$tmp/cuda.yaml"
   expect_msg 2 'backend cuda: (no usable CUDA device|this build has no CUDA)' experiment \
     --controller "$tmp/cuda.yaml" --trials 1 --no-plots --out "$tmp/cuda_run"
+  # The default controller (per_step, terminal cost, stall escape) runs on cuda too: only the
+  # missing device stops it.
+  expect_msg 2 'backend cuda: (no usable CUDA device|this build has no CUDA)' experiment \
+    --controller configs/controllers/default.yaml --backend cuda --trials 1 --no-plots \
+    --out "$tmp/cuda_run"
 fi
 expect_msg 2 "unknown --weighting" experiment --weighting mppi
 expect_msg 2 "layouts must be random:N" experiment --layouts grid:3
 expect_msg 2 "terminal_weight" experiment --terminal-weight -1
-expect_msg 2 "not yet on the cuda backend" experiment --controller configs/controllers/paper_analytic.yaml \
-  --backend cuda --trials 1 --no-plots --out "$tmp/cuda_run"
 expect_msg 2 "unknown --weighting" bench --weighting mppi
 # A layout run whose layouts do not all complete (0.4 s each) is a runtime failure.
 expect 1 experiment --task "$tmp/short.yaml" --layouts random:1 --rollouts 64 --no-plots --out "$tmp/lay"
@@ -83,11 +86,12 @@ expect_msg 2 'subrollouts must be in \[1, 32\]' experiment --subrollouts 40 --tr
 expect_msg 2 "unknown --variance 'eq1'" experiment --variance eq1
 expect_msg 2 "unknown --cuda-kernel 'fastest'" bench --cuda-kernel fastest
 expect_msg 2 'analytic model is deterministic' bench --subrollouts 1 4
-# The sampled sub-rollout path has no per-step costs and no terminal cost: refused, not ignored.
-printf 'subrollouts: 4\nweighting: per_step\n' >"$tmp/sampled.yaml"
-expect_msg 2 "not yet on sampled sub-rollouts" experiment --controller "$tmp/sampled.yaml" \
+# Sampled sub-rollouts take per_step, the terminal cost and the stall escape; with the analytic
+# model such a controller is refused for the model alone (deterministic), before any flight.
+printf 'subrollouts: 4\nweighting: per_step\nterminal_weight: 30\nstall_time_s: 2\n' >"$tmp/sampled.yaml"
+expect_msg 2 "analytic model is deterministic" experiment --controller "$tmp/sampled.yaml" \
   --trials 1 --no-plots --out "$tmp/sampled_run"
-expect_msg 2 "not yet on sampled sub-rollouts" fly --controller "$tmp/sampled.yaml" --out "$tmp/sampled_fly"
+expect_msg 2 "analytic model is deterministic" fly --controller "$tmp/sampled.yaml" --out "$tmp/sampled_fly"
 printf 'backend: gpu\n' >"$tmp/badbackend.yaml"
 expect_msg 2 "key 'backend' must be cpu or cuda" experiment --controller "$tmp/badbackend.yaml"
 # A trial that does not complete (0.4 s is too short for the leg) is a runtime failure.

@@ -284,7 +284,7 @@ stall_terminal_scale: 7
   CHECK(cu.cuda_kernel == CudaKernel::kPlain);            // the default is kAuto
 }
 
-TEST_CASE("weighting is per_step or total; the CPU-only options are refused on cuda") {
+TEST_CASE("weighting is per_step or total; per_step, terminal and stall load for either backend") {
   OptimizerConfig oc;
   load_optimizer_config(write_tmp("w_total.yaml", "weighting: total\n"), &oc);
   CHECK(oc.weighting == Weighting::kTotal);
@@ -292,12 +292,16 @@ TEST_CASE("weighting is per_step or total; the CPU-only options are refused on c
                        doctest::Contains("weighting"), ConfigError);
   CHECK_THROWS_AS(load_optimizer_config(write_tmp("w_seq.yaml", "weighting: [total]\n"), &oc),
                   ConfigError);
-  CHECK_THROWS_WITH_AS(
-      load_optimizer_config(write_tmp("w_cuda.yaml", "backend: cuda\nweighting: per_step\n"), &oc),
-      doctest::Contains("not yet on the cuda backend"), ConfigError);
-  CHECK_THROWS_WITH_AS(
-      load_optimizer_config(write_tmp("t_cuda.yaml", "backend: cuda\nterminal_weight: 1\n"), &oc),
-      doctest::Contains("not yet on the cuda backend"), ConfigError);
+  // The CUDA backend takes them as the CPU one does (loading needs no device).
+  OptimizerConfig cu;
+  CHECK_NOTHROW(load_optimizer_config(
+      write_tmp("w_cuda.yaml",
+                "backend: cuda\nweighting: per_step\nterminal_weight: 1\nstall_time_s: 2\n"),
+      &cu));
+  CHECK(cu.backend == Backend::kCuda);
+  CHECK(cu.weighting == Weighting::kPerStep);  // the default is kTotal
+  CHECK(cu.terminal_weight == 1.f);            // the default is 0
+  CHECK(cu.stall_time_s == 2.f);               // the default is 0
   CHECK_THROWS_WITH_AS(load_optimizer_config(write_tmp("t_neg.yaml", "terminal_weight: -1\n"), &oc),
                        doctest::Contains("terminal_weight"), ConfigError);
   CHECK_THROWS_WITH_AS(load_optimizer_config(write_tmp("s_bad.yaml", "stall_noise_scale: 0.5\n"), &oc),
@@ -317,20 +321,19 @@ TEST_CASE("the controller's sub-rollout keys are range-checked and name the key"
                        doctest::Contains("key 'cuda_kernel' must be"), ConfigError);
 }
 
-TEST_CASE("per_step, the terminal cost and stall settings are refused with sampled sub-rollouts") {
-  OptimizerConfig oc;
-  for (const char* key : {"weighting: per_step\n", "terminal_weight: 1\n", "stall_time_s: 2\n"}) {
-    CAPTURE(key);
-    for (const char* sampled : {"subrollouts: 4\n", "variance: mixture\n", "variance: confidence\n"}) {
-      CAPTURE(sampled);
-      CHECK_THROWS_WITH_AS(
-          load_optimizer_config(write_tmp("sampled.yaml", std::string(key) + sampled), &oc),
-          doctest::Contains("not yet on sampled sub-rollouts"), ConfigError);
-    }
-    // M = 1 with the mean model is the unsampled path: accepted.
-    OptimizerConfig ok;
+TEST_CASE("per_step, the terminal cost and stall settings load with sampled sub-rollouts") {
+  for (const char* sampled : {"subrollouts: 4\n", "variance: mixture\n", "variance: confidence\n",
+                              "subrollouts: 1\nvariance: mean\n"}) {
+    CAPTURE(sampled);
+    OptimizerConfig oc;
     CHECK_NOTHROW(load_optimizer_config(
-        write_tmp("unsampled.yaml", std::string(key) + "subrollouts: 1\nvariance: mean\n"), &ok));
+        write_tmp("sampled.yaml", std::string("weighting: per_step\nterminal_weight: 1\n"
+                                              "stall_time_s: 2\n") +
+                                      sampled),
+        &oc));
+    CHECK(oc.weighting == Weighting::kPerStep);
+    CHECK(oc.terminal_weight == 1.f);
+    CHECK(oc.stall_time_s == 2.f);
   }
 }
 

@@ -118,6 +118,160 @@ TEST_CASE("with zero model variance, M sub-rollouts equal the M = 1 mean rollout
   }
 }
 
+// --- per-step weighting, terminal cost and stall exploration on sub-rollouts --------------------
+
+// QuadraticCost plus a terminal cost wt p^2 of the last state.
+struct QuadraticTerminalCost : QuadraticCost {
+  float wt = 2.f;
+  float terminal(const float* x) const { return wt * x[kPx] * x[kPx]; }
+};
+
+TEST_CASE(
+    "per_step with M identical sub-rollouts equals per_step with the mean model, bit for bit") {
+  // sigma 0: every sub-rollout repeats the mean rollout's float operations, its step costs and
+  // terminal cost included, so its cost-to-go is the mean rollout's, and the tree mean of M equal
+  // values is that value exactly for M a power of two. Terminal cost, control-cost term and stall
+  // exploration on (the vehicle holds still: stalled from the third call).
+  QuadraticTerminalCost cost;
+  cost.scale = 0.5f;
+  NoisyIntegrator model;  // sigma 0
+  auto cfg = [](int m, SubrolloutVariance v) {
+    OptimizerConfig c = small_config(45, m, v);
+    c.weighting = Weighting::kPerStep;
+    c.stall_time_s = 0.03f;
+    c.stall_noise_scale = 1.5f;
+    c.stall_terminal_scale = 4.f;
+    return c;
+  };
+  SamplingOptimizer<NoisyIntegrator, QuadraticTerminalCost> mean;
+  REQUIRE(mean.configure(cfg(1, SubrolloutVariance::kAuto), model, cost).empty());
+  const std::vector<std::pair<int, SubrolloutVariance>> cases = {
+      {1, SubrolloutVariance::kMixture},
+      {2, SubrolloutVariance::kAuto},
+      {4, SubrolloutVariance::kMixture},
+      {8, SubrolloutVariance::kConfidence}};
+  for (int t = 0; t < 10; ++t) mean.set_nominal(t, off_hover(t));
+  std::vector<SamplingOptimizer<NoisyIntegrator, QuadraticTerminalCost>> sampled(cases.size());
+  for (size_t i = 0; i < cases.size(); ++i) {
+    const OptimizerConfig c = cfg(cases[i].first, cases[i].second);
+    REQUIRE(c.validate().empty());
+    REQUIRE(c.samples_model());
+    REQUIRE(sampled[i].configure(c, model, cost).empty());
+    for (int t = 0; t < 10; ++t) sampled[i].set_nominal(t, off_hover(t));
+  }
+  int stalled = 0;
+  for (int call = 0; call < 5; ++call) {
+    const Stamped<State> s = at(0.4, -0.2, 20'000'000LL * call);
+    Stamped<Plan> pm;
+    REQUIRE(mean.plan(s, Goal{}, &pm) == Status::kOk);
+    stalled += mean.terminal_scale() == 4.f ? 1 : 0;
+    for (size_t i = 0; i < cases.size(); ++i) {
+      CAPTURE(call);
+      CAPTURE(cases[i].first);
+      Stamped<Plan> ps;
+      REQUIRE(sampled[i].plan(s, Goal{}, &ps) == Status::kOk);
+      CHECK(sampled[i].terminal_scale() == mean.terminal_scale());
+      CHECK(std::memcmp(sampled[i].sampled_noise_std(), mean.sampled_noise_std(),
+                        sizeof(float) * kControlDim) == 0);
+      int differ = 0;
+      for (int k = 0; k < 45; ++k) {
+        differ += sampled[i].costs()[k] != mean.costs()[k];
+        for (int t = 0; t < 10; ++t) differ += sampled[i].cost_to_go(t)[k] != mean.cost_to_go(t)[k];
+      }
+      CHECK(differ == 0);
+      CHECK(std::memcmp(&ps.value, &pm.value, sizeof pm.value) == 0);
+    }
+  }
+  CHECK(stalled == 3);  // calls 2, 3 and 4 (40 ms and more since the best distance)
+  // The case tells per_step from total: the late steps' costs-to-go are not the totals.
+  int late_differ = 0;
+  for (int k = 0; k < 45; ++k) late_differ += mean.cost_to_go(5)[k] != mean.costs()[k];
+  CHECK(late_differ == 45);
+}
+
+TEST_CASE("the rollout's cost-to-go is the mean of its sub-rollouts' (by hand)") {
+  // Step costs, the terminal cost added into the last step: sub-rollout 0 {1, 2, 3} + 10,
+  // 1 {3, 4, 5} + 20, 2 {0.5, 0.25, 0.25} + 1 (every sum exact in float). Suffix sums:
+  // {16, 15, 13}, {32, 29, 25}, {2, 1.5, 1.25}. Layout [m][t], so m_stride 3, t_stride 1.
+  float s[9] = {1.f, 2.f, 13.f, 3.f, 4.f, 25.f, 0.5f, 0.25f, 1.25f};
+  for (int m = 0; m < 3; ++m) pi2_suffix_sums(&s[3 * m], 3, 1);
+  const float want[9] = {16.f, 15.f, 13.f, 32.f, 29.f, 25.f, 2.f, 1.5f, 1.25f};
+  for (int i = 0; i < 9; ++i) CHECK(s[i] == want[i]);
+  // M = 2: the means {24, 22, 19}.
+  CHECK(subrollout_cost_to_go(s, 2, 3, 1, 0) == 24.f);
+  CHECK(subrollout_cost_to_go(s, 2, 3, 1, 1) == 22.f);
+  CHECK(subrollout_cost_to_go(s, 2, 3, 1, 2) == 19.f);
+  // M = 3 (the tree pads with a zero): sums 50, 45.5, 39.25 (exact), then / 3 in float.
+  CHECK(subrollout_cost_to_go(s, 3, 3, 1, 0) == 50.f / 3.f);
+  CHECK(subrollout_cost_to_go(s, 3, 3, 1, 1) == 45.5f / 3.f);
+  CHECK(subrollout_cost_to_go(s, 3, 3, 1, 2) == 39.25f / 3.f);
+  // M = 1 is pi2_cost_to_go.
+  for (int t = 0; t < 3; ++t) CHECK(subrollout_cost_to_go(s, 1, 3, 1, t) == want[t]);
+  // A NaN in sub-rollout 1's last step: its S_1,t are NaN for every t, and so every step of the
+  // rollout (as pi2_cost_to_go: it weighs 0 at every step); sub-rollout 2's own steps stay.
+  float n[9] = {1.f, 2.f, 13.f, 3.f, 4.f, NAN, 0.5f, 0.25f, 1.25f};
+  for (int m = 0; m < 3; ++m) pi2_suffix_sums(&n[3 * m], 3, 1);
+  for (int t = 0; t < 3; ++t) CHECK(std::isnan(subrollout_cost_to_go(n, 3, 3, 1, t)));
+  CHECK(subrollout_cost_to_go(&n[6], 1, 3, 1, 2) == 1.25f);
+}
+
+// The position echoes the step's first sub-rollout normal (x = g0 after each step), and the cost
+// charges it: q_t = g_m,t, terminal 10 g_m,T-1. A rollout's costs are then sums of the noise
+// contract's normals, which the test draws itself.
+struct EchoModel {
+  static constexpr int kNoiseDim = 3;
+  QuadParams p;
+  const QuadParams& params() const { return p; }
+  void step(float* x, const float*, float, const float* g) const noexcept {
+    x[kPx] = g ? g[0] : 0.f;
+  }
+};
+struct EchoCost {
+  void set_goal(const Goal&) noexcept {}
+  float running(const float* x, const float*, int*) const { return x[kPx]; }
+  float terminal(const float* x) const { return 10.f * x[kPx]; }
+  float control_cost_scale() const { return 0.f; }
+};
+
+TEST_CASE(
+    "sampled per_step: the optimizer's cost-to-go is the mean of the sub-rollouts', in double") {
+  for (int m_n : {2, 3}) {
+    CAPTURE(m_n);
+    OptimizerConfig c = small_config(40, m_n, SubrolloutVariance::kMixture);
+    c.horizon = 3;
+    c.noise_hold_steps = 1;
+    c.weighting = Weighting::kPerStep;
+    SamplingOptimizer<EchoModel, EchoCost> o;
+    REQUIRE(o.configure(c, EchoModel{}, EchoCost{}).empty());
+    Stamped<Plan> p;
+    REQUIRE(o.plan(at(0.0, 0.0, 0), Goal{}, &p) == Status::kOk);
+    const std::uint32_t sub = subrollout_stream(noise_stream(c.seed, 0));
+    for (int k = 0; k < c.rollouts; ++k) {
+      CAPTURE(k);
+      double s_t[3] = {}, total = 0.0;
+      for (int m = 0; m < m_n; ++m) {
+        double g[3];
+        for (int t = 0; t < 3; ++t) {
+          float gn[3];
+          subrollout_normals(sub, k, m, t, m_n, 3, gn);
+          g[t] = gn[0];
+        }
+        const double phi = 10.0 * g[2];
+        for (int t = 0; t < 3; ++t) {
+          double s_mt = phi;
+          for (int u = t; u < 3; ++u) s_mt += g[u];
+          s_t[t] += s_mt / m_n;
+        }
+        total += (g[0] + g[1] + g[2] + phi) / m_n;
+      }
+      // Sums of at most 8 floats below 100 in magnitude and a division: 16 ulps of 100 bound them.
+      const double tol = 16 * 100 * 0x1p-24;
+      for (int t = 0; t < 3; ++t) CHECK(std::abs(o.cost_to_go(t)[k] - s_t[t]) <= tol);
+      CHECK(std::abs(o.costs()[k] - total) <= tol);
+    }
+  }
+}
+
 // One sub-rollout of the noisy integrator under QuadraticCost, in double, from the contracts:
 // the rollout's controls (tests/control/optimizer_reference.h), the sub-rollout normals at
 // i = (k M + m) T + t from subrollout_stream, a = u + sigma g0.
@@ -424,24 +578,30 @@ TEST_CASE("an LWPR model with velocity inputs flies sub-rollouts through the gen
 TEST_CASE("plan() with sampled sub-rollouts allocates nothing after configure") {
   const LwprRolloutModel r = make_lwpr_rollout_model(trained_lwpr("roll,pitch,yaw,thrust"), {});
   const Task task = pole_task();
-  SamplingOptimizer<LwprModel4, NavigationCost> o;
-  REQUIRE(o.configure(quad_config(8, SubrolloutVariance::kConfidence, 1, 2), r.model4,
-                      NavigationCost{task.cost, task.arena, Goal{}})
-              .empty());
-  REQUIRE(o.uses_shared_subrollouts());
-  Stamped<State> s;
-  s.value[kPz] = 1.0;
-  Stamped<Plan> p;
-  REQUIRE(o.plan(s, Goal{}, &p) == Status::kOk);  // threads started
-  bool all_ok = true;
-  const long before = test::allocations();
-  for (int i = 0; i < 5; ++i) {
-    s.measured_ns += 20'000'000;
-    all_ok &= o.plan(s, Goal{}, &p) == Status::kOk;
+  for (bool per_step : {false, true}) {  // per_step with the stall exploration on
+    CAPTURE(per_step);
+    OptimizerConfig c = quad_config(8, SubrolloutVariance::kConfidence, 1, 2);
+    if (per_step) {
+      c.weighting = Weighting::kPerStep;
+      c.stall_time_s = 0.05f;
+    }
+    SamplingOptimizer<LwprModel4, NavigationCost> o;
+    REQUIRE(o.configure(c, r.model4, NavigationCost{task.cost, task.arena, Goal{}}).empty());
+    REQUIRE(o.uses_shared_subrollouts());
+    Stamped<State> s;
+    s.value[kPz] = 1.0;
+    Stamped<Plan> p;
+    REQUIRE(o.plan(s, Goal{}, &p) == Status::kOk);  // threads started
+    bool all_ok = true;
+    const long before = test::allocations();
+    for (int i = 0; i < 5; ++i) {
+      s.measured_ns += 20'000'000;
+      all_ok &= o.plan(s, Goal{}, &p) == Status::kOk;
+    }
+    const long allocated = test::allocations() - before;
+    CHECK(allocated == 0);
+    CHECK(all_ok);
   }
-  const long allocated = test::allocations() - before;
-  CHECK(allocated == 0);
-  CHECK(all_ok);
 }
 
 TEST_CASE("configs a model cannot fly are refused, naming the problem") {

@@ -2,7 +2,9 @@
 // double-precision reference in tests/control): the same seed gives the same rollout costs and the
 // same plans, for the analytic model and an LWPR mean model, on the fast and the plain kernel,
 // over several plan() calls with a warm start; reproducible for a seed; an injected CUDA failure
-// becomes Status::kDeviceError and a later plan works; no allocation in plan(). Sub-rollouts:
+// becomes Status::kDeviceError and a later plan works; no allocation in plan(). The same with
+// per-step weighting, the terminal cost and the stall exploration (which changes the noise std and
+// the terminal factor between replays of the plan's CUDA graph). Sub-rollouts:
 // tests/gpu/cuda_subrollout_test.cc. Runs on the GPU machine only (label "gpu").
 #include "gpu/cuda_optimizer.h"
 
@@ -22,8 +24,10 @@ namespace pi2rh {
 namespace {
 
 using gpu_test::compare_backends;
+using gpu_test::CpuSide;
 using gpu_test::goal_of;
 using gpu_test::gpu_present;
+using gpu_test::guided;
 using gpu_test::state_at;
 using gpu_test::test_config;
 using gpu_test::test_task;
@@ -39,12 +43,14 @@ std::unique_ptr<LwprFlatQuad4> train_flat() {
 // FMA contraction on the device): its costs must be bit-identical. Later iterations differ only
 // through the update's and the normalizer's summation order (a few float ulps of the plan).
 template <class Model>
-int first_iteration_mismatches(const Model& model, CudaKernel kernel) {
+int first_iteration_mismatches(const Model& model, CudaKernel kernel, bool with_guidance = false) {
   const Task task = test_task();
   OptimizerConfig cfg = test_config(13, kernel);
+  if (with_guidance) cfg = guided(cfg);
   cfg.iterations = 1;
+  const CpuSide side(task, cfg);
   SamplingOptimizer<Model, NavigationCost> cpu;
-  REQUIRE(cpu.configure(cfg, model, NavigationCost{task.cost, task.arena, Goal{}}).empty());
+  REQUIRE(cpu.configure(cfg, model, side.cost).empty());
   std::string err;
   auto gpu = make_cuda_optimizer(cfg, model, task, &err);
   REQUIRE_MESSAGE(gpu != nullptr, err);
@@ -67,6 +73,9 @@ TEST_CASE("first-iteration rollout costs are bit-identical on both backends, bot
     CAPTURE(to_string(kernel));
     CHECK(first_iteration_mismatches(AnalyticModel{}, kernel) == 0);
     CHECK(first_iteration_mismatches(model, kernel) == 0);
+    // per_step, the terminal cost and the stall settings: the costs (terminal cost included) too.
+    CHECK(first_iteration_mismatches(AnalyticModel{}, kernel, true) == 0);
+    CHECK(first_iteration_mismatches(model, kernel, true) == 0);
   }
 }
 
@@ -103,6 +112,47 @@ TEST_CASE("CUDA and CPU backends agree: LWPR mean model (tile path)") {
   MESSAGE("LWPR receptive fields: " << flat->n_rf[0] << ", " << flat->n_rf[1] << ", "
                                     << flat->n_rf[2]);
   check_agree(model, "LWPR mean");
+}
+
+// per_step (per-step weights on the device: the row minima and normalizers are reductions whose
+// double sums run in another order than the CPU's, so a weight may differ in its last ulp), the
+// terminal cost from the distance fields uploaded at construction, and the stall exploration,
+// whose noise std and terminal factor reach the device through the plan's parameter block: once
+// it switches on (and off again), a graph replaying stale scalars would plan apart from the CPU.
+template <class Model>
+void check_guided_agree(const Model& model, const char* name) {
+  const int calls = 6;
+  for (Weighting wt : {Weighting::kPerStep, Weighting::kTotal}) {
+    for (CudaKernel kernel : {CudaKernel::kFast, CudaKernel::kPlain}) {
+      CAPTURE(to_string(wt));
+      CAPTURE(to_string(kernel));
+      std::string ran;
+      const Worst w = compare_backends(model, guided(test_config(11, kernel), wt), calls, &ran);
+      MESSAGE(name << ", " << to_string(wt) << ", terminal, stall, " << ran
+                   << " kernel: worst cost relative difference " << w.cost_rel
+                   << ", worst plan difference " << w.plan_abs << ", costs not bit-identical "
+                   << w.cost_mismatches << " of " << 1000 * calls << ", stalled plans "
+                   << w.stalled_plans);
+      CHECK(ran == std::string(to_string(kernel)));
+      CHECK(w.stalled_plans > 0);
+      CHECK(w.stalled_plans < calls);
+      CHECK(w.cost_rel < 1e-4);
+      CHECK(w.plan_abs < 1e-4);
+    }
+  }
+}
+
+TEST_CASE("CUDA and CPU backends agree with per_step, terminal cost and stall: analytic model") {
+  REQUIRE(gpu_present());
+  check_guided_agree(AnalyticModel{}, "analytic");
+}
+
+TEST_CASE("CUDA and CPU backends agree with per_step, terminal cost and stall: LWPR mean model") {
+  REQUIRE(gpu_present());
+  const auto flat = train_flat();
+  LwprModel4 model;
+  model.flat = flat.get();
+  check_guided_agree(model, "LWPR mean");
 }
 
 TEST_CASE("CUDA backend is reproducible for a seed and depends on it") {
@@ -189,18 +239,22 @@ TEST_CASE("CUDA plan() reports a non-finite state and a bad lambda like the CPU 
 TEST_CASE("CUDA plan() allocates nothing after the first call") {
   REQUIRE(gpu_present());
   const Task task = test_task();
-  std::string err;
-  auto o = make_cuda_optimizer(test_config(8), AnalyticModel{}, task, &err);
-  REQUIRE(o);
-  Stamped<Plan> p;
-  // The first call loads the kernels (CUDA's lazy module loading may allocate): not counted.
-  REQUIRE(o->plan(state_at(0), goal_of(task), &p) == Status::kOk);
-  Status st[5];
-  const long before = test::allocations();
-  for (int i = 0; i < 5; ++i) st[i] = o->plan(state_at(1 + i), goal_of(task), &p);
-  const long allocated = test::allocations() - before;
-  for (Status s : st) CHECK(s == Status::kOk);
-  CHECK(allocated == 0);
+  for (bool with_guidance : {false, true}) {  // per_step, terminal cost, stall exploration
+    CAPTURE(with_guidance);
+    std::string err;
+    const OptimizerConfig cfg = with_guidance ? guided(test_config(8)) : test_config(8);
+    auto o = make_cuda_optimizer(cfg, AnalyticModel{}, task, &err);
+    REQUIRE_MESSAGE(o, err);
+    Stamped<Plan> p;
+    // The first call loads the kernels (CUDA's lazy module loading may allocate): not counted.
+    REQUIRE(o->plan(state_at(0), goal_of(task), &p) == Status::kOk);
+    Status st[5];
+    const long before = test::allocations();
+    for (int i = 0; i < 5; ++i) st[i] = o->plan(state_at(1 + i), goal_of(task), &p);
+    const long allocated = test::allocations() - before;
+    for (Status s : st) CHECK(s == Status::kOk);
+    CHECK(allocated == 0);
+  }
 }
 
 }  // namespace

@@ -3,7 +3,8 @@
 // M = 32 (and the paper's sampled M = 1), both sigma^2 choices and both kernels, the same seed
 // gives the same rollout costs (1e-4 relative) and plans (1e-4 absolute) over several plan()
 // calls; an LWPR model with velocity inputs runs on the plain kernel and is refused by the fast
-// one; sampled plans are reproducible for a seed; plan() allocates nothing. Runs on the GPU
+// one; sampled plans are reproducible for a seed; plan() allocates nothing; per-step weighting,
+// the terminal cost and the stall exploration on M = 4 (and M = 5) agree too. Runs on the GPU
 // machine only (label "gpu").
 #include <cmath>
 #include <cstring>
@@ -22,6 +23,7 @@ namespace {
 using gpu_test::compare_backends;
 using gpu_test::goal_of;
 using gpu_test::gpu_present;
+using gpu_test::guided;
 using gpu_test::state_at;
 using gpu_test::test_config;
 using gpu_test::test_task;
@@ -93,6 +95,41 @@ TEST_CASE("CUDA and CPU sub-rollouts agree: the sampled M = 1 and a non-power-of
   check_sub_agree(p.model, 5, SubrolloutVariance::kConfidence, CudaKernel::kPlain, 3);
 }
 
+// As check_sub_agree, with per_step (the rollouts' cost-to-go the mean of their sub-rollouts'),
+// the terminal cost of each sub-rollout's last state and the stall exploration (on for some of
+// the calls; see tests/gpu/cuda_optimizer_test.cc check_guided_agree for the tolerances).
+void check_guided_sub_agree(const LwprModel4& model, int m, SubrolloutVariance v, Weighting wt,
+                            CudaKernel kernel) {
+  CAPTURE(m);
+  CAPTURE(to_string(v));
+  CAPTURE(to_string(wt));
+  CAPTURE(to_string(kernel));
+  const int calls = 6;
+  std::string ran;
+  const Worst w = compare_backends(model, guided(sub_config(m, v, kernel, 21), wt), calls, &ran);
+  MESSAGE("M = " << m << ", " << to_string(v) << ", " << to_string(wt) << ", terminal, stall, "
+                 << ran << " kernel: worst cost relative difference " << w.cost_rel
+                 << ", worst plan difference " << w.plan_abs << ", costs not bit-identical "
+                 << w.cost_mismatches << " of " << 1000 * calls << ", stalled plans "
+                 << w.stalled_plans);
+  CHECK(ran == std::string(to_string(kernel)));
+  CHECK(w.stalled_plans > 0);
+  CHECK(w.stalled_plans < calls);
+  CHECK(w.cost_rel < 1e-4);
+  CHECK(w.plan_abs < 1e-4);
+}
+
+TEST_CASE("CUDA and CPU sub-rollouts agree with per_step, terminal cost and stall: M = 4, 5") {
+  REQUIRE(gpu_present());
+  const PaperModel p = paper_inputs_model();
+  for (CudaKernel kernel : {CudaKernel::kFast, CudaKernel::kPlain}) {
+    check_guided_sub_agree(p.model, 4, SubrolloutVariance::kMixture, Weighting::kPerStep, kernel);
+    check_guided_sub_agree(p.model, 4, SubrolloutVariance::kConfidence, Weighting::kTotal, kernel);
+    check_guided_sub_agree(p.model, 5, SubrolloutVariance::kConfidence, Weighting::kPerStep,
+                           kernel);
+  }
+}
+
 TEST_CASE("an LWPR model with velocity inputs: the plain kernel agrees, the fast one is refused") {
   REQUIRE(gpu_present());
   LwprModel8 model;
@@ -113,6 +150,15 @@ TEST_CASE("an LWPR model with velocity inputs: the plain kernel agrees, the fast
   CHECK(ran == "plain");
   CHECK(w.cost_rel < 1e-4);
   CHECK(w.plan_abs < 1e-4);
+  // And with per_step, the terminal cost and the stall exploration (the generic path's).
+  const Worst g = compare_backends(
+      model, guided(sub_config(4, SubrolloutVariance::kMixture, CudaKernel::kAuto, 21)), 6, &ran);
+  MESSAGE("velocity inputs, M = 4, per_step, terminal, stall: worst cost relative difference "
+          << g.cost_rel << ", worst plan difference " << g.plan_abs << ", stalled plans "
+          << g.stalled_plans);
+  CHECK(g.stalled_plans > 0);
+  CHECK(g.cost_rel < 1e-4);
+  CHECK(g.plan_abs < 1e-4);
 }
 
 TEST_CASE("CUDA sub-rollouts are reproducible for a seed and depend on it") {

@@ -12,6 +12,7 @@
 
 #include <doctest/doctest.h>
 
+#include "control/distance_field.h"
 #include "control/sampling_optimizer.h"
 #include "control/task.h"
 #include "gpu/cuda_optimizer.h"
@@ -49,6 +50,20 @@ inline OptimizerConfig test_config(std::uint64_t seed, CudaKernel kernel = CudaK
   c.seed = seed;
   c.threads = 2;
   c.cuda_kernel = kernel;
+  return c;
+}
+
+// test_config plus the default controller's additions (configs/controllers/default.yaml) on a short
+// stall timer: with weighting w, the terminal cost, and the stall exploration, which the states of
+// state_at() switch on for some plan() calls and off for others (they gain 0.1 m on the goal every
+// 5 calls; stalled from 40 ms without progress).
+inline OptimizerConfig guided(OptimizerConfig c, Weighting w = Weighting::kPerStep) {
+  c.weighting = w;
+  c.terminal_weight = 30.f;
+  c.stall_time_s = 0.04f;
+  c.stall_progress_m = 0.1f;
+  c.stall_noise_scale = 2.f;
+  c.stall_terminal_scale = 3.f;
   return c;
 }
 
@@ -125,6 +140,21 @@ inline bool gpu_present() {
 struct Worst {
   double cost_rel = 0, plan_abs = 0;
   long cost_mismatches = 0;  // costs not bit-identical
+  int stalled_plans = 0;     // plan() calls with the stall exploration on (CPU side)
+};
+
+// The CPU side of a comparison: the navigation cost with the terminal cost's distance fields
+// attached when the config asks for it (as control/cpu_optimizer.cc builds it).
+struct CpuSide {
+  std::vector<DistanceField> fields;
+  NavigationCost cost;
+  CpuSide(const Task& task, const OptimizerConfig& cfg) : cost{task.cost, task.arena, Goal{}} {
+    if (cfg.terminal_weight > 0.f) {
+      REQUIRE(build_waypoint_fields(task, cfg.terminal_grid_m, cfg.terminal_clearance_m, &fields)
+                  .empty());
+      attach_fields(task, fields, cfg.terminal_weight, &cost);
+    }
+  }
 };
 
 // Runs `calls` plan() calls on both backends from the same config and returns the worst
@@ -133,8 +163,9 @@ template <class Model>
 Worst compare_backends(const Model& model, const OptimizerConfig& cfg, int calls,
                        std::string* kernel = nullptr) {
   const Task task = test_task();
+  const CpuSide side(task, cfg);
   SamplingOptimizer<Model, NavigationCost> cpu;
-  REQUIRE(cpu.configure(cfg, model, NavigationCost{task.cost, task.arena, Goal{}}).empty());
+  REQUIRE(cpu.configure(cfg, model, side.cost).empty());
   std::string err;
   auto gpu = make_cuda_optimizer(cfg, model, task, &err);
   REQUIRE_MESSAGE(gpu != nullptr, err);
@@ -146,6 +177,7 @@ Worst compare_backends(const Model& model, const OptimizerConfig& cfg, int calls
     REQUIRE(cpu.plan(state_at(i), goal_of(task), &pc) == Status::kOk);
     REQUIRE(gpu->plan(state_at(i), goal_of(task), &pg) == Status::kOk);
     REQUIRE(gpu->download_costs(gc.data(), cfg.rollouts) == Status::kOk);
+    w.stalled_plans += cpu.terminal_scale() != 1.f ? 1 : 0;
     double call_worst = 0;
     for (int k = 0; k < cfg.rollouts; ++k) {
       const double c = cpu.costs()[k], g = gc[static_cast<size_t>(k)];
