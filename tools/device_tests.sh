@@ -86,7 +86,7 @@ run_tests() {
   if command -v compute-sanitizer >/dev/null; then
     echo "== compute-sanitizer memcheck (reproducibility and injected-failure cases)"
     # API errors are not reported: the injected-failure case makes one on purpose.
-    timeout 300 compute-sanitizer --tool memcheck --report-api-errors no --error-exitcode 9 \
+    timeout 150 compute-sanitizer --tool memcheck --report-api-errors no --error-exitcode 9 \
       bin/gpu_optimizer_test \
       -tc='*reproducible*,*injected*' >"$out/memcheck.log" 2>&1 && echo "memcheck: clean" ||
       { echo "memcheck: rc $?"; tail -20 "$out/memcheck.log"; status=1; }
