@@ -251,7 +251,10 @@ class CudaOptimizerT final : public CudaOptimizer {
     bool fast_ok = true;
     std::string why_not;
     if constexpr (kLearned) {
-      if (!model_.is_tile_capable() || !model_.shared_prediction()) {
+      // Asked here, while model_.flat still points at host memory (it is the device copy after
+      // set-up, which host code must never dereference).
+      tile_ = model_.is_tile_capable();
+      if (!tile_ || !model_.shared_prediction()) {
         fast_ok = false;
         why_not =
             "the fast CUDA kernel needs an LWPR model with a Gaussian kernel and no velocity "
@@ -320,9 +323,7 @@ class CudaOptimizerT final : public CudaOptimizer {
       const unsigned grid =
           static_cast<unsigned>((cfg_.rollouts + cuda::kRolloutBlock - 1) / cuda::kRolloutBlock);
       const unsigned b = block ? block : cuda::kRolloutBlock;
-      bool tile = false;
-      if constexpr (kLearned) tile = model_.is_tile_capable();
-      if (tile) {
+      if (tile_) {
         if constexpr (kLearned)
           cuda::rollout_kernel<Model, true><<<grid, b, 0, stream_>>>(model_, cost_, a, it, d_blk_,
                                                                      d_eps_, d_cost_, d_step_cost_);
@@ -433,6 +434,7 @@ class CudaOptimizerT final : public CudaOptimizer {
   float* d_part_ = nullptr;     // [horizon][update blocks][kControlDim][kLanes]
   float* d_step_cost_ = nullptr;  // per-step weighting: [horizon][rollouts] cost-to-go
   float* d_step_w_ = nullptr;     // per-step weighting: [horizon][rollouts] weights
+  bool tile_ = false;  // LWPR with Gaussian kernels: the plain kernel's tile path (choose_kernel)
   float* d_sub_step_ = nullptr;   // per-step, plain sampled: [horizon][rollouts p] sub-rollouts'
   float* d_fields_ = nullptr;     // the task's distance fields, one after the other
   void* d_flat_ = nullptr;

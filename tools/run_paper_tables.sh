@@ -11,6 +11,13 @@
 #
 #   tools/run_paper_tables.sh --model FILE [--backend cpu|cuda] [--trials N] [--variance V]
 #       [--rows analytic,mean,1,4,8,16,32] [--rollouts K] [--bin PATH] [--out DIR] [--seed S]
+#       [--controller FILE] [--task FILE]
+#
+# --controller: the controller file the rows start from (default configs/controllers/default.yaml:
+#   the paper's settings with per-step weighting plus the default's terminal cost and stall
+#   escape; the paper's settings alone, configs/controllers/paper_analytic.yaml, are trapped in
+#   front of the re-laid task's first gate). Each row's K, iterations, M and variance are flags,
+#   which win over the file. --task: the task flown (default configs/tasks/paper.yaml).
 #
 # --model: a learned dynamics file (pi2rh train; tools/run_learning.sh makes lwpr_paper.model).
 # --rollouts: use K rollouts for every LWPR row instead of Table 2's (a CPU without the GPU's speed).
@@ -25,6 +32,8 @@ rollouts=
 model=
 out=runs/paper_tables
 seed=1
+controller=configs/controllers/default.yaml
+task=configs/tasks/paper.yaml
 while [[ $# -gt 0 ]]; do
   case $1 in
     --model) model=$2; shift 2 ;;
@@ -36,6 +45,8 @@ while [[ $# -gt 0 ]]; do
     --bin) bin=$2; shift 2 ;;
     --out) out=$2; shift 2 ;;
     --seed) seed=$2; shift 2 ;;
+    --controller) controller=$2; shift 2 ;;
+    --task) task=$2; shift 2 ;;
     *) echo "run_paper_tables.sh: unknown argument $1" >&2; exit 2 ;;
   esac
 done
@@ -64,9 +75,11 @@ while read -r name kind k iters m var; do
     [[ -n $rollouts ]] && k=$rollouts
   fi
   dir="$out/$name"
-  echo "== $name: model $spec, K = $k, $iters iterations, M = $m, variance $var, backend $backend"
+  echo "== $name: model $spec, K = $k, $iters iterations, M = $m, variance $var, backend $backend," \
+    "controller $controller, task $task"
   # A trial that crashes makes the command exit 1; the table counts it.
-  "$bin" experiment --model "$spec" --trials "$trials" --rollouts "$k" --iterations "$iters" \
+  "$bin" experiment --controller "$controller" --task "$task" --model "$spec" \
+    --trials "$trials" --rollouts "$k" --iterations "$iters" \
     --subrollouts "$m" --variance "$var" --backend "$backend" --seed "$seed" --no-plots \
     --out "$dir" >"$dir.log" 2>&1 || true
   if [[ ! -s $dir/summary.json ]]; then
