@@ -275,6 +275,18 @@ class CudaOptimizerT final : public CudaOptimizer {
     }
     if (cfg_.cuda_kernel == CudaKernel::kFast && !fast_ok) return why_not;
     fast_ = cfg_.cuda_kernel != CudaKernel::kPlain && fast_ok;
+    // On the H100 (2026-12-15) the plain kernel's sampled sub-rollouts disagreed with the CPU
+    // backend (tests/gpu/cuda_subrollout_test.cc: every cost, up to 2x, on all M), while its mean
+    // rollouts and the fast kernel agreed bit for bit; the host emulation of the same functions
+    // agrees, so the fault is in the device build of that path and not yet located
+    // (tests/gpu/device_parity_test.cu checks the learned model's sampled step on the device).
+    // A kernel that fails equivalence does not fly.
+    if (!fast_ && cfg_.samples_model())
+      return "sampled sub-rollouts on the plain CUDA kernel are disabled: on the H100 they "
+             "disagreed with the CPU backend (gpu/PERF.md). Use the fast kernel (an LWPR model "
+             "on the paper's inputs, Gaussian kernels" +
+             std::string(fast_ok ? ", --cuda-kernel auto or fast)" : "; this model is not)") +
+             " or --backend cpu";
     return {};
   }
 
