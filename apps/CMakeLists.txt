@@ -1,10 +1,10 @@
-add_library(pi2rh_app STATIC cli.cc config_io.cc lockstep.cc experiment.cc bench.cc bench_lwpr.cc
-  train.cc spawn.cc)
+add_library(pi2rh_app STATIC cli.cc config_io.cc lockstep.cc lockstep_faults.cc lockstep_io.cc
+  experiment.cc bench.cc bench_lwpr.cc train.cc spawn.cc)
 # bench_lwpr.cc instantiates the flat LWPR predictor: time it compiled as the rollouts are.
 set_source_files_properties(bench_lwpr.cc PROPERTIES COMPILE_OPTIONS
   "-O3;-fno-math-errno;-fno-trapping-math;-fopenmp-simd;$<$<BOOL:${PI2RH_NATIVE}>:-march=native>")
 target_link_libraries(pi2rh_app PUBLIC pi2rh_control pi2rh_sim pi2rh_estimation pi2rh_models_lwpr
-  yaml-cpp CLI11::CLI11)
+  pi2rh_safety pi2rh_rt yaml-cpp CLI11::CLI11)
 pi2rh_warnings(pi2rh_app)
 # --backend cuda: the CUDA backend when this build has it; otherwise the flag says so at start-up.
 if(PI2RH_HAVE_CUDA)

@@ -235,37 +235,229 @@ void read_truth(const std::string& path, const YAML::Node& t, TruthSimConfig* tr
     fail(path, "truth.rate_disturbance_time_constant_s is set but rate_disturbance_rad_s is 0");
 }
 
-void read_sim_config(const std::string& path, const YAML::Node& root, TruthSimConfig* truth,
-                     MocapSimConfig* mocap, MocapEstimatorConfig* estimator) {
-  check_keys(path, root, {"ideal", "truth", "mocap", "estimator"}, "");
-  if (root["ideal"] && get<bool>(path, root["ideal"], "ideal")) *truth = TruthSimConfig::ideal();
+// A number key of a section into *v when present.
+void num_key(const std::string& path, const YAML::Node& sec, const char* key, double* v) {
+  if (sec[key]) *v = get<double>(path, sec[key], key);
+}
+
+void read_window(const std::string& path, const YAML::Node& n, const std::string& name,
+                 const char* extra_key, double* start_s, double* duration_s, double* extra) {
+  std::set<std::string> keys{"start_s", "duration_s"};
+  if (extra_key != nullptr) keys.insert(extra_key);
+  check_keys(path, n, keys, "faults." + name);
+  num_key(path, n, "start_s", start_s);
+  num_key(path, n, "duration_s", duration_s);
+  if (extra_key != nullptr) num_key(path, n, extra_key, extra);
+}
+
+void read_faults(const std::string& path, const YAML::Node& f, const SimConfigRefs& r) {
+  check_keys(path, f,
+             {"stall", "optimizer_error", "link_loss", "land_request_s", "mocap_dropout",
+              "mocap_freeze", "mocap_delay", "mocap_noise", "gust"},
+             "faults");
+  auto need = [&](const char* key, const void* target) {
+    if (f[key] && target == nullptr)
+      fail(path, std::string("faults.") + key + " is not used by this command");
+    return static_cast<bool>(f[key]);
+  };
+  if (need("stall", r.faults)) {
+    const YAML::Node n = f["stall"];
+    check_keys(path, n, {"start_s", "duration_ms", "period_s"}, "faults.stall");
+    num_key(path, n, "start_s", &r.faults->stall.start_s);
+    num_key(path, n, "duration_ms", &r.faults->stall.duration_ms);
+    num_key(path, n, "period_s", &r.faults->stall.period_s);
+  }
+  if (need("optimizer_error", r.faults)) {
+    FaultWindow& w = r.faults->optimizer_error;
+    read_window(path, f["optimizer_error"], "optimizer_error", nullptr, &w.start_s, &w.duration_s,
+                nullptr);
+  }
+  if (need("link_loss", r.faults)) {
+    FaultWindow& w = r.faults->link_loss;
+    read_window(path, f["link_loss"], "link_loss", nullptr, &w.start_s, &w.duration_s, nullptr);
+  }
+  if (need("land_request_s", r.faults)) {
+    const YAML::Node n = f["land_request_s"];
+    if (!n.IsSequence() || n.size() < 1 || n.size() > 2)
+      fail(path, "faults.land_request_s must be [t1] or [t1, t2]");
+    for (size_t i = 0; i < 2; ++i)
+      r.faults->land_request_s[i] =
+          i < n.size() ? get<double>(path, n[i], "faults.land_request_s") : -1.0;
+  }
+  if (need("mocap_dropout", r.mocap)) {
+    MocapFaultWindow& w = r.mocap->faults.dropout;
+    read_window(path, f["mocap_dropout"], "mocap_dropout", nullptr, &w.start_s, &w.duration_s,
+                nullptr);
+  }
+  if (need("mocap_freeze", r.mocap)) {
+    MocapFaultWindow& w = r.mocap->faults.freeze;
+    read_window(path, f["mocap_freeze"], "mocap_freeze", nullptr, &w.start_s, &w.duration_s,
+                nullptr);
+  }
+  if (need("mocap_delay", r.mocap)) {
+    MocapFaultWindow& w = r.mocap->faults.delay;
+    read_window(path, f["mocap_delay"], "mocap_delay", "delay_ms", &w.start_s, &w.duration_s,
+                &r.mocap->faults.delay_ms);
+  }
+  if (need("mocap_noise", r.mocap)) {
+    MocapFaultWindow& w = r.mocap->faults.noise;
+    read_window(path, f["mocap_noise"], "mocap_noise", "std_m", &w.start_s, &w.duration_s,
+                &r.mocap->faults.noise_position_m);
+  }
+  if (need("gust", r.truth)) {
+    const YAML::Node n = f["gust"];
+    check_keys(path, n, {"start_s", "duration_s", "force_n"}, "faults.gust");
+    TruthGust& g = r.truth->gust;
+    num_key(path, n, "start_s", &g.start_s);
+    num_key(path, n, "duration_s", &g.duration_s);
+    if (const YAML::Node v = n["force_n"]) {
+      if (!v.IsSequence() || v.size() != 3) fail(path, "faults.gust.force_n must be [fx, fy, fz]");
+      for (size_t i = 0; i < 3; ++i) g.force_n[i] = get<double>(path, v[i], "faults.gust.force_n");
+    }
+  }
+}
+
+void read_sim_config(const std::string& path, const YAML::Node& root, const SimConfigRefs& r) {
+  check_keys(path, root, {"ideal", "truth", "mocap", "estimator", "firmware", "faults"}, "");
+  for (const char* k : {"truth", "mocap", "estimator", "firmware", "faults"}) {
+    const bool have = std::string(k) == "truth"       ? r.truth != nullptr
+                      : std::string(k) == "mocap"     ? r.mocap != nullptr
+                      : std::string(k) == "estimator" ? r.estimator != nullptr
+                      : std::string(k) == "firmware"  ? r.firmware != nullptr
+                                                      : true;  // faults: checked per key
+    if (root[k] && !have) fail(path, std::string("section '") + k + "' is not used by this command");
+  }
+  TruthSimConfig* truth = r.truth;
+  MocapSimConfig* mocap = r.mocap;
+  MocapEstimatorConfig* estimator = r.estimator;
+  if (root["ideal"] && get<bool>(path, root["ideal"], "ideal")) {
+    if (truth == nullptr) fail(path, "key 'ideal' is not used by this command");
+    *truth = TruthSimConfig::ideal();
+  }
   if (const YAML::Node t = root["truth"]) read_truth(path, t, truth);
   if (const YAML::Node m = root["mocap"]) {
     check_keys(path, m,
                {"rate_hz", "position_noise_m", "attitude_noise_rad", "latency_ms", "jitter_ms",
                 "dropout_probability"},
                "mocap");
-    auto set = [&](const char* k, double* v) {
-      if (m[k]) *v = get<double>(path, m[k], k);
-    };
-    set("rate_hz", &mocap->rate_hz);
-    set("position_noise_m", &mocap->position_noise_m);
-    set("attitude_noise_rad", &mocap->attitude_noise_rad);
-    set("latency_ms", &mocap->latency_ms);
-    set("jitter_ms", &mocap->jitter_ms);
-    set("dropout_probability", &mocap->dropout_probability);
+    num_key(path, m, "rate_hz", &mocap->rate_hz);
+    num_key(path, m, "position_noise_m", &mocap->position_noise_m);
+    num_key(path, m, "attitude_noise_rad", &mocap->attitude_noise_rad);
+    num_key(path, m, "latency_ms", &mocap->latency_ms);
+    num_key(path, m, "jitter_ms", &mocap->jitter_ms);
+    num_key(path, m, "dropout_probability", &mocap->dropout_probability);
   }
   if (const YAML::Node e = root["estimator"]) {
-    check_keys(path, e, {"compensate_latency", "stale_timeout_ms"}, "estimator");
+    check_keys(path, e,
+               {"compensate_latency", "stale_timeout_ms", "freeze_frames", "innovation_gate",
+                "divergence_frames"},
+               "estimator");
     if (e["compensate_latency"])
       estimator->compensate_latency =
           get<bool>(path, e["compensate_latency"], "compensate_latency");
-    if (e["stale_timeout_ms"])
-      estimator->stale_timeout_ms = get<double>(path, e["stale_timeout_ms"], "stale_timeout_ms");
+    num_key(path, e, "stale_timeout_ms", &estimator->stale_timeout_ms);
+    if (e["freeze_frames"])
+      estimator->freeze_frames = get<int>(path, e["freeze_frames"], "freeze_frames");
+    num_key(path, e, "innovation_gate", &estimator->innovation_gate);
+    if (e["divergence_frames"])
+      estimator->divergence_frames = get<int>(path, e["divergence_frames"], "divergence_frames");
   }
-  if (std::string e = truth->validate(); !e.empty()) fail(path, "truth: " + e);
-  if (std::string e = mocap->validate(); !e.empty()) fail(path, "mocap: " + e);
-  if (std::string e = estimator->validate(); !e.empty()) fail(path, "estimator: " + e);
+  if (const YAML::Node fw = root["firmware"]) {
+    check_keys(path, fw,
+               {"level_out_timeout_ms", "shutdown_timeout_ms", "attitude_gain_per_s",
+                "attitude_bias_sigma_rad"},
+               "firmware");
+    num_key(path, fw, "level_out_timeout_ms", &r.firmware->level_out_timeout_ms);
+    num_key(path, fw, "shutdown_timeout_ms", &r.firmware->shutdown_timeout_ms);
+    num_key(path, fw, "attitude_gain_per_s", &r.firmware->attitude_gain_per_s);
+    num_key(path, fw, "attitude_bias_sigma_rad", &r.firmware->attitude_bias_sigma_rad);
+  }
+  if (const YAML::Node f = root["faults"]) read_faults(path, f, r);
+  if (truth != nullptr) {
+    if (std::string e = truth->validate(); !e.empty()) fail(path, "truth: " + e);
+  }
+  if (mocap != nullptr) {
+    if (std::string e = mocap->validate(); !e.empty()) fail(path, "mocap: " + e);
+  }
+  if (estimator != nullptr) {
+    if (std::string e = estimator->validate(); !e.empty()) fail(path, "estimator: " + e);
+  }
+  if (r.firmware != nullptr) {
+    if (std::string e = r.firmware->validate(); !e.empty()) fail(path, "firmware: " + e);
+  }
+  if (r.faults != nullptr) {
+    if (std::string e = r.faults->validate(); !e.empty()) fail(path, "faults: " + e);
+  }
+}
+
+void read_safety(const std::string& path, const YAML::Node& root, CommanderConfig* c) {
+  check_keys(path, root,
+             {"plan_deadline_ms", "handback_plans", "mocap_stale_hold_s", "hold_timeout_s",
+              "armed_timeout_s", "link_timeout_ms", "takeoff_height_m", "touchdown_tolerance_m",
+              "touchdown_confirm_s", "blind_touchdown_wait_s", "trapped_timeout_s",
+              "trapped_progress_m", "fallback_backend", "thrust_gain_time_constant_s",
+              "onboard_attitude_gain_per_s", "fence", "hover", "reference"},
+             "");
+  num_key(path, root, "plan_deadline_ms", &c->plan_deadline_ms);
+  if (root["handback_plans"])
+    c->handback_plans = get<int>(path, root["handback_plans"], "handback_plans");
+  num_key(path, root, "mocap_stale_hold_s", &c->mocap_stale_hold_s);
+  num_key(path, root, "hold_timeout_s", &c->hold_timeout_s);
+  num_key(path, root, "armed_timeout_s", &c->armed_timeout_s);
+  num_key(path, root, "link_timeout_ms", &c->link_timeout_ms);
+  num_key(path, root, "takeoff_height_m", &c->takeoff_height_m);
+  num_key(path, root, "touchdown_tolerance_m", &c->touchdown_tolerance_m);
+  num_key(path, root, "touchdown_confirm_s", &c->touchdown_confirm_s);
+  num_key(path, root, "blind_touchdown_wait_s", &c->blind_touchdown_wait_s);
+  num_key(path, root, "trapped_timeout_s", &c->trapped_timeout_s);
+  num_key(path, root, "trapped_progress_m", &c->trapped_progress_m);
+  if (root["fallback_backend"])
+    c->fallback_backend = get<bool>(path, root["fallback_backend"], "fallback_backend");
+  num_key(path, root, "thrust_gain_time_constant_s", &c->thrust_gain_time_constant_s);
+  num_key(path, root, "onboard_attitude_gain_per_s", &c->onboard_attitude_gain_per_s);
+  if (const YAML::Node f = root["fence"]) {
+    check_keys(path, f, {"margin_m", "floor_margin_m", "far_outside_m"}, "fence");
+    num_key(path, f, "margin_m", &c->fence.margin_m);
+    num_key(path, f, "floor_margin_m", &c->fence.floor_margin_m);
+    num_key(path, f, "far_outside_m", &c->fence.far_outside_m);
+  }
+  if (const YAML::Node h = root["hover"]) {
+    check_keys(path, h,
+               {"pos_kp_per_s2", "vel_kd_per_s", "max_accel_xy_m_s2", "max_accel_up_m_s2",
+                "max_accel_down_m_s2", "max_tilt_rad", "attitude_gain_per_s", "yaw_gain_per_s",
+                "drag_linear_per_s", "drag_quadratic_per_m"},
+               "hover");
+    HoverGains& g = c->hover;
+    num_key(path, h, "pos_kp_per_s2", &g.pos_kp_per_s2);
+    num_key(path, h, "vel_kd_per_s", &g.vel_kd_per_s);
+    num_key(path, h, "max_accel_xy_m_s2", &g.max_accel_xy_m_s2);
+    num_key(path, h, "max_accel_up_m_s2", &g.max_accel_up_m_s2);
+    num_key(path, h, "max_accel_down_m_s2", &g.max_accel_down_m_s2);
+    num_key(path, h, "max_tilt_rad", &g.max_tilt_rad);
+    num_key(path, h, "attitude_gain_per_s", &g.attitude_gain_per_s);
+    num_key(path, h, "yaw_gain_per_s", &g.yaw_gain_per_s);
+    num_key(path, h, "drag_linear_per_s", &g.drag_linear_per_s);
+    num_key(path, h, "drag_quadratic_per_m", &g.drag_quadratic_per_m);
+  }
+  if (const YAML::Node rf = root["reference"]) {
+    check_keys(path, rf,
+               {"brake_accel_m_s2", "max_accel_m_s2", "lag_s", "max_jerk_m_s3",
+                "approach_omega_per_s", "approach_speed_m_s", "land_speed_m_s",
+                "land_final_speed_m_s", "land_slow_height_m", "climb_speed_m_s"},
+               "reference");
+    ReferenceConfig& g = c->reference;
+    num_key(path, rf, "brake_accel_m_s2", &g.brake_accel_m_s2);
+    num_key(path, rf, "max_accel_m_s2", &g.max_accel_m_s2);
+    num_key(path, rf, "lag_s", &g.lag_s);
+    num_key(path, rf, "max_jerk_m_s3", &g.max_jerk_m_s3);
+    num_key(path, rf, "approach_omega_per_s", &g.approach_omega_per_s);
+    num_key(path, rf, "approach_speed_m_s", &g.approach_speed_m_s);
+    num_key(path, rf, "land_speed_m_s", &g.land_speed_m_s);
+    num_key(path, rf, "land_final_speed_m_s", &g.land_final_speed_m_s);
+    num_key(path, rf, "land_slow_height_m", &g.land_slow_height_m);
+    num_key(path, rf, "climb_speed_m_s", &g.climb_speed_m_s);
+  }
+  if (std::string e = c->validate(); !e.empty()) fail(path, e);
 }
 
 // Runs a reader; any YAML error it meets (a sequence where a number belongs, a key that is not a
@@ -290,9 +482,17 @@ void load_optimizer_config(const std::string& path, OptimizerConfig* cfg) {
   guarded(path, [&](const YAML::Node& r) { read_optimizer_config(path, r, cfg); });
 }
 
+void load_sim_config(const std::string& path, const SimConfigRefs& refs) {
+  guarded(path, [&](const YAML::Node& r) { read_sim_config(path, r, refs); });
+}
+
 void load_sim_config(const std::string& path, TruthSimConfig* truth, MocapSimConfig* mocap,
                      MocapEstimatorConfig* estimator) {
-  guarded(path, [&](const YAML::Node& r) { read_sim_config(path, r, truth, mocap, estimator); });
+  load_sim_config(path, SimConfigRefs{truth, mocap, estimator, nullptr, nullptr});
+}
+
+void load_safety_config(const std::string& path, CommanderConfig* cfg) {
+  guarded(path, [&](const YAML::Node& r) { read_safety(path, r, cfg); });
 }
 
 std::string task_to_json(const Task& t, const std::string& name) {

@@ -21,15 +21,37 @@
 namespace pi2rh {
 namespace {
 
-const char* outcome(const TrialResult& r) {
+// The cause of the last switch into kLanding ("landed: mocap_lost").
+std::string landing_cause(const TrialResult& r) {
+  for (auto it = r.events.rbegin(); it != r.events.rend(); ++it) {
+    if (it->kind == EventKind::kTransition && it->to == Mode::kLanding) return to_string(it->cause);
+  }
+  return "?";
+}
+
+std::string outcome(const TrialResult& r) {
   if (r.completed) return "completed";
+  if (r.landed) return "landed: " + landing_cause(r);
   switch (r.contact) {
     case Contact::kObstacle: return "crashed: obstacle";
     case Contact::kFloor: return "crashed: floor";
     case Contact::kLeftArena: return "crashed: left arena";
     case Contact::kNone: break;
   }
+  if (r.final_mode == Mode::kStopped) return "motors stopped";
   return r.timed_out ? "timed out" : "stopped";
+}
+
+// "deadline 5, recovered 5": the switches by cause that happened.
+std::string switches_line(const TrialResult& r) {
+  std::string s;
+  for (int c = 0; c < kNumCauses; ++c) {
+    const long n = r.switches[static_cast<size_t>(c)];
+    if (n == 0) continue;
+    s += (s.empty() ? "" : ", ") + std::string(to_string(static_cast<Cause>(c))) + " " +
+         std::to_string(n);
+  }
+  return s.empty() ? "none" : s;
 }
 
 std::string default_run_dir(const std::string& model) {
@@ -50,21 +72,30 @@ std::string format_results(const std::vector<TrialResult>& results, const std::s
   std::ostringstream js;
   js << std::fixed << std::setprecision(4) << "{\"model\": \"" << model << "\", \"trials\": [";
   out << "\n"
-      << std::left << std::setw(6) << "trial" << std::setw(22) << "outcome" << std::right
+      << std::left << std::setw(6) << "trial" << std::setw(30) << "outcome" << std::right
       << std::setw(6) << "laps" << std::setw(10) << "time s" << std::setw(12) << "total cost"
       << std::setw(10) << "cost/s" << std::setw(12) << "8 closest m" << std::setw(12)
-      << "plan ms p50" << std::setw(9) << "p99"
+      << "plan ms p50" << std::setw(9) << "p99" << std::setw(8) << "stalls" << std::setw(8)
+      << "hovers" << std::setw(9) << "trapped"
       << "\n";
+  long stalls = 0, hovers = 0, trapped = 0;
   int done = 0, obstacle = 0, floor = 0, left = 0, timeout = 0;
   double t = 0, c = 0, cps = 0, cp = 0;
   for (size_t i = 0; i < results.size(); ++i) {
     const TrialResult& r = results[i];
-    out << std::left << std::setw(6) << r.trial << std::setw(22) << outcome(r) << std::right
+    out << std::left << std::setw(6) << r.trial << std::setw(30) << outcome(r) << std::right
         << std::setw(6) << r.laps_done << std::fixed << std::setprecision(2) << std::setw(10)
         << r.time_s << std::setw(12) << std::setprecision(0) << r.total_cost << std::setw(10)
         << std::setprecision(1) << r.cost_per_s << std::setw(12) << std::setprecision(3)
         << r.closest_passes_mean_m << std::setw(12) << r.plan_ms_median << std::setw(9)
-        << r.plan_ms_p99 << "\n";
+        << r.plan_ms_p99 << std::setw(8) << r.stalls << std::setw(8) << r.hover_engagements
+        << std::setw(9) << r.trapped << "\n"
+        << "      switches: " << switches_line(r) << "\n";
+    stalls += r.stalls;
+    hovers += r.hover_engagements;
+    trapped += r.trapped;
+    double worst_dev = 0.0;
+    for (const HoldRecord& h : r.holds) worst_dev = std::max(worst_dev, h.max_deviation_m);
     js << (i ? ", " : "") << "{\"trial\": " << r.trial
        << ", \"completed\": " << (r.completed ? "true" : "false") << ", \"contact\": \""
        << contact_id(r.contact) << "\", \"timed_out\": " << (r.timed_out ? "true" : "false")
@@ -73,7 +104,22 @@ std::string format_results(const std::vector<TrialResult>& results, const std::s
        << ", \"closest_passes_mean_m\": " << r.closest_passes_mean_m << ", \"passes\": " << r.passes
        << ", \"plans\": " << r.plans << ", \"hover_fallback_steps\": " << r.hover_fallback_steps
        << ", \"plan_ms_median\": " << r.plan_ms_median << ", \"plan_ms_p99\": " << r.plan_ms_p99
-       << "}";
+       << ", \"outcome\": \"" << outcome(r) << "\", \"final_mode\": \"" << to_string(r.final_mode)
+       << "\", \"landed\": " << (r.landed ? "true" : "false")
+       << ", \"stalls\": " << r.stalls << ", \"hover_engagements\": " << r.hover_engagements
+       << ", \"trapped\": " << r.trapped << ", \"link_losses\": " << r.link_losses
+       << ", \"plans_late\": " << r.plans_late << ", \"plans_rejected\": " << r.plans_rejected
+       << ", \"fallback_used\": " << (r.fallback_used ? "true" : "false")
+       << ", \"blind_steps\": " << r.blind_steps << ", \"level_outs\": " << r.level_outs
+       << ", \"vehicle_locked\": " << (r.vehicle_locked ? "true" : "false")
+       << ", \"max_outside_fence_m\": " << r.max_outside_fence_m
+       << ", \"max_hold_deviation_m\": " << worst_dev << ", \"switches\": {";
+    for (int k = 0, n = 0; k < kNumCauses; ++k) {
+      if (r.switches[static_cast<size_t>(k)] == 0) continue;
+      js << (n++ ? ", " : "") << "\"" << to_string(static_cast<Cause>(k))
+         << "\": " << r.switches[static_cast<size_t>(k)];
+    }
+    js << "}}";
     if (r.completed) {
       ++done;
       t += r.time_s;
@@ -98,17 +144,21 @@ std::string format_results(const std::vector<TrialResult>& results, const std::s
       << std::setprecision(0) << c / n << ", cost/s " << std::setprecision(1) << cps / n
       << ", mean of 8 closest passes " << std::setprecision(3) << cp / n << " m\n";
   out << "  paper (analytic): 37.05 s, 6943, 186.9, 0.23 m\n";
+  out << "  supervisor: " << stalls << " optimizer stalls, " << hovers << " hover engagements, "
+      << trapped << " trapped reports\n";
   js << "], \"summary\": {\"completed\": " << done << ", \"trials\": " << results.size()
      << ", \"crashed_obstacle\": " << obstacle << ", \"crashed_floor\": " << floor
      << ", \"left_arena\": " << left << ", \"timed_out\": " << timeout << ", \"time_s\": " << t / n
      << ", \"total_cost\": " << c / n << ", \"cost_per_s\": " << cps / n
-     << ", \"closest_passes_mean_m\": " << cp / n << "}}\n";
+     << ", \"closest_passes_mean_m\": " << cp / n << ", \"stalls\": " << stalls
+     << ", \"hover_engagements\": " << hovers << ", \"trapped\": " << trapped << "}}\n";
   return js.str();
 }
 
 std::vector<TrialResult> run_experiment(const ExperimentOptions& opt,
                                         const OptimizerFactory& factory, std::ostream& out,
-                                        std::ostream& progress) {
+                                        std::ostream& progress,
+                                        const OptimizerFactory* fallback_factory) {
   namespace fs = std::filesystem;
   const std::string dir = opt.out_dir.empty() ? default_run_dir(opt.model_name) : opt.out_dir;
   fs::create_directories(dir);
@@ -131,11 +181,22 @@ std::vector<TrialResult> run_experiment(const ExperimentOptions& opt,
     std::string err;
     std::unique_ptr<Optimizer> optimizer = factory(oc, &err);
     if (!optimizer) throw std::runtime_error("cannot build the optimizer: " + err);
+    std::unique_ptr<Optimizer> fallback;
+    if (fallback_factory != nullptr && opt.lockstep.safety.fallback_backend) {
+      OptimizerConfig fc = oc;
+      fc.backend = Backend::kCpu;
+      fallback = (*fallback_factory)(fc, &err);
+      if (!fallback) throw std::runtime_error("cannot build the fallback optimizer: " + err);
+    }
     char name[64];
     std::snprintf(name, sizeof name, "%s/trial_%02d.csv", dir.c_str(), trial);
     std::ofstream csv(name);
     if (!csv) throw std::runtime_error(std::string("cannot write ") + name);
     csv.precision(7);
+    std::snprintf(name, sizeof name, "%s/trial_%02d_events.csv", dir.c_str(), trial);
+    std::ofstream ev(name);
+    if (!ev) throw std::runtime_error(std::string("cannot write ") + name);
+    ev.precision(9);
     const auto w0 = std::chrono::steady_clock::now();
     auto prog = [&](int tr, double t_s, int laps) {
       progress << "\r  trial " << tr + 1 << "/" << opt.trials << ": t = " << std::fixed
@@ -143,8 +204,8 @@ std::vector<TrialResult> run_experiment(const ExperimentOptions& opt,
                << opt.lockstep.task.laps << "   " << std::flush;
     };
     flights.emplace_back();
-    TrialResult r =
-        run_trial(opt.lockstep, *optimizer, trial, oc.seed, &csv, prog, &flights.back());
+    TrialResult r = run_trial(opt.lockstep, *optimizer, trial, oc.seed, &csv, prog,
+                              &flights.back(), fallback.get(), &ev);
     const double wall =
         std::chrono::duration<double>(std::chrono::steady_clock::now() - w0).count();
     progress << "\r  trial " << trial + 1 << "/" << opt.trials << ": " << outcome(r) << " after "
@@ -158,7 +219,7 @@ std::vector<TrialResult> run_experiment(const ExperimentOptions& opt,
     std::ofstream sj(dir + "/summary.json");
     sj << js;
   }
-  out << "  wrote " << dir << "/summary.json, task.json and trial_NN.csv\n";
+  out << "  wrote " << dir << "/summary.json, task.json, trial_NN.csv and trial_NN_events.csv\n";
   // The analytic model's 1-second Euler propagation error on these flights (the paper's Table 1).
   PropagationErrorTable table;
   table.names.push_back("analytic vs truth sim");
@@ -212,12 +273,63 @@ struct ExperimentCommand::Flags {
   CLI::App* app = nullptr;
   std::string task_path = "configs/tasks/paper.yaml";
   std::string model = "analytic";
-  std::string controller_path, sim_path, out_dir;
+  std::string controller_path, sim_path, safety_path, out_dir;
   int trials = ExperimentOptions{}.trials;
   bool no_plots = false;
+  std::string fallback;
+  // Fault flags (comma lists; empty: not given).
+  std::vector<double> stall, optimizer_error, link_loss, land_at, mocap_dropout, mocap_freeze,
+      mocap_delay, mocap_noise, gust;
   FlagLayer<OptimizerConfig> optimizer;
   FlagLayer<LockstepConfig> lockstep;
 };
+
+namespace {
+
+// Window flags: START_S,DURATION_S (+ extra values) onto the faults they name. Ranges are checked
+// by the configs' validate() in resolve().
+void apply_fault_flags(const ExperimentCommand::Flags& f, LockstepConfig* c) {
+  LockstepFaults& lf = c->faults;
+  MocapFaults& mf = c->mocap.faults;
+  if (!f.stall.empty()) {
+    lf.stall.start_s = f.stall[0];
+    lf.stall.duration_ms = f.stall[1];
+    lf.stall.period_s = f.stall.size() > 2 ? f.stall[2] : 0.0;
+  }
+  auto window = [](const std::vector<double>& v, auto* w) {
+    if (v.empty()) return;
+    w->start_s = v[0];
+    w->duration_s = v[1];
+  };
+  window(f.optimizer_error, &lf.optimizer_error);
+  window(f.link_loss, &lf.link_loss);
+  if (!f.land_at.empty()) {
+    lf.land_request_s[0] = f.land_at[0];
+    lf.land_request_s[1] = f.land_at.size() > 1 ? f.land_at[1] : -1.0;
+  }
+  window(f.mocap_dropout, &mf.dropout);
+  window(f.mocap_freeze, &mf.freeze);
+  window(f.mocap_delay, &mf.delay);
+  if (!f.mocap_delay.empty()) mf.delay_ms = f.mocap_delay[2];
+  window(f.mocap_noise, &mf.noise);
+  if (!f.mocap_noise.empty()) mf.noise_position_m = f.mocap_noise[2];
+  if (!f.gust.empty()) {
+    TruthGust& g = c->truth.gust;
+    g.start_s = f.gust[0];
+    g.duration_s = f.gust[1];
+    for (int i = 0; i < 3; ++i) g.force_n[i] = f.gust[static_cast<size_t>(2 + i)];
+  }
+}
+
+// A mocap delay fault needs room for its frames in flight (MocapSimConfig::validate).
+void size_mocap_queue(MocapSimConfig* m) {
+  if (!(m->faults.delay.duration_s > 0.0)) return;
+  const double need = m->rate_hz * (m->latency_ms + m->jitter_ms + m->faults.delay_ms) * 1e-3 + 2.0;
+  if (std::isfinite(need) && m->queue_capacity < need)
+    m->queue_capacity = static_cast<int>(std::min(65536.0, std::ceil(need)));
+}
+
+}  // namespace
 
 ExperimentCommand::ExperimentCommand(CLI::App& root) : f_(std::make_unique<Flags>()) {
   Flags& f = *f_;
@@ -257,6 +369,26 @@ ExperimentCommand::ExperimentCommand(CLI::App& root) : f_(std::make_unique<Flags
       [](OptimizerConfig& c, const std::string& v) { c.backend = backend_flag(v); });
   f.lockstep.add(a, "--latency-ms", &LockstepConfig::compute_latency_ms,
                  "compute latency: a plan takes effect this long after its state");
+  a->add_option("--safety", f.safety_path,
+                "safety file (YAML): supervisor, geofence, hover controller keys");
+  a->add_option("--fallback", f.fallback,
+                "on an optimizer error: cpu (switch to the CPU backend) or none (hover, then land)")
+      ->check(CLI::IsMember({"cpu", "none"}));
+  auto fault = [&](const char* name, std::vector<double>* v, int lo, int hi, const char* help) {
+    a->add_option(name, *v, help)->expected(lo, hi)->delimiter(',')->group("Fault injection");
+  };
+  fault("--stall", &f.stall, 2, 3,
+        "START_S,DURATION_MS[,PERIOD_S]: delay the optimizer (once, or every PERIOD_S)");
+  fault("--optimizer-error", &f.optimizer_error, 2, 2,
+        "START_S,DURATION_S: the primary backend's plan() fails");
+  fault("--link-loss", &f.link_loss, 2, 2, "START_S,DURATION_S: setpoints do not reach the vehicle");
+  fault("--land-at", &f.land_at, 1, 2, "T1[,T2]: a land request (SIGINT) at T1, a second at T2");
+  fault("--mocap-dropout", &f.mocap_dropout, 2, 2, "START_S,DURATION_S: no mocap frames");
+  fault("--mocap-freeze", &f.mocap_freeze, 2, 2, "START_S,DURATION_S: mocap repeats a frame");
+  fault("--mocap-delay", &f.mocap_delay, 3, 3, "START_S,DURATION_S,DELAY_MS: mocap arrives late");
+  fault("--mocap-noise", &f.mocap_noise, 3, 3,
+        "START_S,DURATION_S,STD_M: extra mocap position noise");
+  fault("--gust", &f.gust, 5, 5, "START_S,DURATION_S,FX,FY,FZ: a force pulse (N) on the vehicle");
 }
 
 ExperimentCommand::~ExperimentCommand() = default;
@@ -269,10 +401,17 @@ ExperimentOptions ExperimentCommand::resolve() const {
   ex.lockstep.task = load_task(f.task_path);
   ex.task_name = f.task_path;
   if (!f.controller_path.empty()) load_optimizer_config(f.controller_path, &ex.optimizer);
-  if (!f.sim_path.empty())
-    load_sim_config(f.sim_path, &ex.lockstep.truth, &ex.lockstep.mocap, &ex.lockstep.estimator);
+  if (!f.sim_path.empty()) {
+    SimConfigRefs refs{&ex.lockstep.truth, &ex.lockstep.mocap, &ex.lockstep.estimator,
+                       &ex.lockstep.firmware, &ex.lockstep.faults};
+    load_sim_config(f.sim_path, refs);
+  }
+  if (!f.safety_path.empty()) load_safety_config(f.safety_path, &ex.lockstep.safety);
   f.optimizer.apply(&ex.optimizer);
   f.lockstep.apply(&ex.lockstep);
+  apply_fault_flags(f, &ex.lockstep);
+  size_mocap_queue(&ex.lockstep.mocap);
+  if (!f.fallback.empty()) ex.lockstep.safety.fallback_backend = f.fallback == "cpu";
   ex.trials = f.trials;
   ex.out_dir = f.out_dir;
   ex.plots = !f.no_plots;
@@ -285,7 +424,9 @@ int ExperimentCommand::run() const {
   const ExperimentOptions ex = resolve();
   const OptimizerFactory factory = model_factory(ex.model_name, ex.lockstep.model_params,
                                                  ex.lockstep.task, ex.optimizer.backend);
-  const auto results = run_experiment(ex, factory, std::cout, std::cerr);
+  const OptimizerFactory fallback =
+      model_factory(ex.model_name, ex.lockstep.model_params, ex.lockstep.task, Backend::kCpu);
+  const auto results = run_experiment(ex, factory, std::cout, std::cerr, &fallback);
   int failed = 0;
   for (const auto& r : results) failed += r.completed ? 0 : 1;
   if (failed > 0) {

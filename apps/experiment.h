@@ -39,11 +39,14 @@ struct ExperimentOptions {
 // The seed trial i flies with, from the base seed.
 std::uint64_t trial_seed(std::uint64_t base, int trial);
 
-// Runs the trials, writes the run folder (task.json, trial_NN.csv, summary.json, plots) and
-// prints the table. Returns the results.
+// Runs the trials, writes the run folder (task.json, trial_NN.csv, trial_NN_events.csv,
+// summary.json, plots) and prints the table. fallback_factory (may be null) builds the CPU
+// optimizer a trial switches to when the supervisor asks for its fallback backend. Returns the
+// results.
 std::vector<TrialResult> run_experiment(const ExperimentOptions& opt,
                                         const OptimizerFactory& factory, std::ostream& out,
-                                        std::ostream& progress);
+                                        std::ostream& progress,
+                                        const OptimizerFactory* fallback_factory = nullptr);
 
 // Prints Table 3 style rows and a summary; returns the same as JSON.
 std::string format_results(const std::vector<TrialResult>& results, const std::string& model,
@@ -60,9 +63,9 @@ class ExperimentCommand {
   bool parsed() const;
   ExperimentOptions resolve() const;  // throws ConfigError
   int run() const;                    // an exit code (apps/cli.h)
+  struct Flags;  // the parsed flags (experiment.cc)
 
  private:
-  struct Flags;
   std::unique_ptr<Flags> f_;
 };
 

@@ -9,6 +9,9 @@
 #include <stdexcept>
 #include <vector>
 
+#include "apps/lockstep_io.h"
+#include "rt/deadline.h"
+
 namespace pi2rh {
 
 std::string LockstepConfig::validate() const {
@@ -18,11 +21,20 @@ std::string LockstepConfig::validate() const {
     e << "control_period_ms must be in [1, 1000]; ";
   if (!(compute_latency_ms >= 0.0 && compute_latency_ms <= 2000.0))
     e << "compute_latency_ms must be in [0, 2000]; ";
+  // The deadline lies inside the cycle: a plan that misses it is replaced in the same cycle.
+  if (!(safety.plan_deadline_ms <= control_period_ms))
+    e << "safety.plan_deadline_ms must be at most control_period_ms; ";
   if (!(sim_step_ms > 0.0 && sim_step_ms <= control_period_ms))
     e << "sim_step_ms must be in (0, control_period_ms]; ";
+  // A Crazyflie survives ~1 m/s contacts; 3 m/s is a drop from 0.46 m.
+  if (!(touchdown_max_speed_m_s >= 0.05 && touchdown_max_speed_m_s <= 3.0))
+    e << "touchdown_max_speed_m_s must be in [0.05, 3]; ";
   if (std::string s = truth.validate(); !s.empty()) e << "truth: " << s << "; ";
   if (std::string s = mocap.validate(); !s.empty()) e << "mocap: " << s << "; ";
   if (std::string s = estimator.validate(); !s.empty()) e << "estimator: " << s << "; ";
+  if (std::string s = safety.validate(); !s.empty()) e << "safety: " << s << "; ";
+  if (std::string s = firmware.validate(); !s.empty()) e << "firmware: " << s << "; ";
+  if (std::string s = faults.validate(); !s.empty()) e << "faults: " << s << "; ";
   std::string s = e.str();
   if (!s.empty()) s.resize(s.size() - 2);
   return s;
@@ -39,75 +51,29 @@ double mean_of_smallest(std::vector<double> values, int n) {
 
 namespace {
 
-void write_header(std::ostream& o) {
-  static const char* kNames[kStateDim] = {"px",   "py",    "pz",  "vx", "vy", "vz",
-                                          "roll", "pitch", "yaw", "p",  "q",  "r"};
-  o << "t_s";
-  for (const char* n : kNames) o << ",true_" << n;
-  for (const char* n : kNames) o << ",est_" << n;
-  o << ",cmd_p,cmd_q,cmd_r,cmd_thrust_n,cost,waypoint,lap,contact\n";
+// What the station believes the vehicle's rate loop gets, for the estimator's latency
+// compensation: the rates of a kRate setpoint; level (zero rates) for kAttitude, whose rates
+// the vehicle computes itself; nothing for kStop.
+Control station_command(const Setpoint& sp) {
+  Control u;
+  if (sp.mode == SetpointMode::kRate) return sp.u;
+  if (sp.mode == SetpointMode::kAttitude) {
+    u[kCmdR] = sp.u[kCmdR];
+    u[kThrust] = sp.u[kThrust];
+  }
+  return u;
 }
 
-// What a log row holds besides its command (which is known only once its interval is flown).
-struct LogRow {
-  TimeNs t = 0;
-  State truth;
-  State est;
-  bool est_valid = false;
-  double cost = 0.0;
-  int waypoint = 0;
-  int lap = 0;
-  Contact contact = Contact::kNone;
-};
-
-void write_row(std::ostream& o, const LogRow& row, const Control& cmd) {
-  o << ns_to_s(row.t);
-  for (int i = 0; i < kStateDim; ++i) o << ',' << row.truth[i];
-  for (int i = 0; i < kStateDim; ++i) o << ',' << (row.est_valid ? row.est[i] : std::nan(""));
-  for (int c = 0; c < kControlDim; ++c) o << ',' << cmd[c];
-  o << ',' << row.cost << ',' << row.waypoint << ',' << row.lap << ',' << contact_id(row.contact)
-    << '\n';
+double distance(const double a[3], const double b[3]) {
+  return std::sqrt((a[0] - b[0]) * (a[0] - b[0]) + (a[1] - b[1]) * (a[1] - b[1]) +
+                   (a[2] - b[2]) * (a[2] - b[2]));
 }
-
-// Tracks passes by each obstacle: a pass is a stretch closer than the pass radius; its minimum
-// distance counts.
-class PassTracker {
- public:
-  PassTracker(const Arena& a, double radius)
-      : arena_(a), radius_(radius), inside_(a.n_obstacles, false), best_(a.n_obstacles, 0.0) {}
-  void update(const State& x) {
-    for (int i = 0; i < arena_.n_obstacles; ++i) {
-      const double d = std::hypot(x[kPx] - arena_.obs_x_m[i], x[kPy] - arena_.obs_y_m[i]);
-      if (d < radius_) {
-        best_[i] = inside_[i] ? std::min(best_[i], d) : d;
-        inside_[i] = true;
-      } else if (inside_[i]) {
-        passes_.push_back(best_[i]);
-        inside_[i] = false;
-      }
-    }
-  }
-  std::vector<double> finish() {
-    for (int i = 0; i < arena_.n_obstacles; ++i) {
-      if (inside_[i]) passes_.push_back(best_[i]);
-      inside_[i] = false;
-    }
-    return passes_;
-  }
-
- private:
-  Arena arena_;
-  double radius_;
-  std::vector<bool> inside_;
-  std::vector<double> best_;
-  std::vector<double> passes_;
-};
 
 }  // namespace
 
 TrialResult run_trial(const LockstepConfig& cfg, Optimizer& optimizer, int trial,
                       std::uint64_t seed, std::ostream* csv, const ProgressFn& progress,
-                      FlightLog* flight) {
+                      FlightLog* flight, Optimizer* fallback, std::ostream* events) {
   if (std::string e = cfg.validate(); !e.empty()) throw std::runtime_error(e);
   const Task& task = cfg.task;
   TruthSim truth;
@@ -119,6 +85,12 @@ TrialResult run_trial(const LockstepConfig& cfg, Optimizer& optimizer, int trial
   MocapEstimator estimator;
   if (estimator.configure(cfg.estimator, cfg.model_params) != Status::kOk)
     throw std::runtime_error("estimator rejected its config");
+  SimFirmware firmware;
+  if (firmware.configure(cfg.firmware) != Status::kOk)
+    throw std::runtime_error("simulated firmware rejected its config");
+  Commander commander;
+  if (commander.configure(cfg.safety, cfg.model_params, task.arena) != Status::kOk)
+    throw std::runtime_error("commander rejected its config (a fence margin too large?)");
 
   State x0;
   for (int i = 0; i < 3; ++i) x0[kPx + i] = task.waypoints_m[0][i];
@@ -127,21 +99,31 @@ TrialResult run_trial(const LockstepConfig& cfg, Optimizer& optimizer, int trial
   mocap.reset(seed * 0x9e3779b97f4a7c15ULL + 1, 0);
   estimator.reset();
   optimizer.reset();
+  commander.reset(0, Commander::Start::kAirborne, &x0);
+  Setpoint hover_sp;  // what the vehicle was told before the trial: hover at its true weight
+  hover_sp.mode = SetpointMode::kRate;
+  hover_sp.u[kThrust] =
+      static_cast<float>(truth.true_mass_kg() * static_cast<double>(cfg.model_params.gravity_m_s2));
+  firmware.reset(seed * 0x9e3779b97f4a7c15ULL + 2, 0, hover_sp);
   WaypointTracker tracker;
   tracker.reset(task);
   PassTracker passes(task.arena, cfg.pass_radius_m);
+  StallSchedule stalls;
+  stalls.reset(cfg.faults.stall);
 
   const TimeNs sim_dt = s_to_ns(cfg.sim_step_ms * 1e-3);
   const TimeNs period = s_to_ns(cfg.control_period_ms * 1e-3);
   const TimeNs latency = s_to_ns(cfg.compute_latency_ms * 1e-3);
+  const TimeNs deadline = s_to_ns(cfg.safety.plan_deadline_ms * 1e-3);
+  const rt::PlanBudget budget{deadline, period + deadline};
   const TimeNs t_end = s_to_ns(task.max_time_s);
-  Control hover;
-  hover[kThrust] = cfg.model_params.hover_thrust_n();
 
+  Optimizer* planner = &optimizer;
   Stamped<Plan> active, pending;
   bool have_active = false, have_pending = false;
-  TimeNs pending_at = 0;
-  Control cmd = hover;
+  TimeNs pending_at = 0, busy_until = 0, last_ack = 0;
+  Status last_status = Status::kOk;
+  Control cmd = hover_sp.u, station_cmd;
   State est{};
   bool est_valid = false;
   TimeNs next_control = 0;
@@ -150,9 +132,14 @@ TrialResult run_trial(const LockstepConfig& cfg, Optimizer& optimizer, int trial
   r.trial = trial;
   std::vector<double> plan_ms;
   plan_ms.reserve(static_cast<size_t>(t_end / period) + 1);
-  if (csv) write_header(*csv);
+  if (csv) write_log_header(*csv);
+  if (events) write_event_header(*events);
   MocapFrame frame;
   double next_progress_s = 5.0;
+  bool touched_down = false;
+  TimeNs motors_off_at = -1;
+  int hold = -1;  // index of the open hover-hold record in r.holds
+  double hold_start_p[3] = {};
   // One log row per control step. Its command columns are the mean of the commands applied over
   // [t, next row) (FlightLog's definition of u[i]): the commander switches to the new plan inside
   // that interval, compute_latency_ms after the row, so no single command describes it. A row is
@@ -168,7 +155,7 @@ TrialResult run_trial(const LockstepConfig& cfg, Optimizer& optimizer, int trial
       for (int c = 0; c < kControlDim; ++c)
         mean[c] = static_cast<float>(cmd_sum[c] / static_cast<double>(cmd_time));
     }
-    if (csv) write_row(*csv, row, mean);
+    if (csv) write_log_row(*csv, row, mean);
     if (flight) {
       flight->t_s.push_back(ns_to_s(row.t));
       flight->x.push_back(row.truth);
@@ -181,24 +168,37 @@ TrialResult run_trial(const LockstepConfig& cfg, Optimizer& optimizer, int trial
   for (;;) {
     mocap.observe(t, truth.state());
     while (mocap.pop_arrived(t, &frame)) estimator.on_frame(frame);
+    State est_now{};
+    const bool est_now_valid = estimator.estimate(t, &est_now);
 
     const bool control_step = t >= next_control;
     if (control_step) {
       next_control += period;
-      est_valid = estimator.estimate(t, &est) && estimator.valid(t);
+      est = est_now;
+      est_valid = est_now_valid;
       if (est_valid) {
         const double p[3] = {est[kPx], est[kPy], est[kPz]};
         tracker.update(p);
-        if (!tracker.done()) {
-          Stamped<State> s{est, t, t};
-          const auto w0 = std::chrono::steady_clock::now();
-          const Status st = optimizer.plan(s, tracker.goal(), &pending);
-          plan_ms.push_back(
-              std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - w0)
-                  .count());
+        if (!tracker.done() && t >= busy_until) {
+          const TimeNs stall = stalls.delay_for_call(t);
+          if (stall > 0) {
+            ++r.stalls;
+            r.stall_call_s.push_back(ns_to_s(t));
+          }
+          Status st = Status::kDeviceError;  // an injected fault of the primary backend
+          if (planner != &optimizer || !cfg.faults.optimizer_error.contains(t)) {
+            Stamped<State> s{est, t, t};
+            const auto w0 = std::chrono::steady_clock::now();
+            st = planner->plan(s, tracker.goal(), &pending);
+            plan_ms.push_back(
+                std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - w0)
+                    .count());
+          }
+          last_status = st;
+          busy_until = t + latency + stall;
           if (st == Status::kOk) {
-            pending.produced_ns = t + latency;
-            pending_at = t + latency;
+            pending.produced_ns = busy_until;
+            pending_at = busy_until;
             have_pending = true;
             ++r.plans;
           }
@@ -211,17 +211,75 @@ TrialResult run_trial(const LockstepConfig& cfg, Optimizer& optimizer, int trial
       have_active = true;
       have_pending = false;
     }
-    // Commander: the active plan's control for now; hover when there is no valid estimate or the
-    // plan has run out (the real-time supervisor adds its deadline checks on top of this).
-    Control next = hover;
-    const bool plan_live =
-        have_active && t - active.value.t0_ns < active.value.steps * active.value.dt_ns;
-    if (plan_live && est_valid) {
-      next = active.value.at(t);
-    } else {
-      ++r.hover_fallback_steps;
+
+    // The commander: the same step() the real-time shell calls.
+    CommanderInput in;
+    in.now_ns = t;
+    in.estimate = est_now;
+    in.estimate_valid = est_now_valid;
+    in.mocap_frozen = estimator.frozen();
+    in.estimator_diverged = estimator.diverged();
+    const rt::PlanStamp stamp{active.measured_ns, active.produced_ns};
+    in.plan = have_active ? &active : nullptr;
+    in.plan_on_time = rt::plan_timeliness(have_active ? &stamp : nullptr, budget, t) ==
+                      rt::PlanTimeliness::kOnTime;
+    in.optimizer_status = last_status;
+    in.link_last_ack_ns = last_ack;
+    in.has_goal = !tracker.done();
+    in.goal = tracker.goal();
+    in.land_requests = cfg.faults.land_requests(t);
+    CommanderOutput out;
+    commander.step(in, &out);
+    const double p_true[3] = {truth.state()[kPx], truth.state()[kPy], truth.state()[kPz]};
+    for (int i = 0; i < out.n_events; ++i) {
+      const CommanderEvent& e = out.events[static_cast<size_t>(i)];
+      r.events.push_back(e);
+      if (events) write_event_row(*events, e);
+      if (e.kind != EventKind::kTransition) continue;
+      if (hold >= 0 && e.from == Mode::kHoverHold) {
+        r.holds[static_cast<size_t>(hold)].t_end_s = ns_to_s(t);
+        r.holds[static_cast<size_t>(hold)].next = e.to;
+        hold = -1;
+      }
+      if (e.to == Mode::kHoverHold) {
+        HoldRecord h;
+        h.t_start_s = ns_to_s(t);
+        h.cause = e.cause;
+        h.speed_at_start_m_s =
+            std::sqrt(truth.state()[kVx] * truth.state()[kVx] +
+                      truth.state()[kVy] * truth.state()[kVy] +
+                      truth.state()[kVz] * truth.state()[kVz]);
+        r.holds.push_back(h);
+        hold = static_cast<int>(r.holds.size()) - 1;
+        for (int k = 0; k < 3; ++k) hold_start_p[k] = p_true[k];
+      }
     }
-    if (std::memcmp(&next, &cmd, sizeof cmd) != 0 || t == 0) estimator.on_command(t, next);
+    if (hold >= 0 && out.mode == Mode::kHoverHold) {
+      HoldRecord& h = r.holds[static_cast<size_t>(hold)];
+      h.max_deviation_m = std::max(h.max_deviation_m, distance(p_true, out.reference.p));
+      h.max_from_start_m = std::max(h.max_from_start_m, distance(p_true, hold_start_p));
+    }
+    if (out.request_fallback && fallback != nullptr && planner != fallback) {
+      planner = fallback;
+      planner->reset();
+      r.fallback_used = true;
+      last_status = Status::kOk;  // that status was the old backend's
+      busy_until = t;
+    }
+    if (out.mode != Mode::kFlying) ++r.hover_fallback_steps;
+    r.max_outside_fence_m =
+        std::max(r.max_outside_fence_m, commander.fence().distance_outside(p_true));
+
+    // The link, then the vehicle's firmware in front of its rate loop.
+    if (!cfg.faults.link_loss.contains(t)) {
+      firmware.on_setpoint(t, out.setpoint);
+      last_ack = t;
+    }
+    const Control next = firmware.rate_command(t, truth.state());
+    const Control believed = station_command(out.setpoint);
+    if (std::memcmp(&believed, &station_cmd, sizeof believed) != 0 || t == 0)
+      estimator.on_command(t, believed);
+    station_cmd = believed;
     cmd = next;
 
     if (control_step) {
@@ -239,7 +297,8 @@ TrialResult run_trial(const LockstepConfig& cfg, Optimizer& optimizer, int trial
                    q,
                    tracker.active(),
                    tracker.laps_done(),
-                   truth.contact()};
+                   touched_down ? Contact::kNone : truth.contact(),
+                   out.mode};
       row_open = true;
       for (double& v : cmd_sum) v = 0.0;
       cmd_time = 0;
@@ -259,14 +318,32 @@ TrialResult run_trial(const LockstepConfig& cfg, Optimizer& optimizer, int trial
     t += sim_dt;
     passes.update(truth.state());
 
-    if (truth.contact() != Contact::kNone) break;
+    const Mode m = commander.mode();
+    if (truth.contact() != Contact::kNone && !touched_down) {
+      const ContactEvent& ce = truth.contact_event();
+      const double* v = ce.impact_velocity_m_s;
+      const double speed = std::sqrt(v[0] * v[0] + v[1] * v[1] + v[2] * v[2]);
+      r.touchdown_speed_m_s = std::abs(v[2]);
+      const bool soft = ce.kind == Contact::kFloor && speed <= cfg.touchdown_max_speed_m_s &&
+                        (m == Mode::kLanding || m == Mode::kLanded || m == Mode::kStopped);
+      if (!soft) break;  // a crash
+      touched_down = true;
+    }
+    if (m == Mode::kLanded || m == Mode::kStopped) {
+      if (motors_off_at < 0) motors_off_at = t;
+      // Motors off: done once the vehicle rests on the floor (it may still be falling after a
+      // blind touchdown or a stop in the air; that contact is judged above).
+      if (touched_down || t - motors_off_at > s_to_ns(3.0)) break;
+    }
     if (t >= t_end) {
       r.timed_out = true;
       break;
     }
   }
   close_row();
-  r.contact = truth.contact();
+  r.contact = touched_down ? Contact::kNone : truth.contact();
+  r.final_mode = commander.mode();
+  r.landed = r.final_mode == Mode::kLanded && r.contact == Contact::kNone;
   r.time_s = ns_to_s(t);
   r.cost_per_s = r.time_s > 0 ? r.total_cost / r.time_s : 0.0;
   r.laps_done = tracker.laps_done();
@@ -278,6 +355,17 @@ TrialResult run_trial(const LockstepConfig& cfg, Optimizer& optimizer, int trial
     r.plan_ms_median = plan_ms[plan_ms.size() / 2];
     r.plan_ms_p99 = plan_ms[std::min(plan_ms.size() - 1, plan_ms.size() * 99 / 100)];
   }
+  const CommanderStats& cs = commander.stats();
+  r.hover_engagements = static_cast<long>(cs.hover_engagements);
+  for (int i = 0; i < kNumCauses; ++i) r.switches[static_cast<size_t>(i)] =
+      static_cast<long>(cs.switches_by_cause[i]);
+  r.trapped = static_cast<long>(cs.trapped_reports);
+  r.link_losses = static_cast<long>(cs.link_losses);
+  r.plans_late = static_cast<long>(cs.plans_late);
+  r.plans_rejected = static_cast<long>(cs.plans_rejected);
+  r.blind_steps = static_cast<long>(cs.blind_steps);
+  r.level_outs = static_cast<long>(firmware.level_outs());
+  r.vehicle_locked = firmware.locked();
   return r;
 }
 

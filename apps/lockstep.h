@@ -1,19 +1,34 @@
 // The lockstep shell: one simulated clock steps the truth simulator, the simulated mocap, the
-// estimator, the optimizer and the commander in order. Deterministic for a seed; runs as fast as
+// estimator, the optimizer and the commander (safety/commander.h: supervisor, hover controller,
+// geofence, limits) in order, and hands each setpoint to the simulated firmware
+// (sim/sim_firmware.h) unless a link loss swallows it. Deterministic for a seed; runs as fast as
 // the machine allows. The controller sees the vehicle only through the simulated mocap.
+//
+// The vehicle starts hovering at waypoint 0; the commander starts in kHoverHold there and hands
+// over to the optimizer after its hand-back count of on-time plans. A plan computed from the state
+// at t takes effect at t + compute_latency_ms (plus an injected stall) and is on time while
+// produced - measured <= safety.plan_deadline_ms and now - measured <= control period + deadline
+// (rt::plan_timeliness). A trial ends when the task is done, at a contact (a floor contact during
+// a landing at most touchdown_max_speed_m_s fast is a touchdown, not a crash), when the commander
+// has landed or stopped the motors (once the vehicle is at rest), or at the task's time limit.
 #pragma once
 
+#include <array>
 #include <cstdint>
 #include <functional>
 #include <iosfwd>
 #include <string>
+#include <vector>
 
+#include "apps/lockstep_faults.h"
 #include "control/optimizer.h"
 #include "control/task.h"
 #include "estimation/mocap_estimator.h"
 #include "models/quad_params.h"
+#include "safety/commander.h"
 #include "sim/mocap_sim.h"
 #include "sim/propagation_error.h"
+#include "sim/sim_firmware.h"
 #include "sim/truth_sim.h"
 
 namespace pi2rh {
@@ -24,11 +39,26 @@ struct LockstepConfig {
   TruthSimConfig truth;     // what the vehicle really is
   MocapSimConfig mocap;
   MocapEstimatorConfig estimator;
+  CommanderConfig safety;
+  SimFirmwareConfig firmware;
+  LockstepFaults faults;
   double control_period_ms = 20.0;  // one plan per period (the paper: 50 Hz)
   double compute_latency_ms = 5.0;  // a plan takes effect this long after the state it used
   double sim_step_ms = 2.0;         // runner step (the truth simulator substeps within it)
   double pass_radius_m = 1.0;       // a "pass" by an obstacle: a stretch closer than this
+  double touchdown_max_speed_m_s = 1.0;  // a slower floor contact while landing is a touchdown
   std::string validate() const;
+};
+
+// One hover-hold: from its entry to the next switch (or the end of the trial).
+struct HoldRecord {
+  double t_start_s = 0.0;
+  double t_end_s = -1.0;  // -1: still holding at the end
+  Cause cause = Cause::kNone;
+  Mode next = Mode::kHoverHold;   // where it went
+  double max_deviation_m = 0.0;   // largest |true position - the hover reference's position|
+  double max_from_start_m = 0.0;  // largest distance from where the hold began
+  double speed_at_start_m_s = 0.0;
 };
 
 struct TrialResult {
@@ -43,9 +73,28 @@ struct TrialResult {
   int passes = 0;
   int laps_done = 0;
   long plans = 0;
-  long hover_fallback_steps = 0;  // commander steps that used hover (no valid estimate or plan)
+  long hover_fallback_steps = 0;  // commander steps not flying the optimizer's plan
   double plan_ms_median = 0.0;    // wall time of plan() on this machine
   double plan_ms_p99 = 0.0;
+  // The supervisor.
+  Mode final_mode = Mode::kIdle;
+  bool landed = false;               // the commander landed (touchdown) and stopped the motors
+  double touchdown_speed_m_s = 0.0;  // vertical speed at the floor contact, when there was one
+  long stalls = 0;                   // plan() calls delayed by an injected stall
+  std::vector<double> stall_call_s;  // when each delayed call started
+  long hover_engagements = 0;        // switches into kHoverHold (the start excluded)
+  std::array<long, kNumCauses> switches{};  // switches by cause
+  long trapped = 0;                  // trapped reports
+  long link_losses = 0;              // reported by the commander
+  long plans_late = 0;
+  long plans_rejected = 0;  // failed the geofence check
+  bool fallback_used = false;  // switched to the fallback optimizer
+  long blind_steps = 0;
+  long level_outs = 0;               // the simulated firmware's watchdog level-outs
+  bool vehicle_locked = false;       // ... and its 2 s lock
+  double max_outside_fence_m = 0.0;  // largest distance of the true position outside the fence
+  std::vector<CommanderEvent> events;  // every commander event, in order
+  std::vector<HoldRecord> holds;
 };
 
 // Called now and then with (trial, sim time s, laps done).
@@ -54,12 +103,15 @@ using ProgressFn = std::function<void(int trial, double t_s, int laps_done)>;
 // Runs one trial. csv (may be null) receives the per-control-step log (header included) in the
 // format tools/plot_trial.py and `pi2rh train` read; flight (may be null) the same rows' true
 // states and commands, for model-error analysis. A row at control step t holds the state at t and,
-// as its command, the mean of the commands applied over [t, t + control period) (the plan that
-// takes over compute_latency_ms after t included), so the row's command is the one the state
-// evolves under until the next row. Throws std::runtime_error for a bad config.
+// as its command, the mean of the commands the vehicle's rate loop got over [t, t + control
+// period) (the plan that takes over compute_latency_ms after t included), so the row's command is
+// the one the state evolves under until the next row. fallback (may be null) is the optimizer the
+// commander's fallback request switches to; events (may be null) receives the event log. Throws
+// std::runtime_error for a bad config.
 TrialResult run_trial(const LockstepConfig& cfg, Optimizer& optimizer, int trial,
                       std::uint64_t seed, std::ostream* csv, const ProgressFn& progress,
-                      FlightLog* flight = nullptr);
+                      FlightLog* flight = nullptr, Optimizer* fallback = nullptr,
+                      std::ostream* events = nullptr);
 
 // Mean of the n smallest values (all of them if fewer); 0 for none.
 double mean_of_smallest(std::vector<double> values, int n);

@@ -115,6 +115,11 @@ std::string MocapEstimatorConfig::validate() const {
   check(in_range("prediction_step_ms", prediction_step_ms, stale_timeout_ms / 1000.0,
                  std::min(10.0, stale_timeout_ms),
                  "ms (stale_timeout_ms / 1000 .. min(10, stale_timeout_ms))"));
+  // 1 repeat is already suspicious; 100 frames is a second at 100 Hz.
+  check(in_range("freeze_frames", freeze_frames, 1, 100, "frames"));
+  // chi^2(1) 99.9 % is 10.8; below ~9 (3 sigma) healthy flights trip it, above 1e6 nothing does.
+  check(in_range("innovation_gate", innovation_gate, 9.0, 1e6, ""));
+  check(in_range("divergence_frames", divergence_frames, 1, 1000, "frames"));
   return e;
 }
 
@@ -136,6 +141,9 @@ void MocapEstimator::reset() noexcept {
   cmd_head_ = 0;
   cmd_count_ = 0;
   frames_used_ = frames_occluded_ = frames_rejected_ = restarts_ = commands_rejected_ = 0;
+  frames_frozen_ = frames_outlier_ = 0;
+  repeats_ = outliers_ = 0;
+  last_nis_ = 0.0;
 }
 
 void MocapEstimator::start(const MocapFrame& f) noexcept {
@@ -148,6 +156,7 @@ void MocapEstimator::start(const MocapFrame& f) noexcept {
   running_ = true;
   last_ns_ = f.measured_ns;
   frames_since_start_ = 1;
+  outliers_ = 0;
 }
 
 void MocapEstimator::on_frame(const MocapFrame& f) noexcept {
@@ -163,6 +172,15 @@ void MocapEstimator::on_frame(const MocapFrame& f) noexcept {
     ++frames_rejected_;
     return;
   }
+  const double pose[6] = {f.position_m[0],  f.position_m[1],  f.position_m[2],
+                          f.attitude_rad[0], f.attitude_rad[1], f.attitude_rad[2]};
+  if (running_ && std::equal(pose, pose + 6, last_pose_)) {
+    ++frames_frozen_;
+    ++repeats_;
+    return;
+  }
+  repeats_ = 0;
+  std::copy(pose, pose + 6, last_pose_);
   ++frames_used_;
   const double gap_ms = static_cast<double>(f.measured_ns - last_ns_) * 1e-6;
   if (!running_ || gap_ms > cfg_.restart_gap_ms) {
@@ -174,11 +192,16 @@ void MocapEstimator::on_frame(const MocapFrame& f) noexcept {
   const double r_p = cfg_.position_noise_m * cfg_.position_noise_m;
   const double r_a = cfg_.attitude_noise_rad * cfg_.attitude_noise_rad;
   bool ok = true;
+  double nis = 0.0;
   for (int i = 0; i < 3; ++i) {
     predict_axis(pos_[i], dt, cfg_.position_jerk_psd);
-    update_axis(pos_[i], f.position_m[i] - pos_[i].x[0], r_p);
+    const double ip = f.position_m[i] - pos_[i].x[0];
+    nis = std::max(nis, ip * ip / (pos_[i].p[0][0] + r_p));
+    update_axis(pos_[i], ip, r_p);
     predict_axis(att_[i], dt, cfg_.attitude_jerk_psd);
-    update_axis(att_[i], wrap_pi(f.attitude_rad[i] - att_[i].x[0]), r_a);
+    const double ia = wrap_pi(f.attitude_rad[i] - att_[i].x[0]);
+    nis = std::max(nis, ia * ia / (att_[i].p[0][0] + r_a));
+    update_axis(att_[i], ia, r_a);
     att_[i].x[0] = wrap_pi(att_[i].x[0]);
     ok = ok && axis_finite(pos_[i]) && axis_finite(att_[i]);
   }
@@ -186,6 +209,13 @@ void MocapEstimator::on_frame(const MocapFrame& f) noexcept {
     ++restarts_;
     start(f);
     return;
+  }
+  last_nis_ = nis;
+  if (nis > cfg_.innovation_gate) {
+    ++frames_outlier_;
+    ++outliers_;
+  } else {
+    outliers_ = 0;
   }
   last_ns_ = f.measured_ns;
   ++frames_since_start_;

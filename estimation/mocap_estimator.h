@@ -15,6 +15,17 @@
 // until the next. Where no command is known yet it extrapolates with the filter's own velocity,
 // acceleration and rates.
 //
+// Health (the supervisor's estimator checks, realtime.md §3.6, PX4's "stuck" and "wrong" failure
+// types, §7):
+//   frozen     a frame whose pose is bit-identical to the last one used is a stuck tracker (real
+//              mocap noise never repeats a double exactly): it is counted and ignored, so the
+//              estimate goes stale on its own; frozen() while the last freeze_frames frames were
+//              all such repeats.
+//   diverged   each frame's normalized innovation squared nu^2 / (P_pred + R), the largest over
+//              the six filters, against innovation_gate; diverged() while the last
+//              divergence_frames frames all exceeded it. The frames are still fused (a gate that
+//              rejected them would never let the filter back onto a vehicle that really moved).
+//
 // Output frame and units: State of core/types.h; yaw wrapped to (-pi, pi].
 // Real-time: on_frame(), on_command(), estimate() and valid() are noexcept, bounded and never
 // allocate (no allocation at all after construction). Not thread-safe: one owner thread.
@@ -43,6 +54,11 @@ struct MocapEstimatorConfig {
   double restart_gap_ms = 200.0;     // a frame after a longer gap restarts the filters
   bool compensate_latency = true;    // false: estimate() returns the state at the last measurement
   double prediction_step_ms = 1.0;   // RK4 step of the forward prediction
+  int freeze_frames = 3;             // repeated frames in a row that make frozen() true
+  // NIS gate: 10^2, a 10-sigma innovation; on the realistic paper-task flights the largest NIS
+  // seen stays below it by orders of magnitude (tests/estimation/estimator_health_test.cc).
+  double innovation_gate = 100.0;
+  int divergence_frames = 10;  // frames in a row over the gate that make diverged() true
 
   std::string validate() const;
 };
@@ -78,6 +94,11 @@ class MocapEstimator {
   std::uint64_t frames_rejected() const { return frames_rejected_; }  // old or non-finite
   std::uint64_t restarts() const { return restarts_; }
   std::uint64_t commands_rejected() const { return commands_rejected_; }
+  std::uint64_t frames_frozen() const { return frames_frozen_; }    // repeats, ignored
+  std::uint64_t frames_outlier() const { return frames_outlier_; }  // NIS over the gate
+  bool frozen() const noexcept { return repeats_ >= cfg_.freeze_frames; }
+  bool diverged() const noexcept { return outliers_ >= cfg_.divergence_frames; }
+  double last_nis() const noexcept { return last_nis_; }  // largest NIS of the last fused frame
 
  private:
   struct Axis {  // constant-acceleration Kalman filter: value, rate, acceleration
@@ -113,6 +134,12 @@ class MocapEstimator {
   std::uint64_t frames_rejected_ = 0;
   std::uint64_t restarts_ = 0;
   std::uint64_t commands_rejected_ = 0;
+  std::uint64_t frames_frozen_ = 0;
+  std::uint64_t frames_outlier_ = 0;
+  int repeats_ = 0;
+  int outliers_ = 0;
+  double last_nis_ = 0.0;
+  double last_pose_[6] = {};
 };
 
 }  // namespace pi2rh

@@ -3,6 +3,7 @@ add_library(pi2rh_sim
   truth_sim.cc
   mocap_sim.cc
   propagation_error.cc
-  excitation_flight.cc)
+  excitation_flight.cc
+  sim_firmware.cc)
 target_link_libraries(pi2rh_sim PUBLIC pi2rh_core pi2rh_models)
 pi2rh_warnings(pi2rh_sim)

@@ -11,6 +11,13 @@ namespace {
 
 constexpr std::uint64_t kStreamNoise = 11;
 constexpr std::uint64_t kStreamEvents = 12;
+constexpr std::uint64_t kStreamFault = 13;
+
+std::string window_error(const char* key, const MocapFaultWindow& w) {
+  // Any time of a trial (the longest task runs 120 s); a fault of up to 100 s.
+  if (std::string e = in_range(key, w.start_s, 0.0, 10000.0, "s (start)"); !e.empty()) return e;
+  return in_range(key, w.duration_s, 0.0, 100.0, "s (duration)");
+}
 constexpr double kPi = 3.14159265358979323846;
 
 double wrap_pi(double a) {
@@ -41,9 +48,17 @@ std::string MocapSimConfig::validate() const {
   // configure() allocates the queue: at most 64 Ki frames (a few MB). It must also hold every
   // frame in flight, rate_hz x (latency_ms + jitter_ms) / 1000, plus 2.
   check(in_range("queue_capacity", queue_capacity, 2, 65536, "frames"));
-  if (e.empty() && queue_capacity < rate_hz * (latency_ms + jitter_ms) * 1e-3 + 2.0) {
-    e = "queue_capacity must be >= rate_hz x (latency_ms + jitter_ms) / 1000 + 2 (the frames in "
-        "flight)";
+  check(window_error("faults.dropout", faults.dropout));
+  check(window_error("faults.freeze", faults.freeze));
+  check(window_error("faults.delay", faults.delay));
+  check(window_error("faults.noise", faults.noise));
+  // A delay of up to 2 s (4x the worst queueing of mocap-udp.md §2.2); noise up to 0.5 m.
+  check(in_range("faults.delay_ms", faults.delay_ms, 0.0, 2000.0, "ms"));
+  check(in_range("faults.noise_position_m", faults.noise_position_m, 0.0, 0.5, "m"));
+  const double delay_ms = faults.delay.duration_s > 0.0 ? faults.delay_ms : 0.0;
+  if (e.empty() && queue_capacity < rate_hz * (latency_ms + jitter_ms + delay_ms) * 1e-3 + 2.0) {
+    e = "queue_capacity must be >= rate_hz x (latency_ms + jitter_ms + faults.delay_ms) / 1000 + 2 "
+        "(the frames in flight)";
   }
   return e;
 }
@@ -66,9 +81,11 @@ void MocapSim::reset(std::uint64_t seed, TimeNs start_ns) {
   last_arrival_ns_ = start_ns;
   frame_number_ = 0;
   burst_left_ = 0;
-  captured_ = dropped_ = overflowed_ = 0;
+  captured_ = dropped_ = overflowed_ = frozen_ = delayed_ = 0;
+  have_last_ = false;
   rng_noise_.seed(seed, kStreamNoise);
   rng_events_.seed(seed, kStreamEvents);
+  rng_fault_.seed(seed, kStreamFault);
 }
 
 void MocapSim::observe(TimeNs now_ns, const State& truth) noexcept {
@@ -92,25 +109,52 @@ void MocapSim::observe(TimeNs now_ns, const State& truth) noexcept {
     burst_left_ = cfg_.dropout_burst_frames;
   double noise[6];
   for (double& n : noise) n = rng_noise_.normal();
+  const MocapFaults& fl = cfg_.faults;
+  const bool frozen = fl.freeze.contains(now_ns) && have_last_;
+  double extra[3] = {0.0, 0.0, 0.0};
+  if (fl.noise.contains(now_ns)) {
+    for (double& x : extra) x = fl.noise_position_m * rng_fault_.normal();
+  }
   if (burst_left_ > 0) {
     --burst_left_;
+    ++dropped_;
+    return;
+  }
+  if (fl.dropout.contains(now_ns)) {
     ++dropped_;
     return;
   }
 
   MocapFrame f;
   f.measured_ns = now_ns;
-  const double lat_ms = cfg_.latency_ms + cfg_.jitter_ms * u_jit;
+  double lat_ms = cfg_.latency_ms + cfg_.jitter_ms * u_jit;
+  if (fl.delay.contains(now_ns)) {
+    lat_ms += fl.delay_ms;
+    ++delayed_;
+  }
   f.arrival_ns = now_ns + static_cast<TimeNs>(std::llround(lat_ms * 1e6));
   if (f.arrival_ns < last_arrival_ns_) f.arrival_ns = last_arrival_ns_;
   last_arrival_ns_ = f.arrival_ns;
   f.frame_number = number;
   f.occluded = u_occl < cfg_.occlusion_probability;
-  if (!f.occluded) {
+  if (frozen) {
+    // A stuck tracker repeats its last output exactly: no noise.
+    ++frozen_;
+    f.occluded = false;
     for (int i = 0; i < 3; ++i) {
-      f.position_m[i] = truth[kPx + i] + cfg_.position_noise_m * noise[i];
+      f.position_m[i] = frozen_pos_[i];
+      f.attitude_rad[i] = frozen_att_[i];
+    }
+  } else if (!f.occluded) {
+    for (int i = 0; i < 3; ++i) {
+      f.position_m[i] = truth[kPx + i] + cfg_.position_noise_m * noise[i] + extra[i];
       f.attitude_rad[i] = wrap_pi(truth[kRoll + i] + cfg_.attitude_noise_rad * noise[3 + i]);
     }
+    for (int i = 0; i < 3; ++i) {
+      frozen_pos_[i] = f.position_m[i];
+      frozen_att_[i] = f.attitude_rad[i];
+    }
+    have_last_ = true;
   }
 
   if (count_ == cfg_.queue_capacity) {

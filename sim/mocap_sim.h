@@ -22,6 +22,35 @@
 
 namespace pi2rh {
 
+// A window of simulated time [start_s, start_s + duration_s) in which a fault acts on the frames
+// captured; duration 0 (the default): never.
+struct MocapFaultWindow {
+  double start_s = 0.0;
+  double duration_s = 0.0;
+  bool contains(TimeNs t_ns) const {
+    const double t = static_cast<double>(t_ns) * 1e-9;
+    return duration_s > 0.0 && t >= start_s && t < start_s + duration_s;
+  }
+};
+
+// Injected faults (the PX4 taxonomy, realtime.md §7: off, stuck, delayed, garbage), each on the
+// frames captured inside its window:
+//   dropout  the frames are lost (counted in frames_dropped())
+//   freeze   the frames repeat the pose of the last frame delivered before the window exactly
+//            (fresh frame numbers and stamps, no new noise): a stuck tracker
+//   delay    the frames arrive delay_ms later than they otherwise would, still in capture order
+//            (frames after the window wait behind them); their measured_ns is the true capture
+//   noise    extra Gaussian position noise of std noise_position_m (a marker swap or reflections;
+//            drawn from its own stream, so other draws do not shift)
+struct MocapFaults {
+  MocapFaultWindow dropout;
+  MocapFaultWindow freeze;
+  MocapFaultWindow delay;
+  double delay_ms = 0.0;
+  MocapFaultWindow noise;
+  double noise_position_m = 0.0;
+};
+
 struct MocapSimConfig {
   double rate_hz = 100.0;  // Vicon/OptiTrack streams are typically 100-120 Hz (mocap-udp.md §2.1)
   // mocap-udp.md gives no accuracy figures; sub-millimetre and ~1 mrad are assumed.
@@ -35,7 +64,8 @@ struct MocapSimConfig {
   double dropout_probability = 0.0;    // chance that a captured frame starts a dropout
   int dropout_burst_frames = 1;        // frames lost per dropout (this one and the next ones)
   double occlusion_probability = 0.0;  // chance that a delivered frame has occluded = true
-  int queue_capacity = 64;             // frames in flight; must exceed rate_hz x (latency + jitter)
+  int queue_capacity = 64;  // frames in flight; must exceed rate_hz x (latency + jitter + delay)
+  MocapFaults faults;
 
   std::string validate() const;
 };
@@ -57,6 +87,8 @@ class MocapSim {
 
   std::uint64_t frames_captured() const { return captured_; }      // including lost ones
   std::uint64_t frames_dropped() const { return dropped_; }        // lost to dropouts
+  std::uint64_t frames_frozen() const { return frozen_; }          // sent with a frozen pose
+  std::uint64_t frames_delayed() const { return delayed_; }        // held back by a delay fault
   std::uint64_t frames_overflowed() const { return overflowed_; }  // discarded, queue full
   int frames_in_flight() const { return count_; }
   const MocapSimConfig& config() const { return cfg_; }
@@ -75,8 +107,14 @@ class MocapSim {
   std::uint64_t captured_ = 0;
   std::uint64_t dropped_ = 0;
   std::uint64_t overflowed_ = 0;
+  std::uint64_t frozen_ = 0;
+  std::uint64_t delayed_ = 0;
+  bool have_last_ = false;  // the last frame delivered (a freeze repeats it)
+  double frozen_pos_[3] = {};
+  double frozen_att_[3] = {};
   SimRng rng_noise_;
   SimRng rng_events_;
+  SimRng rng_fault_;
 };
 
 }  // namespace pi2rh

@@ -46,6 +46,7 @@ TruthSimConfig TruthSimConfig::ideal() {
   c.thrust_limit.min_thrust_n = -kInf;
   c.thrust_limit.max_thrust_n = kInf;
   c.wind = TruthWind{};
+  c.gust = TruthGust{};
   c.mass = TruthMass{};
   return c;
 }
@@ -121,6 +122,11 @@ std::string TruthSimConfig::validate() const {
   check(in_range("wind.gust_sigma_n", wind.gust_sigma_n, 0.0, 0.1, "N"));
   // From a few substeps to a minute.
   check(in_range("wind.gust_time_constant_s", wind.gust_time_constant_s, 0.01, 60.0, "s"));
+  // A pulse of up to 10 s from any time of a trial; 0.5 N is 1.75 g on 29 g, a shove the 0.48 N
+  // motors can only just answer.
+  check(in_range("gust.start_s", gust.start_s, 0.0, 10000.0, "s"));
+  check(in_range("gust.duration_s", gust.duration_s, 0.0, 10.0, "s"));
+  for (double f : gust.force_n) check(in_range("gust.force_n", f, -0.5, 0.5, "N"));
   // Within a factor 2 of CF_MASS 0.029 kg (max takeoff 42 g, crazyflie-protocol.md §11).
   check(off_or_range("mass.mass_kg", mass.mass_kg, 0.0, "the model's mass", 0.0145, 0.058, "kg"));
   return e;
@@ -233,6 +239,7 @@ void TruthSim::check_contact() noexcept {
   contact_.kind = c;
   contact_.time_s = t_s_;
   for (int i = 0; i < 3; ++i) contact_.position_m[i] = x_[kPx + i];
+  for (int i = 0; i < 3; ++i) contact_.impact_velocity_m_s[i] = x_[kVx + i];
   for (int i = kVx; i <= kVz; ++i) x_[i] = 0.0;
   for (int i = kRateP; i <= kRateR; ++i) x_[i] = 0.0;
 }
@@ -268,6 +275,8 @@ void TruthSim::step(const Control& cmd, double dt_s) noexcept {
       t_s_ += h;
       continue;
     }
+    const bool gusting = cfg_.gust.duration_s > 0.0 && t_s_ >= cfg_.gust.start_s &&
+                         t_s_ < cfg_.gust.start_s + cfg_.gust.duration_s;
     for (int i = 0; i < 3; ++i) {
       const double noise = cfg_.rate_loop.gyro_noise_rad_s > 0.0
                                ? cfg_.rate_loop.gyro_noise_rad_s * rng_gyro_.normal()
@@ -280,7 +289,7 @@ void TruthSim::step(const Control& cmd, double dt_s) noexcept {
         const double gust = wind_n_[i] - cfg_.wind.mean_force_n[i];
         wind_n_[i] = cfg_.wind.mean_force_n[i] + gust * ou_decay + ou_kick * rng_wind_.normal();
       }
-      in.wind_n[i] = wind_n_[i];
+      in.wind_n[i] = wind_n_[i] + (gusting ? cfg_.gust.force_n[i] : 0.0);
     }
 
     double y[kN], k1[kN], k2[kN], k3[kN], k4[kN], tmp[kN];

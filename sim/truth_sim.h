@@ -11,6 +11,7 @@
 //                    acceleration limit, gyro noise and bias, coloured rate disturbance
 //   thrust limit     the collective command is clamped to [min, max] before the gain
 //   wind             world-frame force: constant mean + Ornstein-Uhlenbeck gusts (off by default)
+//   gust             one world-frame force pulse at a set time (fault injection; off by default)
 //   mass             a true mass different from QuadParams::mass_kg (off by default)
 // TruthSimConfig{} is the "realistic" vehicle (wind and a different true mass are off by default);
 // TruthSimConfig::ideal() sets every effect to its neutral value, and then the simulator integrates
@@ -116,6 +117,15 @@ struct TruthWind {
   double gust_time_constant_s = 0.5;
 };
 
+// A force pulse (world frame, N) over [start_s, start_s + duration_s) of simulated time, on top
+// of the wind: a gust that shoves the vehicle, e.g. out of the geofence (fault injection). Applied
+// per substep (from the substep's start time). duration_s 0 (the default): none.
+struct TruthGust {
+  double start_s = 0.0;
+  double duration_s = 0.0;
+  double force_n[3] = {0.0, 0.0, 0.0};
+};
+
 // The true mass; 0 (the default): QuadParams::mass_kg, the model's. A CF 2.1 with markers is ~32 g.
 struct TruthMass {
   double mass_kg = 0.0;
@@ -130,6 +140,7 @@ struct TruthSimConfig {
   TruthRateLoop rate_loop;
   TruthThrustLimit thrust_limit;
   TruthWind wind;
+  TruthGust gust;
   TruthMass mass;
 
   // Every effect off (neutral values): the simulator then follows the analytic model's equations.
@@ -143,6 +154,7 @@ struct ContactEvent {
   Contact kind = Contact::kNone;
   double time_s = 0.0;        // sim time of the substep that ended in contact
   double position_m[3] = {};  // where the vehicle stopped
+  double impact_velocity_m_s[3] = {};  // its velocity at contact (a landing is a slow floor contact)
 };
 
 class TruthSim {

@@ -1,0 +1,80 @@
+#include "safety/vehicle_model.h"
+
+#include <algorithm>
+#include <cmath>
+
+#include "models/rigid_body.h"
+
+namespace pi2rh {
+
+void DeadReckoner::acceleration(const Setpoint& sp, double thrust_gain, double out[3]) const
+    noexcept {
+  const SinCos3<double> s = sincos3(x_[kRoll], x_[kPitch], x_[kYaw]);
+  double bz[3];
+  body_z_world(s, bz);
+  const double thrust =
+      sp.mode == SetpointMode::kStop ? 0.0 : thrust_gain * static_cast<double>(sp.u[kThrust]);
+  const double a = thrust / params_.mass_kg;
+  out[0] = a * bz[0];
+  out[1] = a * bz[1];
+  out[2] = a * bz[2] - params_.gravity_m_s2;
+}
+
+void DeadReckoner::step(double dt_s, const Setpoint& sp, double thrust_gain) noexcept {
+  if (!(dt_s > 0.0)) return;
+  double a[3];
+  acceleration(sp, thrust_gain, a);
+  double rates[3] = {0.0, 0.0, 0.0};
+  if (sp.mode == SetpointMode::kRate) {
+    const double k = params_.rate_gain_per_s;
+    const double blend = 1.0 - std::exp(-k * dt_s);
+    for (int i = 0; i < 3; ++i) {
+      x_[kRateP + i] += (static_cast<double>(sp.u[kCmdP + i]) - x_[kRateP + i]) * blend;
+      rates[i] = x_[kRateP + i];
+    }
+    const SinCos3<double> s = sincos3(x_[kRoll], x_[kPitch], x_[kYaw]);
+    double de[3];
+    euler_rates(s, rates[0], rates[1], rates[2], de);
+    for (int i = 0; i < 3; ++i) x_[kRoll + i] += de[i] * dt_s;
+  } else if (sp.mode == SetpointMode::kAttitude) {
+    const double blend = 1.0 - std::exp(-k_att_ * dt_s);
+    const double roll0 = x_[kRoll], pitch0 = x_[kPitch];
+    x_[kRoll] += (static_cast<double>(sp.u[kCmdP]) - x_[kRoll]) * blend;
+    x_[kPitch] += (static_cast<double>(sp.u[kCmdQ]) - x_[kPitch]) * blend;
+    x_[kYaw] += static_cast<double>(sp.u[kCmdR]) * dt_s;
+    x_[kRateP] = (x_[kRoll] - roll0) / dt_s;
+    x_[kRateQ] = (x_[kPitch] - pitch0) / dt_s;
+    x_[kRateR] = sp.u[kCmdR];
+  }
+  for (int i = 0; i < 3; ++i) {
+    x_[kPx + i] += (x_[kVx + i] + 0.5 * a[i] * dt_s) * dt_s;
+    x_[kVx + i] += a[i] * dt_s;
+  }
+}
+
+void ThrustGainEstimator::configure(const QuadParams& params, double time_constant_s,
+                                    double prior_s, double min_gain, double max_gain) noexcept {
+  g_ = params.gravity_m_s2;
+  m_ = params.mass_kg;
+  tau_s_ = time_constant_s;
+  prior_s_ = prior_s;
+  min_ = min_gain;
+  max_ = max_gain;
+  reset();
+}
+
+void ThrustGainEstimator::reset() noexcept {
+  num_ = den_ = g_ * prior_s_;
+  gain_ = 1.0;
+}
+
+void ThrustGainEstimator::update(double dt_s, double dvz_m_s, double thrust_n, double roll,
+                                 double pitch) noexcept {
+  if (!(dt_s > 0.0) || !std::isfinite(dvz_m_s) || !std::isfinite(thrust_n)) return;
+  const double lambda = std::exp(-dt_s / tau_s_);
+  num_ = lambda * num_ + dvz_m_s + g_ * dt_s;
+  den_ = lambda * den_ + thrust_n * std::cos(roll) * std::cos(pitch) / m_ * dt_s;
+  if (den_ > 1e-6) gain_ = std::clamp(num_ / den_, min_, max_);
+}
+
+}  // namespace pi2rh

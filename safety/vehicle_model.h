@@ -1,0 +1,65 @@
+// What the commander knows about the vehicle beyond the estimate: a dead reckoner for the cycles
+// without a usable estimate, and the thrust gain learned in flight.
+//
+// DeadReckoner: the analytic rigid body (models/rigid_body.h) driven by the setpoints the station
+// sent, explicit Euler per commander step. kRate: body rates follow the command at the model's
+// rate gain; kAttitude: roll and pitch follow the setpoint at the vehicle's onboard attitude gain
+// (the firmware's attitude kp 6, crazyflie-protocol.md §5.4), yaw at the commanded rate; kStop:
+// no thrust. Thrust is scaled by the learned gain. Open loop: it drifts with the model's error,
+// which is why blind flight is short and ends in a landing.
+//
+// ThrustGainEstimator: the vertical force balance over the last few seconds, least squares with
+// exponential forgetting (time constant tau):
+//   gain = sum lambda^k (dv_z + g dt)_k / sum lambda^k (T cos(roll) cos(pitch) / m dt)_k
+// started from a prior of gain 1 worth prior_s seconds of hover, which is forgotten like the data.
+// dv_z is the change of the estimated vertical velocity over a commander step and T the thrust
+// commanded over it, so the velocity noise telescopes instead of adding up. The truth simulator's
+// per-flight gain is N(1, 0.08) clipped to [0.6, 1.4] plus battery sag (sim/truth_sim.h); without
+// this, 8 % of thrust error is 0.8 m/s^2, 2.4 m of height after 2.5 s of blind descent.
+//
+// Pure; every method is noexcept and allocation-free.
+#pragma once
+
+#include "core/setpoint.h"
+#include "core/types.h"
+#include "models/quad_params.h"
+
+namespace pi2rh {
+
+class DeadReckoner {
+ public:
+  void configure(const QuadParams& params, double onboard_attitude_gain_per_s) noexcept {
+    params_ = params;
+    k_att_ = onboard_attitude_gain_per_s;
+  }
+  void reset(const State& x) noexcept { x_ = x; }
+  // Advances by dt_s under the setpoint in effect over that interval.
+  void step(double dt_s, const Setpoint& sp, double thrust_gain) noexcept;
+  const State& state() const noexcept { return x_; }
+  // The acceleration (world, m/s^2) the setpoint's thrust gives at the current attitude.
+  void acceleration(const Setpoint& sp, double thrust_gain, double out[3]) const noexcept;
+
+ private:
+  QuadParams params_;
+  double k_att_ = 6.0;
+  State x_;
+};
+
+class ThrustGainEstimator {
+ public:
+  void configure(const QuadParams& params, double time_constant_s, double prior_s, double min_gain,
+                 double max_gain) noexcept;
+  void reset() noexcept;
+  // One commander step of dt_s: the estimated vertical velocity changed by dvz_m_s while
+  // thrust_n was commanded, at the estimated roll and pitch.
+  void update(double dt_s, double dvz_m_s, double thrust_n, double roll, double pitch) noexcept;
+  double gain() const noexcept { return gain_; }
+
+ private:
+  double g_ = 9.81, m_ = 0.029;
+  double tau_s_ = 2.0, prior_s_ = 0.2, min_ = 0.6, max_ = 1.4;
+  double num_ = 0.0, den_ = 0.0;
+  double gain_ = 1.0;
+};
+
+}  // namespace pi2rh
