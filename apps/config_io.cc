@@ -396,7 +396,8 @@ void read_safety(const std::string& path, const YAML::Node& root, CommanderConfi
               "armed_timeout_s", "link_timeout_ms", "takeoff_height_m", "touchdown_tolerance_m",
               "touchdown_confirm_s", "blind_touchdown_wait_s", "trapped_timeout_s",
               "trapped_progress_m", "fallback_backend", "thrust_gain_time_constant_s",
-              "onboard_attitude_gain_per_s", "fence", "hover", "reference"},
+              "onboard_attitude_gain_per_s", "blind_max_tilt_rad", "motor_tau_up_s",
+              "motor_tau_down_s", "fence", "hover", "reference"},
              "");
   num_key(path, root, "plan_deadline_ms", &c->plan_deadline_ms);
   if (root["handback_plans"])
@@ -415,6 +416,9 @@ void read_safety(const std::string& path, const YAML::Node& root, CommanderConfi
     c->fallback_backend = get<bool>(path, root["fallback_backend"], "fallback_backend");
   num_key(path, root, "thrust_gain_time_constant_s", &c->thrust_gain_time_constant_s);
   num_key(path, root, "onboard_attitude_gain_per_s", &c->onboard_attitude_gain_per_s);
+  num_key(path, root, "blind_max_tilt_rad", &c->blind_max_tilt_rad);
+  num_key(path, root, "motor_tau_up_s", &c->motor_tau_up_s);
+  num_key(path, root, "motor_tau_down_s", &c->motor_tau_down_s);
   if (const YAML::Node f = root["fence"]) {
     check_keys(path, f, {"margin_m", "floor_margin_m", "far_outside_m"}, "fence");
     num_key(path, f, "margin_m", &c->fence.margin_m);

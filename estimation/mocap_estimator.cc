@@ -117,9 +117,10 @@ std::string MocapEstimatorConfig::validate() const {
                  "ms (stale_timeout_ms / 1000 .. min(10, stale_timeout_ms))"));
   // 1 repeat is already suspicious; 100 frames is a second at 100 Hz.
   check(in_range("freeze_frames", freeze_frames, 1, 100, "frames"));
-  // chi^2(1) 99.9 % is 10.8; below ~9 (3 sigma) healthy flights trip it, above 1e6 nothing does.
+  // chi^2(1) 99.9 % is 10.8; below 9 (3 sigma) healthy flights trip it, above 1e6 nothing does.
   check(in_range("innovation_gate", innovation_gate, 9.0, 1e6, ""));
-  check(in_range("divergence_frames", divergence_frames, 1, 1000, "frames"));
+  check(in_range("divergence_frames", divergence_frames, 1, MocapEstimator::kDivergenceWindow,
+                 "frames (of the last 10)"));
   return e;
 }
 
@@ -142,7 +143,8 @@ void MocapEstimator::reset() noexcept {
   cmd_count_ = 0;
   frames_used_ = frames_occluded_ = frames_rejected_ = restarts_ = commands_rejected_ = 0;
   frames_frozen_ = frames_outlier_ = 0;
-  repeats_ = outliers_ = 0;
+  repeats_ = 0;
+  outlier_bits_ = 0;
   last_nis_ = 0.0;
 }
 
@@ -156,7 +158,7 @@ void MocapEstimator::start(const MocapFrame& f) noexcept {
   running_ = true;
   last_ns_ = f.measured_ns;
   frames_since_start_ = 1;
-  outliers_ = 0;
+  outlier_bits_ = 0;
 }
 
 void MocapEstimator::on_frame(const MocapFrame& f) noexcept {
@@ -199,9 +201,7 @@ void MocapEstimator::on_frame(const MocapFrame& f) noexcept {
     nis = std::max(nis, ip * ip / (pos_[i].p[0][0] + r_p));
     update_axis(pos_[i], ip, r_p);
     predict_axis(att_[i], dt, cfg_.attitude_jerk_psd);
-    const double ia = wrap_pi(f.attitude_rad[i] - att_[i].x[0]);
-    nis = std::max(nis, ia * ia / (att_[i].p[0][0] + r_a));
-    update_axis(att_[i], ia, r_a);
+    update_axis(att_[i], wrap_pi(f.attitude_rad[i] - att_[i].x[0]), r_a);
     att_[i].x[0] = wrap_pi(att_[i].x[0]);
     ok = ok && axis_finite(pos_[i]) && axis_finite(att_[i]);
   }
@@ -211,12 +211,10 @@ void MocapEstimator::on_frame(const MocapFrame& f) noexcept {
     return;
   }
   last_nis_ = nis;
-  if (nis > cfg_.innovation_gate) {
-    ++frames_outlier_;
-    ++outliers_;
-  } else {
-    outliers_ = 0;
-  }
+  const bool outlier = nis > cfg_.innovation_gate;
+  if (outlier) ++frames_outlier_;
+  outlier_bits_ = static_cast<std::uint16_t>(((outlier_bits_ << 1) | (outlier ? 1u : 0u)) &
+                                             ((1u << kDivergenceWindow) - 1u));
   last_ns_ = f.measured_ns;
   ++frames_since_start_;
 }

@@ -21,16 +21,21 @@
 //              mocap noise never repeats a double exactly): it is counted and ignored, so the
 //              estimate goes stale on its own; frozen() while the last freeze_frames frames were
 //              all such repeats.
-//   diverged   each frame's normalized innovation squared nu^2 / (P_pred + R), the largest over
-//              the six filters, against innovation_gate; diverged() while the last
-//              divergence_frames frames all exceeded it. The frames are still fused (a gate that
-//              rejected them would never let the filter back onto a vehicle that really moved).
+//   diverged   each frame's normalized innovation squared nu^2 / (P_pred + R), the largest of the
+//              three position filters, against innovation_gate; diverged() while at least
+//              divergence_frames of the last 10 frames exceeded it. On five realistic paper-task
+//              flights the position NIS has a median of 2.4 and never exceeds 45 (a 3 cm noise
+//              burst gives ~10^3); the attitude filters are left out because fast rotations put
+//              their NIS above 10^3 in healthy flight (the constant-acceleration model lags an
+//              angular jerk). Frames are still fused: a gate that rejected them would never let
+//              the filter back onto a vehicle that really moved.
 //
 // Output frame and units: State of core/types.h; yaw wrapped to (-pi, pi].
 // Real-time: on_frame(), on_command(), estimate() and valid() are noexcept, bounded and never
 // allocate (no allocation at all after construction). Not thread-safe: one owner thread.
 #pragma once
 
+#include <bit>
 #include <cstdint>
 #include <string>
 
@@ -55,10 +60,9 @@ struct MocapEstimatorConfig {
   bool compensate_latency = true;    // false: estimate() returns the state at the last measurement
   double prediction_step_ms = 1.0;   // RK4 step of the forward prediction
   int freeze_frames = 3;             // repeated frames in a row that make frozen() true
-  // NIS gate: 10^2, a 10-sigma innovation; on the realistic paper-task flights the largest NIS
-  // seen stays below it by orders of magnitude (tests/estimation/estimator_health_test.cc).
+  // Position NIS gate: 10^2, a 10-sigma innovation, twice the largest seen in healthy flight (above).
   double innovation_gate = 100.0;
-  int divergence_frames = 10;  // frames in a row over the gate that make diverged() true
+  int divergence_frames = 5;  // of the last 10 frames over the gate: diverged()
 
   std::string validate() const;
 };
@@ -66,6 +70,7 @@ struct MocapEstimatorConfig {
 class MocapEstimator {
  public:
   static constexpr int kCommandHistory = 64;  // at 50-500 Hz commands: 128-1280 ms of history
+  static constexpr int kDivergenceWindow = 10;  // frames the divergence check looks back over
 
   Status configure(const MocapEstimatorConfig& config, const QuadParams& params);
   // Forgets frames and commands; counters to zero.
@@ -97,7 +102,9 @@ class MocapEstimator {
   std::uint64_t frames_frozen() const { return frames_frozen_; }    // repeats, ignored
   std::uint64_t frames_outlier() const { return frames_outlier_; }  // NIS over the gate
   bool frozen() const noexcept { return repeats_ >= cfg_.freeze_frames; }
-  bool diverged() const noexcept { return outliers_ >= cfg_.divergence_frames; }
+  bool diverged() const noexcept {
+    return std::popcount(static_cast<unsigned>(outlier_bits_)) >= cfg_.divergence_frames;
+  }
   double last_nis() const noexcept { return last_nis_; }  // largest NIS of the last fused frame
 
  private:
@@ -137,7 +144,7 @@ class MocapEstimator {
   std::uint64_t frames_frozen_ = 0;
   std::uint64_t frames_outlier_ = 0;
   int repeats_ = 0;
-  int outliers_ = 0;
+  std::uint16_t outlier_bits_ = 0;  // bit k: the frame k frames ago was over the gate
   double last_nis_ = 0.0;
   double last_pose_[6] = {};
 };

@@ -59,6 +59,11 @@ std::string CommanderConfig::validate() const {
   check(in_range("thrust_gain_time_constant_s", thrust_gain_time_constant_s, 0.2, 60.0, "s"));
   // The firmware's attitude kp is 6 (§5.4); 1-25 /s covers retuned vehicles.
   check(in_range("onboard_attitude_gain_per_s", onboard_attitude_gain_per_s, 1.0, 25.0, "1/s"));
+  // 0 (no lag) to 0.2 s: a CF 2.0's whole 0 -> 25k rpm step takes ~180 ms (§11).
+  check(in_range("motor_tau_up_s", motor_tau_up_s, 0.0, 0.2, "s"));
+  check(in_range("motor_tau_down_s", motor_tau_down_s, 0.0, 0.2, "s"));
+  // At least ~6 deg (1 m/s^2 of braking), at most the hover controller's own limit.
+  check(in_range("blind_max_tilt_rad", blind_max_tilt_rad, 0.1, 1.2, "rad"));
   if (std::string s = fence.validate(); !s.empty()) check(s);
   if (std::string s = hover.validate(); !s.empty()) check(s);
   if (std::string s = reference.validate(); !s.empty()) check(s);
@@ -82,11 +87,22 @@ Status Commander::configure(const CommanderConfig& config, const QuadParams& par
   if (!config.validate().empty() || !params.valid()) return Status::kInvalidArgument;
   if (fence_.configure(config.fence, arena) != Status::kOk) return Status::kInvalidArgument;
   if (hover_.configure(config.hover, params) != Status::kOk) return Status::kInvalidArgument;
+  HoverGains blind = config.hover;
+  blind.max_tilt_rad = std::min(config.hover.max_tilt_rad, config.blind_max_tilt_rad);
+  blind.max_accel_xy_m_s2 = std::min(blind.max_accel_xy_m_s2,
+                                     params.gravity_m_s2 * std::tan(blind.max_tilt_rad));
+  if (blind_hover_.configure(blind, params) != Status::kOk) return Status::kInvalidArgument;
+  blind_reference_ = config.reference;
+  blind_reference_.brake_accel_m_s2 =
+      std::min(config.reference.brake_accel_m_s2, blind.max_accel_xy_m_s2);
+  blind_reference_.max_accel_m_s2 =
+      std::min(config.reference.max_accel_m_s2, blind.max_accel_xy_m_s2);
   cfg_ = config;
   params_ = params;
   ref_.configure(config.reference);
   reckoner_.configure(params, config.onboard_attitude_gain_per_s);
-  gain_.configure(params, config.thrust_gain_time_constant_s, kGainPriorS, kGainMin, kGainMax);
+  gain_.configure(params, config.thrust_gain_time_constant_s, kGainPriorS, kGainMin, kGainMax,
+                  config.motor_tau_up_s, config.motor_tau_down_s);
   progress_.configure(config.trapped_timeout_s, config.trapped_progress_m);
   touchdown_z_ = static_cast<double>(arena.floor_z_m) + static_cast<double>(arena.vehicle_radius_m);
   configured_ = true;
@@ -114,6 +130,7 @@ void Commander::reset(TimeNs now_ns, Start start, const State* initial) noexcept
   for (int i = kVx; i <= kVz; ++i) x0[i] = 0.0;
   for (int i = kRateP; i <= kRateR; ++i) x0[i] = 0.0;
   reckoner_.reset(x0);
+  blind_ = true;
   pending_start_ = start == Start::kAirborne && initial != nullptr;
   mode_ = pending_start_ ? Mode::kHoverHold : Mode::kIdle;
   if (pending_start_) {
@@ -129,6 +146,7 @@ void Commander::emit(CommanderOutput* out, const CommanderEvent& e) noexcept {
 }
 
 void Commander::start_reference(ReferenceKind kind) noexcept {
+  ref_.configure(blind_ ? blind_reference_ : cfg_.reference);
   const State& x = reckoner_.state();
   double a[3] = {0.0, 0.0, 0.0};
   if (kind != ReferenceKind::kTakeoff) reckoner_.acceleration(last_sp_, gain_.gain(), a);
@@ -164,7 +182,8 @@ void Commander::track_plan(const CommanderInput& in) noexcept {
     if (!in.plan_on_time) ++stats_.plans_late;
     consecutive_ = (in.plan_on_time && newest_accepted_) ? consecutive_ + 1 : 0;
   }
-  if (!in.plan_on_time) consecutive_ = 0;
+  // A late plan or a failed plan() call breaks the run of good plans the hand-back counts.
+  if (!in.plan_on_time || in.optimizer_status != Status::kOk) consecutive_ = 0;
 }
 
 Conditions Commander::conditions(const CommanderInput& in, bool est_ok) noexcept {
@@ -263,7 +282,7 @@ Setpoint Commander::command(const CommanderInput& in, bool blind) noexcept {
     default: break;
   }
   HoverCommand hc;
-  hover_.compute(reckoner_.state(), ref_.ref(), gain_.gain(), &hc);
+  (blind ? blind_hover_ : hover_).compute(reckoner_.state(), ref_.ref(), gain_.gain(), &hc);
   sp.mode = blind ? SetpointMode::kAttitude : SetpointMode::kRate;
   sp.u = blind ? hc.attitude : hc.rates;
   return sp;
@@ -295,7 +314,10 @@ void Commander::step(const CommanderInput& in, CommanderOutput* out) noexcept {
     if (had_estimate_ && dt > 0.0 && airborne(mode_) && last_sp_.mode == SetpointMode::kRate &&
         in.estimate[kPz] > touchdown_z_ + kGainMinHeight) {
       gain_.update(dt, in.estimate[kVz] - prev_estimate_[kVz], last_sp_.u[kThrust],
-                   in.estimate[kRoll], in.estimate[kPitch]);
+                   in.estimate[kRoll], in.estimate[kPitch],
+                   std::sqrt(in.estimate[kVx] * in.estimate[kVx] +
+                             in.estimate[kVy] * in.estimate[kVy] +
+                             in.estimate[kVz] * in.estimate[kVz]));
     }
     reckoner_.reset(in.estimate);
     prev_estimate_ = in.estimate;
@@ -305,6 +327,7 @@ void Commander::step(const CommanderInput& in, CommanderOutput* out) noexcept {
     had_estimate_ = false;
   }
   const bool blind = !est_ok;
+  blind_ = blind;
   if (blind) ++stats_.blind_steps;
 
   track_plan(in);

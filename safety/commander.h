@@ -84,7 +84,15 @@ struct CommanderConfig {
   double trapped_progress_m = 0.2;
   bool fallback_backend = true;  // on an optimizer error, ask the shell for its fallback backend
   double thrust_gain_time_constant_s = 2.0;
+  // Motor lag the thrust gain estimate models: CrazyS rotor time constants
+  // (crazyflie-protocol.md §11), as the truth simulator has them.
+  double motor_tau_up_s = 0.0125;
+  double motor_tau_down_s = 0.025;
   double onboard_attitude_gain_per_s = 6.0;  // the vehicle's angle-mode attitude kp (§5.4)
+  // Blind flight tilts less: the vertical thrust depends on a tilt the station cannot see, so an
+  // onboard attitude that overshoots a steep setpoint sinks the vehicle. 0.3 rad is 3 m/s^2 of
+  // braking; the blind references brake at no more than that.
+  double blind_max_tilt_rad = 0.3;
   GeofenceConfig fence;
   HoverGains hover;
   ReferenceConfig reference;
@@ -189,6 +197,8 @@ class Commander {
   QuadParams params_;
   Geofence fence_;
   HoverController hover_;
+  HoverController blind_hover_;  // hover_ with the blind tilt and acceleration limits
+  ReferenceConfig blind_reference_;
   MotionReference ref_;
   DeadReckoner reckoner_;
   ThrustGainEstimator gain_;
@@ -206,6 +216,7 @@ class Commander {
   bool had_estimate_ = false;
   State prev_estimate_;
   bool was_blind_ = true;
+  bool blind_ = true;  // this step acts on dead reckoning
   Setpoint last_sp_;
   bool seen_plan_ = false;
   TimeNs last_plan_ns_ = 0;

@@ -52,6 +52,11 @@ void MotionReference::start(ReferenceKind kind, const double p[3], const double 
     ref_.v[i] = v[i];
     ref_.a[i] = std::isfinite(a[i]) ? a[i] : 0.0;
   }
+  // The reference starts with the vehicle's acceleration, but no more than it may ask for.
+  const double an = norm3(ref_.a);
+  if (an > cfg_.max_accel_m_s2) {
+    for (double& x : ref_.a) x *= cfg_.max_accel_m_s2 / an;
+  }
   ref_.yaw = yaw;
   if (kind == ReferenceKind::kTakeoff) {
     target_[0] = p[0];

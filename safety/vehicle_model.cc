@@ -6,6 +6,12 @@
 #include "models/rigid_body.h"
 
 namespace pi2rh {
+namespace {
+
+// The weight of a sample falls with speed (halved at 1 m/s) and with tilt (cos^4).
+constexpr double kSpeedScale = 1.0;  // m/s
+
+}  // namespace
 
 void DeadReckoner::acceleration(const Setpoint& sp, double thrust_gain, double out[3]) const
     noexcept {
@@ -37,10 +43,15 @@ void DeadReckoner::step(double dt_s, const Setpoint& sp, double thrust_gain) noe
     euler_rates(s, rates[0], rates[1], rates[2], de);
     for (int i = 0; i < 3; ++i) x_[kRoll + i] += de[i] * dt_s;
   } else if (sp.mode == SetpointMode::kAttitude) {
+    // The onboard attitude P loop, its rate command saturated at the vehicle's rate limit (a
+    // large attitude error is closed at that rate, not exponentially).
     const double blend = 1.0 - std::exp(-k_att_ * dt_s);
+    const double max_step = params_.max_rate_rp_rad_s * dt_s;
     const double roll0 = x_[kRoll], pitch0 = x_[kPitch];
-    x_[kRoll] += (static_cast<double>(sp.u[kCmdP]) - x_[kRoll]) * blend;
-    x_[kPitch] += (static_cast<double>(sp.u[kCmdQ]) - x_[kPitch]) * blend;
+    x_[kRoll] += std::clamp((static_cast<double>(sp.u[kCmdP]) - x_[kRoll]) * blend, -max_step,
+                            max_step);
+    x_[kPitch] += std::clamp((static_cast<double>(sp.u[kCmdQ]) - x_[kPitch]) * blend, -max_step,
+                             max_step);
     x_[kYaw] += static_cast<double>(sp.u[kCmdR]) * dt_s;
     x_[kRateP] = (x_[kRoll] - roll0) / dt_s;
     x_[kRateQ] = (x_[kPitch] - pitch0) / dt_s;
@@ -53,7 +64,10 @@ void DeadReckoner::step(double dt_s, const Setpoint& sp, double thrust_gain) noe
 }
 
 void ThrustGainEstimator::configure(const QuadParams& params, double time_constant_s,
-                                    double prior_s, double min_gain, double max_gain) noexcept {
+                                    double prior_s, double min_gain, double max_gain,
+                                    double motor_tau_up_s, double motor_tau_down_s) noexcept {
+  tau_up_s_ = motor_tau_up_s;
+  tau_down_s_ = motor_tau_down_s;
   g_ = params.gravity_m_s2;
   m_ = params.mass_kg;
   tau_s_ = time_constant_s;
@@ -66,14 +80,31 @@ void ThrustGainEstimator::configure(const QuadParams& params, double time_consta
 void ThrustGainEstimator::reset() noexcept {
   num_ = den_ = g_ * prior_s_;
   gain_ = 1.0;
+  motor_n_ = -1.0;
 }
 
 void ThrustGainEstimator::update(double dt_s, double dvz_m_s, double thrust_n, double roll,
-                                 double pitch) noexcept {
+                                 double pitch, double speed_m_s) noexcept {
   if (!(dt_s > 0.0) || !std::isfinite(dvz_m_s) || !std::isfinite(thrust_n)) return;
-  const double lambda = std::exp(-dt_s / tau_s_);
-  num_ = lambda * num_ + dvz_m_s + g_ * dt_s;
-  den_ = lambda * den_ + thrust_n * std::cos(roll) * std::cos(pitch) / m_ * dt_s;
+  // The motor output over the step: exact for a command held over it (average of the
+  // exponential approach).
+  if (motor_n_ < 0.0) motor_n_ = thrust_n;
+  const double tau = thrust_n > motor_n_ ? tau_up_s_ : tau_down_s_;
+  double motor_mean = thrust_n;
+  if (tau > 0.0) {
+    const double decay = std::exp(-dt_s / tau);
+    motor_mean = thrust_n + (motor_n_ - thrust_n) * tau / dt_s * (1.0 - decay);
+    motor_n_ = thrust_n + (motor_n_ - thrust_n) * decay;
+  } else {
+    motor_n_ = thrust_n;
+  }
+  thrust_n = motor_mean;
+  const double c = std::cos(roll) * std::cos(pitch);
+  const double w = c * c * c * c / (1.0 + speed_m_s * speed_m_s / (kSpeedScale * kSpeedScale));
+  if (!(w > 0.0) || !std::isfinite(w)) return;
+  const double lambda = std::exp(-dt_s * w / tau_s_);
+  num_ = lambda * num_ + w * (dvz_m_s + g_ * dt_s);
+  den_ = lambda * den_ + w * thrust_n * c / m_ * dt_s;
   if (den_ > 1e-6) gain_ = std::clamp(num_ / den_, min_, max_);
 }
 

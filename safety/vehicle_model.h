@@ -8,10 +8,18 @@
 // no thrust. Thrust is scaled by the learned gain. Open loop: it drifts with the model's error,
 // which is why blind flight is short and ends in a landing.
 //
-// ThrustGainEstimator: the vertical force balance over the last few seconds, least squares with
-// exponential forgetting (time constant tau):
-//   gain = sum lambda^k (dv_z + g dt)_k / sum lambda^k (T cos(roll) cos(pitch) / m dt)_k
+// ThrustGainEstimator: the vertical force balance over the last few seconds, weighted least
+// squares with exponential forgetting (time constant tau, counted in weighted seconds):
+//   gain = sum lambda^k w_k (dv_z + g dt)_k / sum lambda^k w_k (T cos(roll) cos(pitch) / m dt)_k
 // started from a prior of gain 1 worth prior_s seconds of hover, which is forgotten like the data.
+// w = cos^4(tilt) / (1 + (v / 1 m/s)^2): the gain is wanted for hovering and blind descents, and
+// fast tilted flight adds what the balance leaves out (body-z drag: 0.011 + 0.004 |v| N s/m in the
+// truth simulator, ~10 % of the weight at 3 m/s and 0.5 rad).
+// T is the motor output, not the command: the command through the first-order motor lag with
+// separate up and down time constants (CrazyS: 12.5 / 25 ms, crazyflie-protocol.md §11). With the
+// optimizer's thrust jumping every 20 ms, the faster rise makes the mean output exceed the mean
+// command by a few per cent, which the raw command would have read as a higher gain (+3 % on the
+// paper task, enough to sink a blind descent by 0.3 m/s^2).
 // dv_z is the change of the estimated vertical velocity over a commander step and T the thrust
 // commanded over it, so the velocity noise telescopes instead of adding up. The truth simulator's
 // per-flight gain is N(1, 0.08) clipped to [0.6, 1.4] plus battery sag (sim/truth_sim.h); without
@@ -48,18 +56,21 @@ class DeadReckoner {
 class ThrustGainEstimator {
  public:
   void configure(const QuadParams& params, double time_constant_s, double prior_s, double min_gain,
-                 double max_gain) noexcept;
+                 double max_gain, double motor_tau_up_s, double motor_tau_down_s) noexcept;
   void reset() noexcept;
   // One commander step of dt_s: the estimated vertical velocity changed by dvz_m_s while
-  // thrust_n was commanded, at the estimated roll and pitch.
-  void update(double dt_s, double dvz_m_s, double thrust_n, double roll, double pitch) noexcept;
+  // thrust_n was commanded, at the estimated roll, pitch and speed.
+  void update(double dt_s, double dvz_m_s, double thrust_n, double roll, double pitch,
+              double speed_m_s) noexcept;
   double gain() const noexcept { return gain_; }
 
  private:
   double g_ = 9.81, m_ = 0.029;
   double tau_s_ = 2.0, prior_s_ = 0.2, min_ = 0.6, max_ = 1.4;
+  double tau_up_s_ = 0.0125, tau_down_s_ = 0.025;
   double num_ = 0.0, den_ = 0.0;
   double gain_ = 1.0;
+  double motor_n_ = -1.0;  // modelled motor output (N); < 0: not started
 };
 
 }  // namespace pi2rh
