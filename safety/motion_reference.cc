@@ -10,7 +10,7 @@ namespace {
 
 constexpr double kZeta = 0.9;
 constexpr double kPerpDamping = 4.0;  // 1/s, on the reference's velocity across the stop line
-constexpr double kLandVelGain = 3.0;  // 1/s, the descent speed loop of the landing reference
+constexpr double kLandVelGain = 6.0;  // 1/s, the descent speed loop of the landing reference
 constexpr double kEndTimeS = 0.15;    // s, the time constant of the braking law's soft end
 
 double norm3(const double v[3]) { return std::sqrt(v[0] * v[0] + v[1] * v[1] + v[2] * v[2]); }

@@ -1,0 +1,133 @@
+// The geofence (safety/geofence.h): the box by hand from the arena and margins, projections and
+// distances by hand, and the plan check against straight-line paths a level hover-thrust plan
+// must follow exactly (the model's own equations with no tilt and no thrust surplus).
+#include "safety/geofence.h"
+
+#include <cmath>
+
+#include <doctest/doctest.h>
+
+namespace pi2rh {
+namespace {
+
+Arena arena() {
+  Arena a;  // x, y in [-2.5, 2.5], ceiling 2.5, floor 0
+  return a;
+}
+
+Geofence fence(double margin = 0.5, double floor_margin = 0.2, double far = 0.3) {
+  GeofenceConfig c;
+  c.margin_m = margin;
+  c.floor_margin_m = floor_margin;
+  c.far_outside_m = far;
+  Geofence f;
+  REQUIRE(f.configure(c, arena()) == Status::kOk);
+  return f;
+}
+
+// A level plan at the model's hover thrust: zero rates, so the vehicle keeps its velocity.
+Plan hover_plan(TimeNs t0, int steps) {
+  Plan p;
+  p.t0_ns = t0;
+  p.dt_ns = 20 * kNsPerMs;
+  p.steps = steps;
+  for (int i = 0; i < steps; ++i) p.u[i][kThrust] = QuadParams{}.hover_thrust_n();
+  return p;
+}
+
+TEST_CASE("the fence is the arena moved in by the margins") {
+  const Geofence f = fence();
+  CHECK(f.lo()[0] == doctest::Approx(-2.0));
+  CHECK(f.hi()[0] == doctest::Approx(2.0));
+  CHECK(f.lo()[1] == doctest::Approx(-2.0));
+  CHECK(f.hi()[1] == doctest::Approx(2.0));
+  CHECK(f.lo()[2] == doctest::Approx(0.2));
+  CHECK(f.hi()[2] == doctest::Approx(2.0));
+  const double in[3] = {1.9, -1.9, 1.0};
+  const double out[3] = {2.1, 0.0, 1.0};
+  const double nan[3] = {std::nan(""), 0.0, 1.0};
+  CHECK(f.contains(in));
+  CHECK(!f.contains(out));
+  CHECK(!f.contains(nan));
+  // A margin that leaves no box is refused: at 2.0 m the box is x, y in [-0.5, 0.5] and z in
+  // [0.2, 0.5]; raising the floor margin to 0.6 empties z.
+  Geofence g;
+  GeofenceConfig c;
+  c.margin_m = 2.0;
+  CHECK(g.configure(c, arena()) == Status::kOk);
+  CHECK(g.hi()[2] == doctest::Approx(0.5));
+  c.floor_margin_m = 0.6;
+  CHECK(g.configure(c, arena()) == Status::kInvalidArgument);
+  c = GeofenceConfig{};
+  c.far_outside_m = 0.0;  // below its range
+  CHECK(g.configure(c, arena()) == Status::kInvalidArgument);
+}
+
+TEST_CASE("nearest point inside and the distance outside") {
+  const Geofence f = fence();
+  const double p[3] = {2.4, -3.0, 0.05};
+  double q[3];
+  f.clamp(p, q);
+  CHECK(q[0] == doctest::Approx(2.0));
+  CHECK(q[1] == doctest::Approx(-2.0));
+  CHECK(q[2] == doctest::Approx(0.2));
+  // sqrt(0.4^2 + 1.0^2 + 0.15^2)
+  CHECK(f.distance_outside(p) == doctest::Approx(std::sqrt(0.16 + 1.0 + 0.0225)));
+  const double inside[3] = {0.0, 0.0, 1.0};
+  CHECK(f.distance_outside(inside) == 0.0);
+  f.clamp(inside, q);
+  CHECK(q[0] == 0.0);
+  CHECK(q[2] == 1.0);
+  // Far outside: beyond 0.3 m.
+  const double near_out[3] = {2.29, 0.0, 1.0};
+  const double far_out[3] = {2.31, 0.0, 1.0};
+  CHECK(!f.far_outside(near_out));
+  CHECK(f.far_outside(far_out));
+}
+
+TEST_CASE("a plan's predicted path: straight at hover thrust, checked against the walls") {
+  const Geofence f = fence();
+  // From x = 1.0 at 1.5 m/s towards +x, level, for a 1 s plan: the path ends at 2.5 > 2.0, so it
+  // leaves (at 0.67 s); at 0.9 m/s it ends at 1.9 and stays inside.
+  State x;
+  x[kPx] = 1.0;
+  x[kPz] = 1.0;
+  x[kVx] = 1.5;
+  const Plan p = hover_plan(0, 50);
+  CHECK(f.plan_check(p, x, 0, QuadParams{}, 1.0) == PlanCheck::kLeaves);
+  x[kVx] = 0.9;
+  CHECK(f.plan_check(p, x, 0, QuadParams{}, 1.0) == PlanCheck::kInside);
+  // Only the rest of the plan counts: half of it has been flown at now = 0.5 s, so 1.5 m/s covers
+  // 0.75 m more, to 1.75.
+  x[kVx] = 1.5;
+  CHECK(f.plan_check(p, x, 500 * kNsPerMs, QuadParams{}, 1.0) == PlanCheck::kInside);
+  // A thrust gain above 1 makes hover thrust a climb: from z = 1.9 with gain 1.2 the vehicle
+  // rises at 0.2 g: 0.98 m in 1 s, through the 2.0 m ceiling.
+  State y;
+  y[kPz] = 1.9;
+  CHECK(f.plan_check(p, y, 0, QuadParams{}, 1.0) == PlanCheck::kInside);
+  CHECK(f.plan_check(p, y, 0, QuadParams{}, 1.2) == PlanCheck::kLeaves);
+  // Zero thrust is a fall: 0.5 g t^2 = 4.9 m in 1 s, through the 0.2 m floor.
+  Plan drop = p;
+  for (int i = 0; i < drop.steps; ++i) drop.u[i][kThrust] = 0.0f;
+  CHECK(f.plan_check(drop, y, 0, QuadParams{}, 1.0) == PlanCheck::kLeaves);
+  // A start outside leaves at once.
+  State out;
+  out[kPx] = 2.2;
+  out[kPz] = 1.0;
+  CHECK(f.plan_check(p, out, 0, QuadParams{}, 1.0) == PlanCheck::kLeaves);
+}
+
+TEST_CASE("a plan with a non-finite control or a bad shape is refused") {
+  const Geofence f = fence();
+  State x;
+  x[kPz] = 1.0;
+  Plan p = hover_plan(0, 50);
+  p.u[49][kCmdQ] = std::nanf("");  // even in the last step
+  CHECK(f.plan_check(p, x, 0, QuadParams{}, 1.0) == PlanCheck::kNonFinite);
+  Plan empty = hover_plan(0, 0);
+  CHECK(f.plan_check(empty, x, 0, QuadParams{}, 1.0) == PlanCheck::kNonFinite);
+}
+
+}  // namespace
+}  // namespace pi2rh

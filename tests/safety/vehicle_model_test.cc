@@ -1,0 +1,98 @@
+// The commander's vehicle model (safety/vehicle_model.h): dead reckoning against closed forms,
+// and the thrust gain estimate against a vehicle simulated here with the truth simulator's motor
+// lag rule (asymmetric first-order, sim/truth_sim.h).
+#include "safety/vehicle_model.h"
+
+#include <cmath>
+
+#include <doctest/doctest.h>
+
+namespace pi2rh {
+namespace {
+
+const QuadParams kP;
+
+Setpoint attitude(double roll, double pitch, double yaw_rate, double thrust) {
+  Setpoint s;
+  s.mode = SetpointMode::kAttitude;
+  s.u[kCmdP] = static_cast<float>(roll);
+  s.u[kCmdQ] = static_cast<float>(pitch);
+  s.u[kCmdR] = static_cast<float>(yaw_rate);
+  s.u[kThrust] = static_cast<float>(thrust);
+  return s;
+}
+
+TEST_CASE("dead reckoning: level at the weight coasts; the attitude follows at the onboard gain") {
+  DeadReckoner d;
+  d.configure(kP, 6.0);
+  State x;
+  x[kPz] = 1.0;
+  x[kVx] = 1.0;
+  d.reset(x);
+  const Setpoint level = attitude(0, 0, 0, static_cast<double>(kP.hover_thrust_n()));
+  for (int k = 0; k < 500; ++k) d.step(0.002, level, 1.0);
+  CHECK(d.state()[kPx] == doctest::Approx(1.0).epsilon(1e-6));
+  CHECK(d.state()[kPz] == doctest::Approx(1.0).epsilon(1e-6));
+  // A 0.1 rad roll setpoint: roll = 0.1 (1 - exp(-6 t)), exact per step for a held setpoint.
+  d.reset(x);
+  const Setpoint roll = attitude(0.1, 0, 0.5, static_cast<double>(kP.hover_thrust_n()));
+  for (int k = 0; k < 100; ++k) d.step(0.002, roll, 1.0);
+  CHECK(d.state()[kRoll] == doctest::Approx(0.1 * (1.0 - std::exp(-6.0 * 0.2))).epsilon(1e-6));
+  CHECK(d.state()[kYaw] == doctest::Approx(0.5 * 0.2).epsilon(1e-6));
+  // No thrust: free fall, z = 1 - g t^2 / 2 (exact for constant acceleration).
+  d.reset(x);
+  Setpoint stop;
+  for (int k = 0; k < 100; ++k) d.step(0.002, stop, 1.0);
+  CHECK(d.state()[kPz] == doctest::Approx(1.0 - 0.5 * kP.gravity_m_s2 * 0.04).epsilon(1e-9));
+}
+
+// A vertical vehicle with gain g_true and the truth's asymmetric motor lag; the commanded thrust
+// jumps between two values every 20 ms like a plan. Returns the estimator's gain after 10 s.
+double estimate(double g_true, double tau_up, double tau_down, bool estimator_models_lag) {
+  ThrustGainEstimator e;
+  e.configure(kP, 2.0, 0.2, 0.6, 1.4, estimator_models_lag ? tau_up : 0.0,
+              estimator_models_lag ? tau_down : 0.0);
+  const double dt = 0.002, m = kP.mass_kg, g = kP.gravity_m_s2;
+  const double hover = m * g / g_true;
+  double motor = g_true * hover, vz = 0.0;
+  for (int k = 0; k < 5000; ++k) {
+    const double cmd = ((k / 10) % 2 == 0) ? 1.3 * hover : 0.7 * hover;
+    // The vehicle: the motor output follows g_true * cmd (sim/truth_sim.h), exact per step.
+    const double target = g_true * cmd;
+    const double tau = target > motor ? tau_up : tau_down;
+    const double decay = std::exp(-dt / tau);
+    const double mean = target + (motor - target) * tau / dt * (1.0 - decay);
+    motor = target + (motor - target) * decay;
+    const double dvz = (mean / m - g) * dt;
+    vz += dvz;
+    e.update(dt, dvz, cmd, 0.0, 0.0, std::abs(vz));
+  }
+  return e.gain();
+}
+
+TEST_CASE("the thrust gain: unbiased through the motor-lag model, biased without it") {
+  // No lag: the force balance gives the gain, up to the prior of gain 1 forgotten over 10 s at
+  // tau 2 s: 0.1 x e^-5 x 0.2 / 2 ~ 7e-5.
+  CHECK(estimate(0.9, 1e-9, 1e-9, false) == doctest::Approx(0.9).epsilon(1e-4));
+  // The truth's 12.5 / 25 ms lag with a square-wave command: modelled, the estimate stays within
+  // 0.5 % (the prior and the speed weighting are all that remain); unmodelled, the faster rise
+  // reads as a gain more than 2 % too high.
+  const double with = estimate(0.9, 0.0125, 0.025, true);
+  const double without = estimate(0.9, 0.0125, 0.025, false);
+  CHECK(with == doctest::Approx(0.9).epsilon(0.005));
+  CHECK(without > 0.9 * 1.02);
+  // Bounded to [min, max].
+  CHECK(estimate(1.5, 1e-9, 1e-9, false) == doctest::Approx(1.4));
+}
+
+TEST_CASE("the thrust gain starts at 1 and ignores bad samples") {
+  ThrustGainEstimator e;
+  e.configure(kP, 2.0, 0.2, 0.6, 1.4, 0.0125, 0.025);
+  CHECK(e.gain() == 1.0);
+  e.update(0.002, std::nan(""), 0.3, 0, 0, 0);
+  e.update(0.0, 0.1, 0.3, 0, 0, 0);
+  CHECK(e.gain() == 1.0);
+}
+
+}  // namespace
+}  // namespace pi2rh
