@@ -170,7 +170,7 @@ void Commander::enter(Mode to, Cause cause, TimeNs now, CommanderOutput* out) no
   }
 }
 
-void Commander::track_plan(const CommanderInput& in) noexcept {
+void Commander::track_plan(const CommanderInput& in, bool est_ok) noexcept {
   if (in.plan != nullptr && (!seen_plan_ || in.plan->measured_ns != last_plan_ns_)) {
     seen_plan_ = true;
     last_plan_ns_ = in.plan->measured_ns;
@@ -182,8 +182,9 @@ void Commander::track_plan(const CommanderInput& in) noexcept {
     if (!in.plan_on_time) ++stats_.plans_late;
     consecutive_ = (in.plan_on_time && newest_accepted_) ? consecutive_ + 1 : 0;
   }
-  // A late plan or a failed plan() call breaks the run of good plans the hand-back counts.
-  if (!in.plan_on_time || in.optimizer_status != Status::kOk) consecutive_ = 0;
+  // A late plan, a failed plan() call or a spell without a usable estimate breaks the run of good
+  // plans the hand-back counts: it counts plans made since things were in order again.
+  if (!in.plan_on_time || in.optimizer_status != Status::kOk || !est_ok) consecutive_ = 0;
 }
 
 Conditions Commander::conditions(const CommanderInput& in, bool est_ok) noexcept {
@@ -330,7 +331,7 @@ void Commander::step(const CommanderInput& in, CommanderOutput* out) noexcept {
   blind_ = blind;
   if (blind) ++stats_.blind_steps;
 
-  track_plan(in);
+  track_plan(in, est_ok);
 
   // Link: reported, never acted on (the vehicle's own watchdogs remain, §5.5).
   const TimeNs ack_age = now - (in.link_last_ack_ns > 0 ? in.link_last_ack_ns : reset_ns_);

@@ -189,7 +189,7 @@ class Commander {
   void enter(Mode to, Cause cause, TimeNs now, CommanderOutput* out) noexcept;
   void start_reference(ReferenceKind kind) noexcept;
   Conditions conditions(const CommanderInput& in, bool est_ok) noexcept;
-  void track_plan(const CommanderInput& in) noexcept;
+  void track_plan(const CommanderInput& in, bool est_ok) noexcept;
   Setpoint command(const CommanderInput& in, bool blind) noexcept;
   Setpoint limit(const Setpoint& sp) noexcept;
 

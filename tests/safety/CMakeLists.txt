@@ -1,5 +1,5 @@
 # Tests of safety/: the supervisor, geofence, limits and hover controller.
 pi2rh_test(NAME safety_test
   SOURCES supervisor_test.cc geofence_test.cc hover_controller_test.cc motion_reference_test.cc
-    vehicle_model_test.cc
+    vehicle_model_test.cc commander_test.cc commander_estimate_test.cc
   LIBS pi2rh_safety pi2rh_test_alloc_counter)
