@@ -92,8 +92,10 @@ void HoverController::compute(const State& x, const HoverReference& ref, double 
   const double e_roll = roll_d - x[kRoll];
   const double e_pitch = pitch_d - x[kPitch];
   const double e_yaw = wrap_pi(ref.yaw - x[kYaw]);
-  const double droll = g_.attitude_gain_per_s * e_roll;
-  const double dpitch = g_.attitude_gain_per_s * e_pitch;
+  const double jx = cpsi * ref.j[0] + spsi * ref.j[1];
+  const double jy = -spsi * ref.j[0] + cpsi * ref.j[1];
+  const double droll = g_.attitude_gain_per_s * e_roll - jy / f[2];
+  const double dpitch = g_.attitude_gain_per_s * e_pitch + jx / f[2];
   const double dyaw = g_.yaw_gain_per_s * e_yaw;
   // Body rates from Euler-angle rates (the inverse of models/rigid_body.h euler_rates).
   double p = droll - sth * dyaw;

@@ -8,8 +8,12 @@
 //              pitch_d = atan2(f_x', f_z), roll_d = atan2(-f_y', |(f_x', f_z)|), f' = Rz(-psi_d) f
 //              (models/rigid_body.h: body z = (c psi s th c phi + s psi s phi, ..., c th c phi));
 //              thrust T = m (f . b_z) / g_hat, b_z the current body z axis, g_hat the thrust gain
-//   rate       Euler-angle rates k_att (angle_d - angle) (yaw: k_yaw), turned into body rates
-//              by the inverse Z-Y-X kinematics; rates and thrust clamped to the vehicle limits
+//   rate       Euler-angle rates k_att (angle_d - angle) (yaw: k_yaw) plus the reference's jerk
+//              feed-forward (d pitch_d / dt = j_x' / f_z, d roll_d / dt = -j_y' / f_z: the tilt
+//              rate that turns the acceleration as the reference does; without it the attitude
+//              loop's ~0.17 s lag leaves ~3 m/s^2 behind a 20 m/s^3 turn), turned into body
+//              rates by the inverse Z-Y-X kinematics; rates and thrust clamped to the vehicle
+//              limits
 //
 // Tuning (tests/safety/hover_closed_loop_test.cc, on the realistic truth simulator): the truth's
 // rate loop is 15 /s (sim/truth_sim.h), so the attitude loop theta'' = 15 (k_att e - theta') has
@@ -45,12 +49,13 @@ struct HoverGains {
   std::string validate() const;
 };
 
-// Where the controller should be: position, velocity and acceleration (world, m, m/s, m/s^2)
-// and the yaw to hold (rad).
+// Where the controller should be: position, velocity, acceleration and jerk (world, m, m/s,
+// m/s^2, m/s^3) and the yaw to hold (rad).
 struct HoverReference {
   double p[3] = {};
   double v[3] = {};
   double a[3] = {};
+  double j[3] = {};  // jerk, m/s^3 (feed-forward only)
   double yaw = 0.0;
 };
 

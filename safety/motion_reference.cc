@@ -58,6 +58,7 @@ void MotionReference::start(ReferenceKind kind, const double p[3], const double 
     for (double& x : ref_.a) x *= cfg_.max_accel_m_s2 / an;
   }
   ref_.yaw = yaw;
+  for (double& x : ref_.j) x = 0.0;
   if (kind == ReferenceKind::kTakeoff) {
     target_[0] = p[0];
     target_[1] = p[1];
@@ -127,7 +128,9 @@ void MotionReference::step_axes(double dt_s, int n) noexcept {
   const double blend = 1.0 - std::exp(-dt_s / cfg_.lag_s);
   const double dj = cfg_.max_jerk_m_s3 * dt_s;
   for (int i = 0; i < n; ++i) {
-    ref_.a[i] += std::clamp((ad[i] - ref_.a[i]) * blend, -dj, dj);
+    const double da = std::clamp((ad[i] - ref_.a[i]) * blend, -dj, dj);
+    ref_.j[i] = da / dt_s;
+    ref_.a[i] += da;
     ref_.v[i] += ref_.a[i] * dt_s;
     ref_.p[i] += ref_.v[i] * dt_s;
   }
@@ -147,7 +150,9 @@ void MotionReference::step(double dt_s) noexcept {
                                    cfg_.brake_accel_m_s2);
   const double blend = 1.0 - std::exp(-dt_s / cfg_.lag_s);
   const double dj = cfg_.max_jerk_m_s3 * dt_s;
-  ref_.a[2] += std::clamp((az_des - ref_.a[2]) * blend, -dj, dj);
+  const double daz = std::clamp((az_des - ref_.a[2]) * blend, -dj, dj);
+  ref_.j[2] = daz / dt_s;
+  ref_.a[2] += daz;
   ref_.v[2] += ref_.a[2] * dt_s;
   ref_.p[2] += ref_.v[2] * dt_s;
 }

@@ -13,7 +13,8 @@
 //   |a_des| <= max_accel;  a += clamp((a_des - a)(1 - exp(-dt / lag)), +-max_jerk dt);
 //   v += a dt;  p += v dt
 // The jerk bound is the vehicle's: a change of acceleration is a change of tilt, which the rate
-// loop makes at a few rad/s (5 rad/s saturation in sim/truth_sim.h), i.e. ~g x 2.5 rad/s.
+// loop makes at a few rad/s (5 rad/s saturation in sim/truth_sim.h), i.e. ~g x 5 rad/s; the
+// hover controller feeds the jerk forward as tilt rate, so the vehicle turns with the reference.
 // Hold: the target is the stop point p0 + v0 |v0| / (2 brake_accel) + v0 (lag + the time the
 // jerk bound needs to turn a0 into the braking acceleration, halved), moved into the
 // geofence when it lies outside (the braking law then asks for more, up to max_accel).
@@ -35,7 +36,7 @@ struct ReferenceConfig {
   double brake_accel_m_s2 = 4.0;      // planned deceleration of a hold
   double max_accel_m_s2 = 8.0;        // bound on the reference's acceleration
   double lag_s = 0.08;                // the reference acceleration's time constant
-  double max_jerk_m_s3 = 20.0;        // and its rate limit: ~g x 2 rad/s of tilt rate
+  double max_jerk_m_s3 = 50.0;        // and its rate limit: g x 5 rad/s of tilt rate
   double approach_omega_per_s = 3.0;  // the PD approach near the target (zeta 0.9)
   double approach_speed_m_s = 1.0;    // fastest approach of a target from rest
   double land_speed_m_s = 0.5;

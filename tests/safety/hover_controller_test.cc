@@ -142,6 +142,18 @@ TEST_CASE("drag feed-forward on the reference velocity") {
         doctest::Approx((g.drag_linear_per_s + g.drag_quadratic_per_m * 2.0) * 2.0));
 }
 
+TEST_CASE("the reference's jerk feeds the tilt rate forward") {
+  const HoverController h = make();
+  HoverReference r = ref_at(0, 0, 1);
+  r.j[0] = 5.0;   // the acceleration turns towards +x at 5 m/s^3
+  r.j[1] = -2.0;  // and towards -y at 2 m/s^3
+  HoverCommand c;
+  h.compute(at(0, 0, 1), r, 1.0, &c);
+  // Level, on the reference: d pitch_d/dt = j_x / g, d roll_d/dt = -j_y / g (f_z = g).
+  CHECK(c.rates[kCmdQ] == f32(5.0 / kG));
+  CHECK(c.rates[kCmdP] == f32(2.0 / kG));
+}
+
 TEST_CASE("closed loop on the analytic model: a 0.5 m step settles without overshoot") {
   const HoverController h = make();
   State x = at(0, 0, 1);

@@ -57,10 +57,10 @@ TEST_CASE("a hold at 2 m/s brakes to the stop point within the bounds") {
   r.configure(c);
   const double v[3] = {2.0, 0.0, 0.0};
   r.start(ReferenceKind::kHold, kZero, v, kZero, 0.0, nullptr, 0.05, 1.0);
-  // v^2 / (2 a_b) + v (lag + (0 + a_b) / (2 j)) = 0.5 + 2 (0.08 + 0.1) = 0.86 m
+  // v^2 / (2 a_b) + v (lag + (0 + a_b) / (2 j)) = 0.5 + 2 (0.08 + 0.04) = 0.74 m
   const double stop = 4.0 / (2.0 * c.brake_accel_m_s2) +
                       2.0 * (c.lag_s + 0.5 * c.brake_accel_m_s2 / c.max_jerk_m_s3);
-  CHECK(stop == doctest::Approx(0.86));
+  CHECK(stop == doctest::Approx(0.74));
   CHECK(r.target()[0] == doctest::Approx(stop));
   CHECK(r.target()[1] == 0.0);
   const Run k = run(r, 4.0);
@@ -92,7 +92,7 @@ TEST_CASE("a stop point outside the fence moves to the nearest point inside") {
   MotionReference r;
   r.configure(ReferenceConfig{});
   const double p[3] = {1.5, 0.0, 1.0};
-  const double v[3] = {3.0, 0.0, 0.0};  // stop point 1.5 + 1.125 + 3 x 0.18 = 3.165
+  const double v[3] = {3.0, 0.0, 0.0};  // stop point 1.5 + 1.125 + 3 x 0.12 = 2.985
   r.start(ReferenceKind::kHold, p, v, kZero, 0.0, &f, 0.05, 1.0);
   CHECK(r.target()[0] == doctest::Approx(2.0));
   run(r, 5.0);
