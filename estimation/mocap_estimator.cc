@@ -179,10 +179,10 @@ void MocapEstimator::on_frame(const MocapFrame& f) noexcept {
   if (running_ && std::equal(pose, pose + 6, last_pose_)) {
     ++frames_frozen_;
     ++repeats_;
-    return;
+  } else {
+    repeats_ = 0;
+    std::copy(pose, pose + 6, last_pose_);
   }
-  repeats_ = 0;
-  std::copy(pose, pose + 6, last_pose_);
   ++frames_used_;
   const double gap_ms = static_cast<double>(f.measured_ns - last_ns_) * 1e-6;
   if (!running_ || gap_ms > cfg_.restart_gap_ms) {

@@ -17,10 +17,11 @@
 //
 // Health (the supervisor's estimator checks, realtime.md §3.6, PX4's "stuck" and "wrong" failure
 // types, §7):
-//   frozen     a frame whose pose is bit-identical to the last one used is a stuck tracker (real
-//              mocap noise never repeats a double exactly): it is counted and ignored, so the
-//              estimate goes stale on its own; frozen() while the last freeze_frames frames were
-//              all such repeats.
+//   frozen     a frame whose pose is bit-identical to the previous one is a stuck tracker (real
+//              mocap noise never repeats a double exactly); frozen() while the last freeze_frames
+//              frames were all such repeats. The frames are still fused (valid() does not change:
+//              a test that feeds noise-free frames is not a stuck tracker), so a caller that flies
+//              on the estimate must check frozen() (the commander does).
 //   diverged   each frame's normalized innovation squared nu^2 / (P_pred + R), the largest of the
 //              three position filters, against innovation_gate; diverged() while at least
 //              divergence_frames of the last 10 frames exceeded it. On five realistic paper-task
@@ -99,7 +100,7 @@ class MocapEstimator {
   std::uint64_t frames_rejected() const { return frames_rejected_; }  // old or non-finite
   std::uint64_t restarts() const { return restarts_; }
   std::uint64_t commands_rejected() const { return commands_rejected_; }
-  std::uint64_t frames_frozen() const { return frames_frozen_; }    // repeats, ignored
+  std::uint64_t frames_frozen() const { return frames_frozen_; }    // exact repeats
   std::uint64_t frames_outlier() const { return frames_outlier_; }  // NIS over the gate
   bool frozen() const noexcept { return repeats_ >= cfg_.freeze_frames; }
   bool diverged() const noexcept {
