@@ -171,6 +171,14 @@ TrialResult run_trial(const LockstepConfig& cfg, Optimizer& optimizer, int trial
     State est_now{};
     const bool est_now_valid = estimator.estimate(t, &est_now);
 
+    // A plan due now takes effect before the optimizer starts the next one (which may be due at
+    // this very step when a stall or a long latency ends on a control step).
+    if (have_pending && t >= pending_at) {
+      active = pending;
+      have_active = true;
+      have_pending = false;
+    }
+
     const bool control_step = t >= next_control;
     if (control_step) {
       next_control += period;
@@ -204,12 +212,6 @@ TrialResult run_trial(const LockstepConfig& cfg, Optimizer& optimizer, int trial
           }
         }
       }
-    }
-
-    if (have_pending && t >= pending_at) {
-      active = pending;
-      have_active = true;
-      have_pending = false;
     }
 
     // The commander: the same step() the real-time shell calls.

@@ -45,7 +45,8 @@ class StampOptimizer final : public Optimizer {
   OptimizerStats stats_;
 };
 
-std::vector<std::vector<double>> parse_csv(const std::string& text, std::vector<std::string>* hdr) {
+std::vector<std::vector<double>> parse_csv(const std::string& text, std::vector<std::string>* hdr,
+                                           std::vector<std::string>* modes) {
   std::istringstream in(text);
   std::string line;
   std::getline(in, line);
@@ -54,11 +55,12 @@ std::vector<std::vector<double>> parse_csv(const std::string& text, std::vector<
   std::vector<std::vector<double>> rows;
   while (std::getline(in, line)) {
     std::vector<double> r;
+    modes->push_back(line.substr(line.rfind(',') + 1));  // the last column: the commander's mode
     std::stringstream ls(line);
     for (std::string v; std::getline(ls, v, ',');) {
       char* end = nullptr;
       const double d = std::strtod(v.c_str(), &end);
-      r.push_back(end == v.c_str() ? std::nan("") : d);  // the contact column is a name
+      r.push_back(end == v.c_str() ? std::nan("") : d);  // contact and mode are names
     }
     rows.push_back(r);
   }
@@ -81,9 +83,10 @@ TEST_CASE("a log row's command is the mean command flown until the next row") {
   const TrialResult r = run_trial(c, opt, 0, 1, &csv, nullptr, &flight);
   REQUIRE(r.timed_out);
 
-  std::vector<std::string> hdr;
-  const auto rows = parse_csv(csv.str(), &hdr);
-  REQUIRE(hdr.size() == 1 + 2 * kStateDim + kControlDim + 4);
+  std::vector<std::string> hdr, modes;
+  const auto rows = parse_csv(csv.str(), &hdr, &modes);
+  REQUIRE(hdr.size() == 1 + 2 * kStateDim + kControlDim + 5);
+  REQUIRE(hdr.back() == "mode");
   const size_t c_p = 1 + 2 * kStateDim;
   REQUIRE(hdr[c_p] == "cmd_p");
   REQUIRE(rows.size() == flight.t_s.size());
@@ -97,14 +100,19 @@ TEST_CASE("a log row's command is the mean command flown until the next row") {
   for (size_t i = 0; i + 1 < rows.size(); ++i) {
     const TimeNs t = static_cast<TimeNs>(std::llround(rows[i][0] * 1e9));
     CHECK(t == static_cast<TimeNs>(i) * kPeriod);
-    if (!called(t) || !called(t - kPeriod)) continue;  // before the estimate is valid
+    // Before the estimate is valid, and while the commander holds at the start until its
+    // hand-back count of plans has arrived, the rows carry hover commands.
+    if (!called(t) || !called(t - kPeriod) || modes[i] != "flying") continue;
     const double expected =
         (3.0 * StampOptimizer::value(t - kPeriod, 1) + 7.0 * StampOptimizer::value(t, 0)) / 10.0;
     // Float commands averaged in double and printed with 9 digits: exact to ~1e-9.
     CHECK(std::abs(rows[i][c_p] - expected) < 1e-8);
     ++checked;
   }
-  CHECK(checked >= 60);  // 1.5 s of rows; the estimate is valid from the second one
+  // Rows every 20 ms up to 1480 ms (the trial stops at 1.5 s); the commander flies from 146 ms (the
+  // third plan, made at 140 ms, arrives 6 ms later), so the rows from 160 ms to 1460 ms (the last
+  // row's interval is never flown): 66 of them.
+  CHECK(checked == 66);
 
   // The CSV and the in-memory flight log are the same rows.
   for (size_t i = 0; i < rows.size(); ++i) {

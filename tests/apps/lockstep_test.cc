@@ -1,5 +1,6 @@
 // Closed-loop tests in lockstep: the controller flies one lap of the paper task; a seed reproduces
-// a flight; faults (mocap dropout, a stalled optimizer) end in hover fallback, not in a crash.
+// a flight; faults (mocap dropout, a stalled optimizer) end in the supervisor's hover-hold, not in
+// a crash. The fault scenarios are in lockstep_safety_test.cc.
 #include "apps/lockstep.h"
 
 #include <algorithm>
@@ -86,7 +87,9 @@ TEST_CASE("one lap of the paper task in lockstep, reproducible for a seed") {
         std::getline(f, cell, ',');
         v = std::stod(cell);
       }
-      CHECK(row.substr(row.rfind(',') + 1) == "none");  // the contact column
+      // The contact column (the last but one; the last is the commander's mode).
+      const std::string head = row.substr(0, row.rfind(','));
+      CHECK(head.substr(head.rfind(',') + 1) == "none");
       path.push_back(p);
     }
   }
@@ -117,7 +120,9 @@ TEST_CASE("one lap of the paper task in lockstep, reproducible for a seed") {
     }
     CHECK(i < path.size());
   }
-  CHECK(i + 1 == path.size());
+  // The truth is within 0.26 m of w0 in the last row, or already one row (20 ms) before, when the
+  // estimate was still outside the 0.25 m switch radius.
+  CHECK(i + 2 >= path.size());
   CHECK(std::abs(0.02 * static_cast<double>(path.size() - 1) - a.time_s) < 1e-9);
 
   // The task threads the two gaps: leg w0 -> w1 crosses the segment between poles 0 and 1, leg
@@ -136,49 +141,64 @@ TEST_CASE("one lap of the paper task in lockstep, reproducible for a seed") {
     for (int ax = 0; ax < 3; ++ax) CHECK(std::abs(flight.x[k][ax] - path[k][ax]) < 1e-4);
   }
 
-  // The commander falls back to hover only until the first plan takes effect: the estimate is
-  // valid from the control step after min_frames frames have arrived (the 10th frame is measured
-  // at 90 ms and arrives 6 ms later, so the step at 100 ms), and that plan takes effect
-  // compute_latency_ms later, at the first 2 ms runner step at or after 105 ms. Hover before it:
-  // the steps at 0, 2, ..., 104 ms.
+  // The commander holds at the start until its hand-back count of on-time plans has arrived: the
+  // estimate is valid from the control step after min_frames frames have arrived (the 10th frame
+  // is measured at 90 ms and arrives 6 ms later, so the step at 100 ms); plans are made at 100,
+  // 120 and 140 ms, and the third takes effect compute_latency_ms later, at the first 2 ms runner
+  // step at or after 145 ms. Hover before it: the steps at 0, 2, ..., 144 ms.
   const double arrived_ms =
       (c.estimator.min_frames - 1) * 1000.0 / c.mocap.rate_hz + c.mocap.latency_ms;  // 96
   const double first_valid_ms =
       c.control_period_ms * std::ceil(arrived_ms / c.control_period_ms);  // 100
+  const double third_ms = first_valid_ms + (c.safety.handback_plans - 1) * c.control_period_ms;
   const double live_ms =
-      c.sim_step_ms * std::ceil((first_valid_ms + c.compute_latency_ms) / c.sim_step_ms);  // 106
+      c.sim_step_ms * std::ceil((third_ms + c.compute_latency_ms) / c.sim_step_ms);  // 146
   CHECK(a.hover_fallback_steps == std::lround(live_ms / c.sim_step_ms));
+  // And no other switch: start, then the optimizer for the whole lap.
+  CHECK(a.switches[static_cast<size_t>(Cause::kStart)] == 1);
+  CHECK(a.switches[static_cast<size_t>(Cause::kRecovered)] == 1);
+  CHECK(a.hover_engagements == 0);
+  CHECK(a.plans_rejected == 0);
+  CHECK(a.max_outside_fence_m == 0.0);
 }
 
 TEST_CASE("a mocap dropout makes the commander hover until the estimate is back") {
-  // The lockstep commander's fallback is open loop (zero rates, hover thrust): it keeps the tilt
-  // the vehicle had when the estimate went stale, so a blind spell during a hard acceleration can
-  // end the flight. With 0.02 per frame (blind more than half the time) every seed tried crashed
-  // within 2 s, ideal truth included; at 0.002, seed 8's first burst comes 1.2 s in, during the
-  // start, and it leaves the arena. Seed 5 meets its burst later and must then complete the lap.
+  // A blind spell shorter than the stale hold (0.5 s) is held blind in angle mode and handed back
+  // to the optimizer once the estimate and three plans are back. Seeds 5 and 8 (8's first burst
+  // comes 1.2 s in, which made the old open-loop fallback leave the arena) complete the lap.
   LockstepConfig c = one_lap();
   c.mocap.dropout_probability = 0.002;  // bursts of 30 frames: 300 ms blind, stale after 50 ms
   c.mocap.dropout_burst_frames = 30;
-  const TrialResult r = fly(c, 5);
-  CHECK(r.completed);
-  CHECK(r.contact == Contact::kNone);
-  // Start-up hover (53 steps, see the one-lap test) plus at least one burst: from 50 ms after the
-  // last frame (stale) until the restarted filter has its 10 frames again, 300 - 50 + 96 ms, i.e.
-  // ~173 runner steps of 2 ms; 150 allows for where the burst falls in the 20 ms control period.
-  CHECK(r.hover_fallback_steps >= 53 + 150);
+  for (std::uint64_t seed : {5, 8}) {
+    CAPTURE(seed);
+    const TrialResult r = fly(c, seed);
+    CHECK(r.completed);
+    CHECK(r.contact == Contact::kNone);
+    // Start-up hold (73 steps, see the one-lap test) plus at least one burst: from 50 ms after
+    // the last frame (stale) until the restarted filter has its 10 frames again, 300 - 50 + 96 ms,
+    // i.e. ~173 runner steps of 2 ms; 150 allows for where the burst falls in the 20 ms period.
+    CHECK(r.hover_fallback_steps >= 73 + 150);
+    CHECK(r.switches[static_cast<size_t>(Cause::kMocapStale)] >= 1);
+    CHECK(r.switches[static_cast<size_t>(Cause::kMocapLost)] == 0);  // no landing
+  }
 }
 
 TEST_CASE("a compute latency longer than the horizon leaves only hover") {
   LockstepConfig c = one_lap();
   c.task.max_time_s = 3.0f;
-  c.compute_latency_ms = 1100.0;  // every plan has expired when it arrives: the optimizer "stalls"
-  // The lockstep commander's fallback is open-loop hover thrust, which holds only a vehicle the
-  // model describes exactly; the closed-loop hover controller belongs to the safety supervisor.
-  c.truth = TruthSimConfig::ideal();
+  c.compute_latency_ms = 1100.0;  // every plan is late when it arrives: never flown
+  // The supervisor's closed-loop hover holds the realistic vehicle (the old open-loop fallback
+  // held only the ideal one); 3 s is inside the 5 s hold timeout, so it never lands.
   const TrialResult r = fly(c, 7);
   CHECK(r.timed_out);
   CHECK(r.contact == Contact::kNone);
+  CHECK(r.final_mode == Mode::kHoverHold);
   CHECK(r.hover_fallback_steps == static_cast<long>(3.0 / 0.002));
+  // The optimizer is busy 1.1 s per call: calls at 100, 1200 and 2300 ms, arriving at 1200, 2300
+  // and (after the 3 s trial) 3400 ms: two plans seen, both late.
+  CHECK(r.plans == 3);
+  CHECK(r.plans_late == 2);
+  CHECK(r.hover_engagements == 0);
 }
 
 TEST_CASE("mean_of_smallest") {
