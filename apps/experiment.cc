@@ -422,10 +422,12 @@ ExperimentOptions ExperimentCommand::resolve() const {
 
 int ExperimentCommand::run() const {
   const ExperimentOptions ex = resolve();
-  const OptimizerFactory factory = model_factory(ex.model_name, ex.lockstep.model_params,
-                                                 ex.lockstep.task, ex.optimizer.backend);
+  // The optimizer plans inside the geofence (planning_task); the truth simulator flies the arena.
+  const Task plan_task = planning_task(ex.lockstep);
+  const OptimizerFactory factory =
+      model_factory(ex.model_name, ex.lockstep.model_params, plan_task, ex.optimizer.backend);
   const OptimizerFactory fallback =
-      model_factory(ex.model_name, ex.lockstep.model_params, ex.lockstep.task, Backend::kCpu);
+      model_factory(ex.model_name, ex.lockstep.model_params, plan_task, Backend::kCpu);
   const auto results = run_experiment(ex, factory, std::cout, std::cerr, &fallback);
   int failed = 0;
   for (const auto& r : results) failed += r.completed ? 0 : 1;

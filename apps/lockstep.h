@@ -92,7 +92,7 @@ struct TrialResult {
   long blind_steps = 0;
   long level_outs = 0;               // the simulated firmware's watchdog level-outs
   bool vehicle_locked = false;       // ... and its 2 s lock
-  double max_outside_fence_m = 0.0;  // largest distance of the true position outside the fence
+  double max_outside_fence_m = 0.0;  // ... of the true position outside the fence, flying/holding
   std::vector<CommanderEvent> events;  // every commander event, in order
   std::vector<HoldRecord> holds;
 };
@@ -112,6 +112,13 @@ TrialResult run_trial(const LockstepConfig& cfg, Optimizer& optimizer, int trial
                       std::uint64_t seed, std::ostream* csv, const ProgressFn& progress,
                       FlightLog* flight = nullptr, Optimizer* fallback = nullptr,
                       std::ostream* events = nullptr);
+
+// The task as the optimizer should see it: its arena's walls, ceiling and floor moved in to the
+// commander's geofence (safety.fence), obstacles unchanged. A planner that treats the fence as
+// walls keeps its plans where the supervisor lets them fly; one that sees only the arena plans
+// paths a hold could not stop inside the fence from (safety/geofence.h, stop_distance) and has
+// them refused. Build the optimizer with this task; the truth simulator keeps the real arena.
+Task planning_task(const LockstepConfig& cfg);
 
 // Mean of the n smallest values (all of them if fewer); 0 for none.
 double mean_of_smallest(std::vector<double> values, int n);

@@ -80,7 +80,7 @@ struct CommanderConfig {
   double touchdown_confirm_s = 0.2;     // at rest on the floor this long: touchdown
   double blind_touchdown_wait_s = 1.0;  // blind landing: motors off this long after the reference
                                         // reached the floor
-  double trapped_timeout_s = 5.0;
+  double trapped_timeout_s = 3.0;
   double trapped_progress_m = 0.2;
   bool fallback_backend = true;  // on an optimizer error, ask the shell for its fallback backend
   double thrust_gain_time_constant_s = 2.0;

@@ -52,7 +52,10 @@ void MotionReference::start(ReferenceKind kind, const double p[3], const double 
     ref_.v[i] = v[i];
     ref_.a[i] = std::isfinite(a[i]) ? a[i] : 0.0;
   }
-  // The reference starts with the vehicle's acceleration, but no more than it may ask for.
+  // The reference starts with the vehicle's acceleration, but no more than it may ask for itself.
+  // (Starting at the vehicle's full acceleration, up to 16 m/s^2 under the optimizer, made the
+  // reference race on for longer while it turned: the lockstep stall holds then deviated more,
+  // 0.10 against 0.08 m at worst over eight seeds.)
   const double an = norm3(ref_.a);
   if (an > cfg_.max_accel_m_s2) {
     for (double& x : ref_.a) x *= cfg_.max_accel_m_s2 / an;
@@ -69,15 +72,15 @@ void MotionReference::start(ReferenceKind kind, const double p[3], const double 
   double speed = 0.0;
   for (int i = 0; i < n; ++i) speed += v[i] * v[i];
   speed = std::sqrt(speed);
-  // The time to turn the current acceleration into braking along -v, at the jerk bound.
+  // Where braking at brake_accel after turning the current acceleration around ends.
   double a_along = 0.0;
   for (int i = 0; i < n; ++i) a_along += speed > 1e-9 ? ref_.a[i] * v[i] / speed : 0.0;
-  const double turn_s = (a_along + cfg_.brake_accel_m_s2) / cfg_.max_jerk_m_s3;
-  const double reach = speed / (2.0 * cfg_.brake_accel_m_s2) + cfg_.lag_s + 0.5 * std::max(0.0, turn_s);
+  const double d = stop_distance(speed, a_along, cfg_.brake_accel_m_s2, cfg_.lag_s,
+                                 cfg_.max_jerk_m_s3);
   double stop[3] = {p[0], p[1], p[2]};
-  for (int i = 0; i < n; ++i) stop[i] = p[i] + v[i] * reach;
+  for (int i = 0; i < n; ++i) stop[i] = speed > 1e-9 ? p[i] + v[i] / speed * d : p[i];
   if (fence != nullptr && kind == ReferenceKind::kHold) {
-    fence->clamp(stop, target_);
+    fence->clamp_hold(stop, target_);
   } else {
     for (int i = 0; i < 3; ++i) target_[i] = stop[i];
   }

@@ -15,9 +15,10 @@
 // The jerk bound is the vehicle's: a change of acceleration is a change of tilt, which the rate
 // loop makes at a few rad/s (5 rad/s saturation in sim/truth_sim.h), i.e. ~g x 5 rad/s; the
 // hover controller feeds the jerk forward as tilt rate, so the vehicle turns with the reference.
-// Hold: the target is the stop point p0 + v0 |v0| / (2 brake_accel) + v0 (lag + the time the
-// jerk bound needs to turn a0 into the braking acceleration, halved), moved into the
-// geofence when it lies outside (the braking law then asks for more, up to max_accel).
+// Hold: the target is the stop point p0 + v0_hat stop_distance(|v0|, a0 along v0, brake_accel)
+// (safety/geofence.h), moved to the nearest point
+// hold_inset_m inside the geofence when it lies beyond that (the braking law then asks for more,
+// up to max_accel).
 // Landing: the same law in x-y toward the x-y stop point; z descends at land_speed_m_s and at
 // land_final_speed_m_s below land_slow_height_m above the touchdown height, without a floor.
 // Take-off: the target is straight above the start, approached at most at climb_speed_m_s.

@@ -133,8 +133,9 @@ TEST_CASE("geofence: outside holds at the nearest point inside; far outside land
   b.step();
   CHECK(b.out.mode == Mode::kHoverHold);
   CHECK(b.last_switch()->cause == Cause::kGeofenceState);
-  // A hold from rest stops where it is, then moves into the box: the projection.
-  CHECK(b.out.hold_target_m[0] == doctest::Approx(2.0));
+  // A hold from rest stops where it is, then moves into the box: the projection onto the box
+  // shrunk by the 0.15 m hold inset.
+  CHECK(b.out.hold_target_m[0] == doctest::Approx(1.85));
   CHECK(b.out.hold_target_m[1] == doctest::Approx(0.0));
   CHECK(b.out.hold_target_m[2] == doctest::Approx(1.0));
   // Still outside: good plans do not hand back.

@@ -54,9 +54,15 @@ TEST_CASE("the fence is the arena moved in by the margins") {
   Geofence g;
   GeofenceConfig c;
   c.margin_m = 2.0;
+  c.hold_inset_m = 0.1;
   CHECK(g.configure(c, arena()) == Status::kOk);
   CHECK(g.hi()[2] == doctest::Approx(0.5));
   c.floor_margin_m = 0.6;
+  CHECK(g.configure(c, arena()) == Status::kInvalidArgument);
+  // Nor one too small for the hold inset on both sides: z in [0.2, 0.5] is 0.3 m, less than
+  // 2 x 0.2.
+  c.floor_margin_m = 0.2;
+  c.hold_inset_m = 0.2;
   CHECK(g.configure(c, arena()) == Status::kInvalidArgument);
   c = GeofenceConfig{};
   c.far_outside_m = 0.0;  // below its range
@@ -75,6 +81,11 @@ TEST_CASE("nearest point inside and the distance outside") {
   CHECK(f.distance_outside(p) == doctest::Approx(std::sqrt(0.16 + 1.0 + 0.0225)));
   const double inside[3] = {0.0, 0.0, 1.0};
   CHECK(f.distance_outside(inside) == 0.0);
+  // Hold points keep the 0.15 m inset.
+  f.clamp_hold(p, q);
+  CHECK(q[0] == doctest::Approx(1.85));
+  CHECK(q[1] == doctest::Approx(-1.85));
+  CHECK(q[2] == doctest::Approx(0.35));
   f.clamp(inside, q);
   CHECK(q[0] == 0.0);
   CHECK(q[2] == 1.0);
@@ -116,6 +127,47 @@ TEST_CASE("a plan's predicted path: straight at hover thrust, checked against th
   out[kPx] = 2.2;
   out[kPz] = 1.0;
   CHECK(f.plan_check(p, out, 0, QuadParams{}, 1.0) == PlanCheck::kLeaves);
+}
+
+TEST_CASE("stop_distance: braking, lag and the jerk-limited turn by hand") {
+  // No lag and an instant turn: v^2 / (2 a).
+  CHECK(stop_distance(3.0, -8.0, 8.0, 0.0, 1e9) == doctest::Approx(9.0 / 16.0));
+  // Accelerating at 16 m/s^2 at 3 m/s, braking at 8, jerk 50, no lag: the turn takes
+  // T = 24 / 50 = 0.48 s, covering 3 T + 8 T^2 - 50 T^3 / 6 = 2.3616 m and ending at
+  // 3 + 16 T - 25 T^2 = 4.92 m/s, then 4.92^2 / 16 = 1.5129 m: 3.8745 m, most of it the turn.
+  const double T = 0.48;
+  const double x1 = 3.0 * T + 8.0 * T * T - 50.0 * T * T * T / 6.0;
+  const double v1 = 3.0 + 16.0 * T - 25.0 * T * T;
+  CHECK(stop_distance(3.0, 16.0, 8.0, 0.0, 50.0) == doctest::Approx(x1 + v1 * v1 / 16.0));
+  CHECK(x1 + v1 * v1 / 16.0 == doctest::Approx(3.8745).epsilon(1e-4));
+  // Already braking at low speed, towards a harder 20 m/s^2: it stops inside the turn, where
+  // v + a t - j t^2 / 2 = 0 with v = 0.5, a = -8, j = 50: t = (-8 + sqrt(64 + 50)) / 50.
+  const double t = (-8.0 + std::sqrt(64.0 + 50.0)) / 50.0;
+  CHECK(stop_distance(0.5, -8.0, 20.0, 0.0, 50.0) ==
+        doctest::Approx(0.5 * t - 4.0 * t * t - 50.0 * t * t * t / 6.0));
+  // At rest, nothing.
+  CHECK(stop_distance(0.0, 5.0, 8.0, 0.1, 50.0) == 0.0);
+}
+
+TEST_CASE("the optional stop-point check refuses a plan that leaves no room to stop") {
+  GeofenceConfig c;
+  c.stop_check = true;
+  Geofence f;
+  REQUIRE(f.configure(c, arena()) == Status::kOk);
+  // From x = 1.0 at 0.9 m/s towards +x, level at hover thrust (no acceleration, so the stop
+  // distance is v^2 / (2 a) with no lag and an instant turn): the path ends at 1.9, inside.
+  State x;
+  x[kPz] = 1.0;
+  x[kPx] = 1.0;
+  x[kVx] = 0.9;
+  const Plan p = hover_plan(0, 50);
+  const StopModel stop{8.0, 0.0, 1e9};
+  CHECK(f.plan_check(p, x, 0, QuadParams{}, 1.0, StopModel{}) == PlanCheck::kInside);
+  // 50 ms in: x = 1.045, v = 0.9: stop 1.045 + 0.81 / 16 = 1.096, inside.
+  CHECK(f.plan_check(p, x, 0, QuadParams{}, 1.0, stop) == PlanCheck::kInside);
+  // A slower hold, 0.3 m/s^2: 1.045 + 0.81 / 0.6 = 2.395, outside.
+  const StopModel weak{0.3, 0.0, 1e9};
+  CHECK(f.plan_check(p, x, 0, QuadParams{}, 1.0, weak) == PlanCheck::kLeaves);
 }
 
 TEST_CASE("a plan with a non-finite control or a bad shape is refused") {

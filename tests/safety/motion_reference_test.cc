@@ -57,11 +57,12 @@ TEST_CASE("a hold at 2 m/s brakes to the stop point within the bounds") {
   r.configure(c);
   const double v[3] = {2.0, 0.0, 0.0};
   r.start(ReferenceKind::kHold, kZero, v, kZero, 0.0, nullptr, 0.05, 1.0);
-  // v^2 / (2 a_b) + v (lag + (0 + a_b) / (2 j)) = 0.5 + 2 (0.08 + 0.04) = 0.74 m
-  const double stop = 4.0 / (2.0 * c.brake_accel_m_s2) +
-                      2.0 * (c.lag_s + 0.5 * c.brake_accel_m_s2 / c.max_jerk_m_s3);
-  CHECK(stop == doctest::Approx(0.74));
-  CHECK(r.target()[0] == doctest::Approx(stop));
+  // safety/geofence.h stop_distance by hand: 0.08 s of lag at 2 m/s (0.16 m), the turn from 0
+  // to -4 m/s^2 at 50 m/s^3 (T = 0.08 s: 2 T - 50 T^3 / 6 = 0.155733 m, leaving 2 - 25 T^2 =
+  // 1.84 m/s), then 1.84^2 / 8 = 0.4232 m: 0.738933 m.
+  const double stop = 0.16 + (0.16 - 50.0 * 0.08 * 0.08 * 0.08 / 6.0) + 1.84 * 1.84 / 8.0;
+  CHECK(stop == doctest::Approx(0.738933).epsilon(1e-6));
+  CHECK(r.target()[0] == doctest::Approx(stop).epsilon(1e-9));
   CHECK(r.target()[1] == 0.0);
   const Run k = run(r, 4.0);
   CHECK(k.max_accel <= c.max_accel_m_s2 + 1e-9);
@@ -85,26 +86,26 @@ TEST_CASE("the reference starts with the vehicle's acceleration, bounded") {
   CHECK(r.ref().a[1] >= c.max_accel_m_s2 - c.max_jerk_m_s3 * kDt - 1e-9);
 }
 
-TEST_CASE("a stop point outside the fence moves to the nearest point inside") {
+TEST_CASE("a stop point beyond the hold box moves to its nearest point") {
   GeofenceConfig gc;
   Geofence f;
-  REQUIRE(f.configure(gc, Arena{}) == Status::kOk);  // x in [-2, 2]
+  REQUIRE(f.configure(gc, Arena{}) == Status::kOk);  // x in [-2, 2]; holds 0.15 m inside: 1.85
   MotionReference r;
   r.configure(ReferenceConfig{});
   const double p[3] = {1.5, 0.0, 1.0};
   const double v[3] = {3.0, 0.0, 0.0};  // stop point 1.5 + 1.125 + 3 x 0.12 = 2.985
   r.start(ReferenceKind::kHold, p, v, kZero, 0.0, &f, 0.05, 1.0);
-  CHECK(r.target()[0] == doctest::Approx(2.0));
+  CHECK(r.target()[0] == doctest::Approx(1.85));
   run(r, 5.0);
-  CHECK(r.ref().p[0] == doctest::Approx(2.0).epsilon(1e-3));
-  // Outside already (a gust): the target is the box projection.
+  CHECK(r.ref().p[0] == doctest::Approx(1.85).epsilon(1e-3));
+  // Outside already (a gust): the target is the projection onto the hold box.
   const double out[3] = {2.3, -2.4, 1.0};
   r.start(ReferenceKind::kHold, out, kZero, kZero, 0.0, &f, 0.05, 1.0);
-  CHECK(r.target()[0] == doctest::Approx(2.0));
-  CHECK(r.target()[1] == doctest::Approx(-2.0));
+  CHECK(r.target()[0] == doctest::Approx(1.85));
+  CHECK(r.target()[1] == doctest::Approx(-1.85));
   run(r, 5.0);
-  CHECK(r.ref().p[0] == doctest::Approx(2.0).epsilon(1e-3));
-  CHECK(r.ref().p[1] == doctest::Approx(-2.0).epsilon(1e-3));
+  CHECK(r.ref().p[0] == doctest::Approx(1.85).epsilon(1e-3));
+  CHECK(r.ref().p[1] == doctest::Approx(-1.85).epsilon(1e-3));
 }
 
 TEST_CASE("landing: land speed, then the final speed, on through the floor") {
