@@ -293,6 +293,9 @@ TrialResult run_trial(const LockstepConfig& cfg, Optimizer& optimizer, int trial
       last_ack = t;
     }
     const Control next = firmware.rate_command(t, truth.state());
+    if (r.level_out_at_s < 0.0 && firmware.state() == FirmwareState::kLevelOut)
+      r.level_out_at_s = ns_to_s(t);
+    if (r.locked_at_s < 0.0 && firmware.locked()) r.locked_at_s = ns_to_s(t);
     const Control believed = station_command(out.setpoint);
     if (std::memcmp(&believed, &station_cmd, sizeof believed) != 0 || t == 0)
       estimator.on_command(t, believed);

@@ -92,6 +92,8 @@ struct TrialResult {
   long blind_steps = 0;
   long level_outs = 0;               // the simulated firmware's watchdog level-outs
   bool vehicle_locked = false;       // ... and its 2 s lock
+  double level_out_at_s = -1.0;      // when the first level-out began (-1: never)
+  double locked_at_s = -1.0;         // when the vehicle locked (-1: never)
   double max_outside_fence_m = 0.0;  // ... of the true position outside the fence, flying/holding
   std::vector<CommanderEvent> events;  // every commander event, in order
   std::vector<HoldRecord> holds;

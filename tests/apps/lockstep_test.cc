@@ -36,7 +36,8 @@ OptimizerConfig small_optimizer(std::uint64_t seed) {
 TrialResult fly(const LockstepConfig& c, std::uint64_t seed, std::string* csv = nullptr,
                 FlightLog* flight = nullptr) {
   std::string err;
-  auto opt = make_cpu_optimizer(small_optimizer(seed), AnalyticModel{c.model_params}, c.task, &err);
+  auto opt = make_cpu_optimizer(small_optimizer(seed), AnalyticModel{c.model_params},
+                                planning_task(c), &err);
   REQUIRE(opt);
   std::ostringstream log;
   const TrialResult r = run_trial(c, *opt, 0, seed, &log, nullptr, flight);
