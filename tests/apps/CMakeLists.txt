@@ -1,5 +1,5 @@
 pi2rh_test(NAME apps_test SOURCES config_io_test.cc lockstep_test.cc lockstep_log_test.cc cli_test.cc
-  lockstep_safety_test.cc
+  lockstep_safety_test.cc config_io_safety_test.cc
   spawn_test.cc LIBS pi2rh_app)
 # Exit codes of the real binary, checked exactly (0 ok, 1 runtime failure, 2 bad input).
 add_test(NAME cli_exit_codes COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli_exit_codes.sh

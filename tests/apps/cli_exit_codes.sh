@@ -66,6 +66,15 @@ if ! command -v nvidia-smi >/dev/null 2>&1; then
   expect_msg 2 'backend cuda: (no usable CUDA device|this build has no CUDA)' experiment \
     --controller "$tmp/cuda.yaml" --trials 1 --no-plots --out "$tmp/cuda_run"
 fi
+# Fault flags and the safety file: a wrong count or an out-of-range value is bad input.
+expect 2 experiment --stall 1
+expect 2 experiment --stall 1,-100
+expect_msg 2 "faults.dropout" experiment --mocap-dropout 1,500
+expect_msg 2 "gust.force_n" experiment --gust 1,0.3,0,3,0
+expect 2 experiment --fallback gpu
+expect 2 experiment --safety "$tmp/missing.yaml"
+printf 'handback_plans: 0\n' >"$tmp/badsafety.yaml"
+expect_msg 2 "handback_plans" experiment --safety "$tmp/badsafety.yaml"
 printf 'backend: gpu\n' >"$tmp/badbackend.yaml"
 expect_msg 2 "key 'backend' must be cpu or cuda" experiment --controller "$tmp/badbackend.yaml"
 # A trial that does not complete (0.4 s is too short for the leg) is a runtime failure.
