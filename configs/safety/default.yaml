@@ -17,7 +17,7 @@ thrust_gain_time_constant_s: 2.0
 motor_tau_up_s: 0.0125            # CrazyS rotor time constants (crazyflie-protocol.md §11)
 motor_tau_down_s: 0.025
 onboard_attitude_gain_per_s: 6.0  # the firmware's attitude kp (crazyflie-protocol.md §5.4)
-blind_max_tilt_rad: 0.3
+blind_max_tilt_rad: 0.5
 fence:
   margin_m: 0.5                   # walls and ceiling moved in by this
   floor_margin_m: 0.2

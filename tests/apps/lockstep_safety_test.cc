@@ -145,9 +145,8 @@ TEST_CASE("periodic 100 ms stalls: hover in the same cycle every time, then the 
 
 TEST_CASE("a 3 s mocap dropout: blind hold, then a landing, all in the log") {
   // Blind for 3 s the vehicle drifts on its onboard attitude (the truth's rate disturbance and
-  // attitude bias): over seeds 1-12 of this test's seeding, 6 touch down gently and 6 drift into a
-  // wall or touch down sliding faster than 1 m/s (README). The sequence is the same every time;
-  // seed 3 is one that lands.
+  // attitude bias): over seeds 1-12 of this test's seeding 10 touch down gently and 2 touch the
+  // floor faster than 1 m/s (README). The sequence is the same every time; seed 3 lands.
   LockstepConfig c = paper(4, 60.0f);
   c.mocap.faults.dropout = {5.0, 3.0};
   const Flight f = fly(c, 3);
