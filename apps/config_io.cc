@@ -199,10 +199,10 @@ void read_optimizer_config(const std::string& path, const YAML::Node& root, Opti
 // effect. A key that would still have no effect is rejected.
 void read_truth(const std::string& path, const YAML::Node& t, TruthSimConfig* truth) {
   check_keys(path, t,
-             {"thrust_gain_sigma", "battery_sag_per_s", "motor_lag", "drag",
-              "rate_bandwidth_per_s", "gyro_noise_rad_s", "wind", "wind_gust_sigma_n",
-              "rate_disturbance_rad_s", "rate_disturbance_time_constant_s", "max_rate_rp_rad_s",
-              "max_rate_yaw_rad_s", "true_mass_kg"},
+             {"thrust_gain_sigma", "battery_sag_per_s", "motor_lag", "drag", "rate_bandwidth_per_s",
+              "gyro_noise_rad_s", "wind", "wind_gust_sigma_n", "rate_disturbance_rad_s",
+              "rate_disturbance_time_constant_s", "max_rate_rp_rad_s", "max_rate_yaw_rad_s",
+              "true_mass_kg"},
              "truth");
   auto num = [&](const char* k, double* v) {
     if (t[k]) *v = get<double>(path, t[k], k);
@@ -325,7 +325,8 @@ void read_sim_config(const std::string& path, const YAML::Node& root, const SimC
                       : std::string(k) == "estimator" ? r.estimator != nullptr
                       : std::string(k) == "firmware"  ? r.firmware != nullptr
                                                       : true;  // faults: checked per key
-    if (root[k] && !have) fail(path, std::string("section '") + k + "' is not used by this command");
+    if (root[k] && !have)
+      fail(path, std::string("section '") + k + "' is not used by this command");
   }
   TruthSimConfig* truth = r.truth;
   MocapSimConfig* mocap = r.mocap;
@@ -392,12 +393,27 @@ void read_sim_config(const std::string& path, const YAML::Node& root, const SimC
 
 void read_safety(const std::string& path, const YAML::Node& root, CommanderConfig* c) {
   check_keys(path, root,
-             {"plan_deadline_ms", "handback_plans", "mocap_stale_hold_s", "hold_timeout_s",
-              "armed_timeout_s", "link_timeout_ms", "takeoff_height_m", "touchdown_tolerance_m",
-              "touchdown_confirm_s", "blind_touchdown_wait_s", "trapped_timeout_s",
-              "trapped_progress_m", "fallback_backend", "thrust_gain_time_constant_s",
-              "onboard_attitude_gain_per_s", "blind_max_tilt_rad", "motor_tau_up_s",
-              "motor_tau_down_s", "fence", "hover", "reference"},
+             {"plan_deadline_ms",
+              "handback_plans",
+              "mocap_stale_hold_s",
+              "hold_timeout_s",
+              "armed_timeout_s",
+              "link_timeout_ms",
+              "takeoff_height_m",
+              "touchdown_tolerance_m",
+              "touchdown_confirm_s",
+              "blind_touchdown_wait_s",
+              "trapped_timeout_s",
+              "trapped_progress_m",
+              "fallback_backend",
+              "thrust_gain_time_constant_s",
+              "onboard_attitude_gain_per_s",
+              "blind_max_tilt_rad",
+              "motor_tau_up_s",
+              "motor_tau_down_s",
+              "fence",
+              "hover",
+              "reference"},
              "");
   num_key(path, root, "plan_deadline_ms", &c->plan_deadline_ms);
   if (root["handback_plans"])

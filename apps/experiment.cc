@@ -105,10 +105,10 @@ std::string format_results(const std::vector<TrialResult>& results, const std::s
        << ", \"plans\": " << r.plans << ", \"hover_fallback_steps\": " << r.hover_fallback_steps
        << ", \"plan_ms_median\": " << r.plan_ms_median << ", \"plan_ms_p99\": " << r.plan_ms_p99
        << ", \"outcome\": \"" << outcome(r) << "\", \"final_mode\": \"" << to_string(r.final_mode)
-       << "\", \"landed\": " << (r.landed ? "true" : "false")
-       << ", \"stalls\": " << r.stalls << ", \"hover_engagements\": " << r.hover_engagements
-       << ", \"trapped\": " << r.trapped << ", \"link_losses\": " << r.link_losses
-       << ", \"plans_late\": " << r.plans_late << ", \"plans_rejected\": " << r.plans_rejected
+       << "\", \"landed\": " << (r.landed ? "true" : "false") << ", \"stalls\": " << r.stalls
+       << ", \"hover_engagements\": " << r.hover_engagements << ", \"trapped\": " << r.trapped
+       << ", \"link_losses\": " << r.link_losses << ", \"plans_late\": " << r.plans_late
+       << ", \"plans_rejected\": " << r.plans_rejected
        << ", \"fallback_used\": " << (r.fallback_used ? "true" : "false")
        << ", \"blind_steps\": " << r.blind_steps << ", \"level_outs\": " << r.level_outs
        << ", \"vehicle_locked\": " << (r.vehicle_locked ? "true" : "false")
@@ -204,8 +204,8 @@ std::vector<TrialResult> run_experiment(const ExperimentOptions& opt,
                << opt.lockstep.task.laps << "   " << std::flush;
     };
     flights.emplace_back();
-    TrialResult r = run_trial(opt.lockstep, *optimizer, trial, oc.seed, &csv, prog,
-                              &flights.back(), fallback.get(), &ev);
+    TrialResult r = run_trial(opt.lockstep, *optimizer, trial, oc.seed, &csv, prog, &flights.back(),
+                              fallback.get(), &ev);
     const double wall =
         std::chrono::duration<double>(std::chrono::steady_clock::now() - w0).count();
     progress << "\r  trial " << trial + 1 << "/" << opt.trials << ": " << outcome(r) << " after "
@@ -381,7 +381,8 @@ ExperimentCommand::ExperimentCommand(CLI::App& root) : f_(std::make_unique<Flags
         "START_S,DURATION_MS[,PERIOD_S]: delay the optimizer (once, or every PERIOD_S)");
   fault("--optimizer-error", &f.optimizer_error, 2, 2,
         "START_S,DURATION_S: the primary backend's plan() fails");
-  fault("--link-loss", &f.link_loss, 2, 2, "START_S,DURATION_S: setpoints do not reach the vehicle");
+  fault("--link-loss", &f.link_loss, 2, 2,
+        "START_S,DURATION_S: setpoints do not reach the vehicle");
   fault("--land-at", &f.land_at, 1, 2, "T1[,T2]: a land request (SIGINT) at T1, a second at T2");
   fault("--mocap-dropout", &f.mocap_dropout, 2, 2, "START_S,DURATION_S: no mocap frames");
   fault("--mocap-freeze", &f.mocap_freeze, 2, 2, "START_S,DURATION_S: mocap repeats a frame");

@@ -63,7 +63,7 @@ class ExperimentCommand {
   bool parsed() const;
   ExperimentOptions resolve() const;  // throws ConfigError
   int run() const;                    // an exit code (apps/cli.h)
-  struct Flags;  // the parsed flags (experiment.cc)
+  struct Flags;                       // the parsed flags (experiment.cc)
 
  private:
   std::unique_ptr<Flags> f_;

@@ -259,10 +259,9 @@ TrialResult run_trial(const LockstepConfig& cfg, Optimizer& optimizer, int trial
         HoldRecord h;
         h.t_start_s = ns_to_s(t);
         h.cause = e.cause;
-        h.speed_at_start_m_s =
-            std::sqrt(truth.state()[kVx] * truth.state()[kVx] +
-                      truth.state()[kVy] * truth.state()[kVy] +
-                      truth.state()[kVz] * truth.state()[kVz]);
+        h.speed_at_start_m_s = std::sqrt(truth.state()[kVx] * truth.state()[kVx] +
+                                         truth.state()[kVy] * truth.state()[kVy] +
+                                         truth.state()[kVz] * truth.state()[kVz]);
         r.holds.push_back(h);
         hold = static_cast<int>(r.holds.size()) - 1;
         for (int k = 0; k < 3; ++k) hold_start_p[k] = p_true[k];
@@ -377,8 +376,8 @@ TrialResult run_trial(const LockstepConfig& cfg, Optimizer& optimizer, int trial
   }
   const CommanderStats& cs = commander.stats();
   r.hover_engagements = static_cast<long>(cs.hover_engagements);
-  for (int i = 0; i < kNumCauses; ++i) r.switches[static_cast<size_t>(i)] =
-      static_cast<long>(cs.switches_by_cause[i]);
+  for (int i = 0; i < kNumCauses; ++i)
+    r.switches[static_cast<size_t>(i)] = static_cast<long>(cs.switches_by_cause[i]);
   r.trapped = static_cast<long>(cs.trapped_reports);
   r.link_losses = static_cast<long>(cs.link_losses);
   r.plans_late = static_cast<long>(cs.plans_late);

@@ -42,10 +42,10 @@ struct LockstepConfig {
   CommanderConfig safety;
   SimFirmwareConfig firmware;
   LockstepFaults faults;
-  double control_period_ms = 20.0;  // one plan per period (the paper: 50 Hz)
-  double compute_latency_ms = 5.0;  // a plan takes effect this long after the state it used
-  double sim_step_ms = 2.0;         // runner step (the truth simulator substeps within it)
-  double pass_radius_m = 1.0;       // a "pass" by an obstacle: a stretch closer than this
+  double control_period_ms = 20.0;       // one plan per period (the paper: 50 Hz)
+  double compute_latency_ms = 5.0;       // a plan takes effect this long after the state it used
+  double sim_step_ms = 2.0;              // runner step (the truth simulator substeps within it)
+  double pass_radius_m = 1.0;            // a "pass" by an obstacle: a stretch closer than this
   double touchdown_max_speed_m_s = 1.0;  // a slower floor contact while landing is a touchdown
   std::string validate() const;
 };
@@ -84,17 +84,17 @@ struct TrialResult {
   std::vector<double> stall_call_s;  // when each delayed call started
   long hover_engagements = 0;        // switches into kHoverHold (the start excluded)
   std::array<long, kNumCauses> switches{};  // switches by cause
-  long trapped = 0;                  // trapped reports
-  long link_losses = 0;              // reported by the commander
+  long trapped = 0;                         // trapped reports
+  long link_losses = 0;                     // reported by the commander
   long plans_late = 0;
-  long plans_rejected = 0;  // failed the geofence check
+  long plans_rejected = 0;     // failed the geofence check
   bool fallback_used = false;  // switched to the fallback optimizer
   long blind_steps = 0;
-  long level_outs = 0;               // the simulated firmware's watchdog level-outs
-  bool vehicle_locked = false;       // ... and its 2 s lock
-  double level_out_at_s = -1.0;      // when the first level-out began (-1: never)
-  double locked_at_s = -1.0;         // when the vehicle locked (-1: never)
-  double max_outside_fence_m = 0.0;  // ... of the true position outside the fence, flying/holding
+  long level_outs = 0;                 // the simulated firmware's watchdog level-outs
+  bool vehicle_locked = false;         // ... and its 2 s lock
+  double level_out_at_s = -1.0;        // when the first level-out began (-1: never)
+  double locked_at_s = -1.0;           // when the vehicle locked (-1: never)
+  double max_outside_fence_m = 0.0;    // ... of the true position outside the fence, flying/holding
   std::vector<CommanderEvent> events;  // every commander event, in order
   std::vector<HoldRecord> holds;
 };

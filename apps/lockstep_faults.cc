@@ -29,7 +29,8 @@ std::string LockstepFaults::validate() const {
   for (double s : land_request_s) {
     if (s != -1.0) check(in_range("land_request_s", s, 0.0, 10000.0, "s (or -1 for none)"));
   }
-  if (land_request_s[1] >= 0.0 && !(land_request_s[0] >= 0.0 && land_request_s[1] >= land_request_s[0]))
+  if (land_request_s[1] >= 0.0 &&
+      !(land_request_s[0] >= 0.0 && land_request_s[1] >= land_request_s[0]))
     check("land_request_s: the second request must come at or after the first");
   return e;
 }

@@ -174,7 +174,7 @@ void MocapEstimator::on_frame(const MocapFrame& f) noexcept {
     ++frames_rejected_;
     return;
   }
-  const double pose[6] = {f.position_m[0],  f.position_m[1],  f.position_m[2],
+  const double pose[6] = {f.position_m[0],   f.position_m[1],   f.position_m[2],
                           f.attitude_rad[0], f.attitude_rad[1], f.attitude_rad[2]};
   if (running_ && std::equal(pose, pose + 6, last_pose_)) {
     ++frames_frozen_;

@@ -61,7 +61,8 @@ struct MocapEstimatorConfig {
   bool compensate_latency = true;    // false: estimate() returns the state at the last measurement
   double prediction_step_ms = 1.0;   // RK4 step of the forward prediction
   int freeze_frames = 3;             // repeated frames in a row that make frozen() true
-  // Position NIS gate: 10^2, a 10-sigma innovation, twice the largest seen in healthy flight (above).
+  // Position NIS gate: 10^2, a 10-sigma innovation, twice the largest seen in healthy flight
+  // (above).
   double innovation_gate = 100.0;
   int divergence_frames = 5;  // of the last 10 frames over the gate: diverged()
 
@@ -70,7 +71,7 @@ struct MocapEstimatorConfig {
 
 class MocapEstimator {
  public:
-  static constexpr int kCommandHistory = 64;  // at 50-500 Hz commands: 128-1280 ms of history
+  static constexpr int kCommandHistory = 64;    // at 50-500 Hz commands: 128-1280 ms of history
   static constexpr int kDivergenceWindow = 10;  // frames the divergence check looks back over
 
   Status configure(const MocapEstimatorConfig& config, const QuadParams& params);

@@ -14,9 +14,9 @@ constexpr double kGainPriorS = 0.2;
 constexpr double kGainMin = 0.6;
 constexpr double kGainMax = 1.4;
 // Touchdown: nearly still vertically; take-off: within 10 cm of the height, nearly at rest.
-constexpr double kTouchdownSpeed = 0.1;     // m/s
-constexpr double kTakeoffTolerance = 0.1;   // m
-constexpr double kTakeoffSpeed = 0.3;       // m/s
+constexpr double kTouchdownSpeed = 0.1;    // m/s
+constexpr double kTakeoffTolerance = 0.1;  // m
+constexpr double kTakeoffSpeed = 0.3;      // m/s
 // The thrust gain is learned only this far above the resting height (no floor reaction).
 constexpr double kGainMinHeight = 0.1;  // m
 // A commander step longer than this is treated as this long (a stalled shell must not make the
@@ -89,8 +89,8 @@ Status Commander::configure(const CommanderConfig& config, const QuadParams& par
   if (hover_.configure(config.hover, params) != Status::kOk) return Status::kInvalidArgument;
   HoverGains blind = config.hover;
   blind.max_tilt_rad = std::min(config.hover.max_tilt_rad, config.blind_max_tilt_rad);
-  blind.max_accel_xy_m_s2 = std::min(blind.max_accel_xy_m_s2,
-                                     params.gravity_m_s2 * std::tan(blind.max_tilt_rad));
+  blind.max_accel_xy_m_s2 =
+      std::min(blind.max_accel_xy_m_s2, params.gravity_m_s2 * std::tan(blind.max_tilt_rad));
   if (blind_hover_.configure(blind, params) != Status::kOk) return Status::kInvalidArgument;
   blind_reference_ = config.reference;
   blind_reference_.brake_accel_m_s2 =
@@ -142,7 +142,8 @@ void Commander::reset(TimeNs now_ns, Start start, const State* initial) noexcept
 }
 
 void Commander::emit(CommanderOutput* out, const CommanderEvent& e) noexcept {
-  if (out->n_events < kMaxCommanderEvents) out->events[static_cast<std::size_t>(out->n_events++)] = e;
+  if (out->n_events < kMaxCommanderEvents)
+    out->events[static_cast<std::size_t>(out->n_events++)] = e;
 }
 
 void Commander::start_reference(ReferenceKind kind) noexcept {
@@ -177,8 +178,8 @@ void Commander::track_plan(const CommanderInput& in, bool est_ok) noexcept {
     ++stats_.plans_seen;
     const StopModel stop{cfg_.fence.stop_check ? cfg_.reference.max_accel_m_s2 : 0.0,
                          cfg_.reference.lag_s, cfg_.reference.max_jerk_m_s3};
-    const PlanCheck check = fence_.plan_check(in.plan->value, reckoner_.state(), in.now_ns,
-                                              params_, gain_.gain(), stop);
+    const PlanCheck check = fence_.plan_check(in.plan->value, reckoner_.state(), in.now_ns, params_,
+                                              gain_.gain(), stop);
     newest_accepted_ = check == PlanCheck::kInside;
     if (!newest_accepted_) ++stats_.plans_rejected;
     if (!in.plan_on_time) ++stats_.plans_late;
@@ -219,10 +220,9 @@ Conditions Commander::conditions(const CommanderInput& in, bool est_ok) noexcept
   if (mode_ == Mode::kLanding) {
     // Seeing: at rest at the resting height for touchdown_confirm_s. Blind: the reference reached
     // the floor blind_touchdown_wait_s ago.
-    const bool down =
-        est_ok ? (x[kPz] <= touchdown_z_ + cfg_.touchdown_tolerance_m &&
-                  std::abs(x[kVz]) < kTouchdownSpeed)
-               : ref_.ref().p[2] <= touchdown_z_;
+    const bool down = est_ok ? (x[kPz] <= touchdown_z_ + cfg_.touchdown_tolerance_m &&
+                                std::abs(x[kVz]) < kTouchdownSpeed)
+                             : ref_.ref().p[2] <= touchdown_z_;
     if (!down) {
       touch_since_ns_ = -1;
     } else if (touch_since_ns_ < 0) {
@@ -250,14 +250,13 @@ Setpoint Commander::limit(const Setpoint& sp) noexcept {
     o.u[kThrust] = static_cast<float>(params_.hover_thrust_n() / gain_.gain());
     return o;
   }
-  const double rp = o.mode == SetpointMode::kRate ? params_.max_rate_rp_rad_s
-                                                  : cfg_.hover.max_tilt_rad;
+  const double rp =
+      o.mode == SetpointMode::kRate ? params_.max_rate_rp_rad_s : cfg_.hover.max_tilt_rad;
   const double ry = params_.max_rate_yaw_rad_s;
-  const float lim[kControlDim][2] = {
-      {static_cast<float>(-rp), static_cast<float>(rp)},
-      {static_cast<float>(-rp), static_cast<float>(rp)},
-      {static_cast<float>(-ry), static_cast<float>(ry)},
-      {params_.min_thrust_n, params_.max_thrust_n()}};
+  const float lim[kControlDim][2] = {{static_cast<float>(-rp), static_cast<float>(rp)},
+                                     {static_cast<float>(-rp), static_cast<float>(rp)},
+                                     {static_cast<float>(-ry), static_cast<float>(ry)},
+                                     {params_.min_thrust_n, params_.max_thrust_n()}};
   bool changed = false;
   for (int c = 0; c < kControlDim; ++c) {
     const float v = std::clamp(o.u[c], lim[c][0], lim[c][1]);
@@ -273,7 +272,7 @@ Setpoint Commander::command(const CommanderInput& in, bool blind) noexcept {
   switch (mode_) {
     case Mode::kIdle:
     case Mode::kLanded:
-    case Mode::kStopped: return sp;  // kStop
+    case Mode::kStopped: return sp;                               // kStop
     case Mode::kArmed: sp.mode = SetpointMode::kRate; return sp;  // zero thrust: the unlock
     case Mode::kFlying:
       if (in.plan != nullptr) {
@@ -311,16 +310,16 @@ void Commander::step(const CommanderInput& in, CommanderOutput* out) noexcept {
 
   // The state to act on: the estimate when usable, else the dead reckoning from the last one.
   reckoner_.step(dt, last_sp_, gain_.gain());
-  const bool est_ok = in.estimate_valid && !in.mocap_frozen && !in.estimator_diverged &&
-                      finite_state(in.estimate);
+  const bool est_ok =
+      in.estimate_valid && !in.mocap_frozen && !in.estimator_diverged && finite_state(in.estimate);
   if (est_ok) {
     if (had_estimate_ && dt > 0.0 && airborne(mode_) && last_sp_.mode == SetpointMode::kRate &&
         in.estimate[kPz] > touchdown_z_ + kGainMinHeight) {
-      gain_.update(dt, in.estimate[kVz] - prev_estimate_[kVz], last_sp_.u[kThrust],
-                   in.estimate[kRoll], in.estimate[kPitch],
-                   std::sqrt(in.estimate[kVx] * in.estimate[kVx] +
-                             in.estimate[kVy] * in.estimate[kVy] +
-                             in.estimate[kVz] * in.estimate[kVz]));
+      gain_.update(
+          dt, in.estimate[kVz] - prev_estimate_[kVz], last_sp_.u[kThrust], in.estimate[kRoll],
+          in.estimate[kPitch],
+          std::sqrt(in.estimate[kVx] * in.estimate[kVx] + in.estimate[kVy] * in.estimate[kVy] +
+                    in.estimate[kVz] * in.estimate[kVz]));
     }
     reckoner_.reset(in.estimate);
     prev_estimate_ = in.estimate;
@@ -362,8 +361,8 @@ void Commander::step(const CommanderInput& in, CommanderOutput* out) noexcept {
     fallback_requested_ = true;
     out->request_fallback = true;
     ++stats_.fallback_requests;
-    emit(out, CommanderEvent{now, EventKind::kFallbackRequested, mode_, mode_,
-                             Cause::kOptimizerError});
+    emit(out,
+         CommanderEvent{now, EventKind::kFallbackRequested, mode_, mode_, Cause::kOptimizerError});
   }
   if (mode_ == Mode::kHoverHold || mode_ == Mode::kLanding || mode_ == Mode::kTakeoff)
     ref_.step(dt);

@@ -103,12 +103,12 @@ struct CommanderConfig {
 
 struct CommanderInput {
   TimeNs now_ns = 0;
-  State estimate;                   // the newest estimate at now_ns
-  bool estimate_valid = false;      // MocapEstimator::valid(now): enough frames, not stale
-  bool mocap_frozen = false;        // MocapEstimator::frozen(): repeated identical frames
-  bool estimator_diverged = false;  // MocapEstimator::diverged(): innovation checks failed
-  const Stamped<Plan>* plan = nullptr;  // the newest plan (read during this call only)
-  bool plan_on_time = false;            // the shell's deadline verdict for *plan at now_ns
+  State estimate;                         // the newest estimate at now_ns
+  bool estimate_valid = false;            // MocapEstimator::valid(now): enough frames, not stale
+  bool mocap_frozen = false;              // MocapEstimator::frozen(): repeated identical frames
+  bool estimator_diverged = false;        // MocapEstimator::diverged(): innovation checks failed
+  const Stamped<Plan>* plan = nullptr;    // the newest plan (read during this call only)
+  bool plan_on_time = false;              // the shell's deadline verdict for *plan at now_ns
   Status optimizer_status = Status::kOk;  // of the newest plan() call
   TimeNs link_last_ack_ns = 0;            // newest acknowledged packet; 0: none yet
   bool has_goal = false;                  // the active waypoint, for the trapped report
@@ -120,8 +120,8 @@ struct CommanderInput {
 };
 
 enum class EventKind : std::uint8_t {
-  kTransition = 0,     // a mode switch: from, to, cause
-  kLinkLost,           // no ack for link_timeout_ms (reported; the commander keeps sending)
+  kTransition = 0,  // a mode switch: from, to, cause
+  kLinkLost,        // no ack for link_timeout_ms (reported; the commander keeps sending)
   kLinkRestored,
   kTrapped,            // no progress towards the goal for trapped_timeout_s
   kFallbackRequested,  // the shell should switch to its fallback backend
@@ -146,9 +146,9 @@ struct CommanderOutput {
   bool request_fallback = false;  // switch to the fallback backend now (set once per reset())
   bool link_lost = false;
   bool trapped = false;
-  double thrust_gain = 1.0;       // the learned gain in use
-  HoverReference reference;       // the hover controller's reference (takeoff, hold, landing)
-  double hold_target_m[3] = {};   // where that reference ends
+  double thrust_gain = 1.0;      // the learned gain in use
+  HoverReference reference;      // the hover controller's reference (takeoff, hold, landing)
+  double hold_target_m[3] = {};  // where that reference ends
   int n_events = 0;
   std::array<CommanderEvent, kMaxCommanderEvents> events{};
 };

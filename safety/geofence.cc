@@ -81,8 +81,8 @@ void Geofence::clamp(const double p[3], double out[3]) const noexcept {
 void Geofence::clamp_hold(const double p[3], double out[3]) const noexcept {
   const double d = cfg_.hold_inset_m;
   for (int i = 0; i < 3; ++i) {
-    out[i] = std::isfinite(p[i]) ? std::clamp(p[i], lo_[i] + d, hi_[i] - d)
-                                 : 0.5 * (lo_[i] + hi_[i]);
+    out[i] =
+        std::isfinite(p[i]) ? std::clamp(p[i], lo_[i] + d, hi_[i] - d) : 0.5 * (lo_[i] + hi_[i]);
   }
 }
 
@@ -131,8 +131,8 @@ PlanCheck Geofence::plan_check(const Plan& plan, const State& x0, TimeNs now_ns,
   for (TimeNs t = std::max(now_ns, plan.t0_ns); t < t_end; t += h_ns) {
     const Control& u = plan.at(t);
     const double rate_cmd[3] = {u[kCmdP], u[kCmdQ], u[kCmdR]};
-    rigid_body_derivative<double>(x, rate_cmd, thrust_gain * static_cast<double>(u[kThrust]), m,
-                                  g, k, nullptr, dx);
+    rigid_body_derivative<double>(x, rate_cmd, thrust_gain * static_cast<double>(u[kThrust]), m, g,
+                                  k, nullptr, dx);
     if (!stop_checked && t >= t_stop) {
       if (!stop_inside(x, &dx[kVx])) return PlanCheck::kLeaves;
       stop_checked = true;

@@ -54,8 +54,7 @@ enum class PlanCheck : int { kInside = 0, kLeaves, kNonFinite };
 //                                       v1 = v + a T - jerk T^2 / 2;  then v1^2 / (2 accel)
 // (stopping inside the turn when v reaches 0 there). At 3 m/s while accelerating at 16 m/s^2
 // that is ~4 m, most of it the turn: the speed still grows while the tilt reverses.
-double stop_distance(double v, double a_along, double accel, double lag_s,
-                     double jerk) noexcept;
+double stop_distance(double v, double a_along, double accel, double lag_s, double jerk) noexcept;
 
 // How a hold stops, for the plan check's stop point (MotionReference's parameters).
 struct StopModel {

@@ -75,8 +75,8 @@ void MotionReference::start(ReferenceKind kind, const double p[3], const double 
   // Where braking at brake_accel after turning the current acceleration around ends.
   double a_along = 0.0;
   for (int i = 0; i < n; ++i) a_along += speed > 1e-9 ? ref_.a[i] * v[i] / speed : 0.0;
-  const double d = stop_distance(speed, a_along, cfg_.brake_accel_m_s2, cfg_.lag_s,
-                                 cfg_.max_jerk_m_s3);
+  const double d =
+      stop_distance(speed, a_along, cfg_.brake_accel_m_s2, cfg_.lag_s, cfg_.max_jerk_m_s3);
   double stop[3] = {p[0], p[1], p[2]};
   for (int i = 0; i < n; ++i) stop[i] = speed > 1e-9 ? p[i] + v[i] / speed * d : p[i];
   if (fence != nullptr && kind == ReferenceKind::kHold) {
@@ -98,8 +98,8 @@ void MotionReference::step_axes(double dt_s, int n) noexcept {
   }
   const double a_req = (en > 1e-9 && v_along > 0.0) ? v_along * v_along / (2.0 * en) : 0.0;
   const double w = cfg_.approach_omega_per_s;
-  const double v_max = kind_ == ReferenceKind::kTakeoff ? cfg_.climb_speed_m_s
-                                                        : cfg_.approach_speed_m_s;
+  const double v_max =
+      kind_ == ReferenceKind::kTakeoff ? cfg_.climb_speed_m_s : cfg_.approach_speed_m_s;
   // The braking law ends softly: below brake_accel * kEndTimeS of speed the deceleration falls
   // with the speed (v / kEndTimeS), so the reference's acceleration never steps from -brake_accel
   // to 0 at the stop, a step the vehicle could follow only ~0.2 s late.

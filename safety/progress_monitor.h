@@ -22,9 +22,9 @@ class ProgressMonitor {
   void reset() noexcept { active_ = false; }
   // Returns true on the call that first finds the vehicle trapped.
   bool update(TimeNs now_ns, const double p[3], const float goal[3]) noexcept {
-    const double d = std::sqrt((p[0] - goal[0]) * (p[0] - goal[0]) +
-                               (p[1] - goal[1]) * (p[1] - goal[1]) +
-                               (p[2] - goal[2]) * (p[2] - goal[2]));
+    const double d =
+        std::sqrt((p[0] - goal[0]) * (p[0] - goal[0]) + (p[1] - goal[1]) * (p[1] - goal[1]) +
+                  (p[2] - goal[2]) * (p[2] - goal[2]));
     const bool new_goal =
         !active_ || goal[0] != goal_[0] || goal[1] != goal_[1] || goal[2] != goal_[2];
     if (new_goal || d <= best_m_ - min_progress_m_) {

@@ -5,12 +5,11 @@
 //
 // Modes:
 //   kIdle      on the ground, motors off; arm (with a good estimate) -> kArmed
-//   kArmed     motors allowed, zero thrust (the firmware's thrust unlock, §5.1); take-off -> kTakeoff
-//   kTakeoff   the hover controller climbs to the take-off height -> kHoverHold
-//   kFlying    the optimizer's plan is in command
-//   kHoverHold the hover controller holds a point (deadline miss, geofence, mocap loss, error)
-//   kLanding   the hover controller descends to touchdown -> kLanded
-//   kLanded    motors off after touchdown (a flight ends here; reset() starts a new one)
+//   kArmed     motors allowed, zero thrust (the firmware's thrust unlock, §5.1); take-off ->
+//   kTakeoff kTakeoff   the hover controller climbs to the take-off height -> kHoverHold kFlying
+//   the optimizer's plan is in command kHoverHold the hover controller holds a point (deadline
+//   miss, geofence, mocap loss, error) kLanding   the hover controller descends to touchdown ->
+//   kLanded kLanded    motors off after touchdown (a flight ends here; reset() starts a new one)
 //   kStopped   motors off on a stop request; latched, like the firmware's Locked state (§5.5)
 // Motors are allowed in kArmed, kTakeoff, kFlying, kHoverHold and kLanding only.
 //
@@ -39,24 +38,24 @@ inline constexpr int kNumModes = 8;
 // Why a transition happened (every switch is logged with one).
 enum class Cause : std::uint8_t {
   kNone = 0,
-  kStart,             // reset(): the flight starts in this mode
-  kArmRequest,        // the operator armed
-  kTakeoffRequest,    // the operator asked for take-off
-  kTakeoffDone,       // the take-off height is reached
-  kRecovered,         // N consecutive on-time, accepted plans: the optimizer flies again
-  kDeadline,          // the plan for this cycle has not arrived in time
-  kGeofencePlan,      // the newest plan's predicted path leaves the fence
-  kGeofenceState,     // the vehicle is outside the fence
-  kGeofenceFar,       // ... by more than far_outside_m
-  kMocapStale,        // no usable estimate (dropout, frozen or delayed mocap)
-  kMocapLost,         // no usable estimate for longer than the stale hold time
-  kEstimatorDiverged, // the estimator's innovation checks failed
-  kOptimizerError,    // plan() returned an error status
-  kHoldTimeout,       // hover-hold without recovery for hold_timeout_s
-  kLandRequest,       // the operator asked to land (first SIGINT/SIGTERM)
-  kStopRequest,       // the operator asked to stop the motors (second signal, e-stop)
-  kTouchdown,         // the vehicle is on the floor
-  kArmedTimeout,      // armed without take-off for too long
+  kStart,              // reset(): the flight starts in this mode
+  kArmRequest,         // the operator armed
+  kTakeoffRequest,     // the operator asked for take-off
+  kTakeoffDone,        // the take-off height is reached
+  kRecovered,          // N consecutive on-time, accepted plans: the optimizer flies again
+  kDeadline,           // the plan for this cycle has not arrived in time
+  kGeofencePlan,       // the newest plan's predicted path leaves the fence
+  kGeofenceState,      // the vehicle is outside the fence
+  kGeofenceFar,        // ... by more than far_outside_m
+  kMocapStale,         // no usable estimate (dropout, frozen or delayed mocap)
+  kMocapLost,          // no usable estimate for longer than the stale hold time
+  kEstimatorDiverged,  // the estimator's innovation checks failed
+  kOptimizerError,     // plan() returned an error status
+  kHoldTimeout,        // hover-hold without recovery for hold_timeout_s
+  kLandRequest,        // the operator asked to land (first SIGINT/SIGTERM)
+  kStopRequest,        // the operator asked to stop the motors (second signal, e-stop)
+  kTouchdown,          // the vehicle is on the floor
+  kArmedTimeout,       // armed without take-off for too long
 };
 inline constexpr int kNumCauses = 19;
 
@@ -106,13 +105,12 @@ SupervisorDecision supervisor_next(Mode mode, Conditions c) noexcept;
 
 // The one "motors allowed" gate the commander applies right before a setpoint goes out.
 constexpr bool motors_allowed(Mode m) {
-  return m == Mode::kArmed || m == Mode::kTakeoff || m == Mode::kFlying ||
-         m == Mode::kHoverHold || m == Mode::kLanding;
+  return m == Mode::kArmed || m == Mode::kTakeoff || m == Mode::kFlying || m == Mode::kHoverHold ||
+         m == Mode::kLanding;
 }
 
 constexpr bool airborne(Mode m) {
-  return m == Mode::kTakeoff || m == Mode::kFlying || m == Mode::kHoverHold ||
-         m == Mode::kLanding;
+  return m == Mode::kTakeoff || m == Mode::kFlying || m == Mode::kHoverHold || m == Mode::kLanding;
 }
 
 const char* to_string(Mode m);

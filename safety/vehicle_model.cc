@@ -13,8 +13,8 @@ constexpr double kSpeedScale = 1.0;  // m/s
 
 }  // namespace
 
-void DeadReckoner::acceleration(const Setpoint& sp, double thrust_gain, double out[3]) const
-    noexcept {
+void DeadReckoner::acceleration(const Setpoint& sp, double thrust_gain,
+                                double out[3]) const noexcept {
   const SinCos3<double> s = sincos3(x_[kRoll], x_[kPitch], x_[kYaw]);
   double bz[3];
   body_z_world(s, bz);
@@ -48,10 +48,10 @@ void DeadReckoner::step(double dt_s, const Setpoint& sp, double thrust_gain) noe
     const double blend = 1.0 - std::exp(-k_att_ * dt_s);
     const double max_step = params_.max_rate_rp_rad_s * dt_s;
     const double roll0 = x_[kRoll], pitch0 = x_[kPitch];
-    x_[kRoll] += std::clamp((static_cast<double>(sp.u[kCmdP]) - x_[kRoll]) * blend, -max_step,
-                            max_step);
-    x_[kPitch] += std::clamp((static_cast<double>(sp.u[kCmdQ]) - x_[kPitch]) * blend, -max_step,
-                             max_step);
+    x_[kRoll] +=
+        std::clamp((static_cast<double>(sp.u[kCmdP]) - x_[kRoll]) * blend, -max_step, max_step);
+    x_[kPitch] +=
+        std::clamp((static_cast<double>(sp.u[kCmdQ]) - x_[kPitch]) * blend, -max_step, max_step);
     x_[kYaw] += static_cast<double>(sp.u[kCmdR]) * dt_s;
     x_[kRateP] = (x_[kRoll] - roll0) / dt_s;
     x_[kRateQ] = (x_[kPitch] - pitch0) / dt_s;

@@ -28,10 +28,10 @@
 namespace pi2rh {
 
 struct SimFirmwareConfig {
-  double level_out_timeout_ms = 500.0;   // COMMANDER_WDT_TIMEOUT_STABILIZE (§5.5)
-  double shutdown_timeout_ms = 2000.0;   // COMMANDER_WDT_TIMEOUT_SHUTDOWN (§5.5)
-  double attitude_gain_per_s = 6.0;      // attitude kp, roll and pitch (§5.4)
-  double attitude_bias_sigma_rad = 0.01; // onboard roll/pitch error, per flight (assumed)
+  double level_out_timeout_ms = 500.0;    // COMMANDER_WDT_TIMEOUT_STABILIZE (§5.5)
+  double shutdown_timeout_ms = 2000.0;    // COMMANDER_WDT_TIMEOUT_SHUTDOWN (§5.5)
+  double attitude_gain_per_s = 6.0;       // attitude kp, roll and pitch (§5.4)
+  double attitude_bias_sigma_rad = 0.01;  // onboard roll/pitch error, per flight (assumed)
   std::string validate() const;
 };
 

@@ -154,7 +154,8 @@ struct ContactEvent {
   Contact kind = Contact::kNone;
   double time_s = 0.0;        // sim time of the substep that ended in contact
   double position_m[3] = {};  // where the vehicle stopped
-  double impact_velocity_m_s[3] = {};  // its velocity at contact (a landing is a slow floor contact)
+  double impact_velocity_m_s[3] =
+      {};  // its velocity at contact (a landing is a slow floor contact)
 };
 
 class TruthSim {

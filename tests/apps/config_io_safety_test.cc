@@ -198,8 +198,7 @@ TEST_CASE("bad fault values name the key; a section the command cannot use is an
             .find("faults.dropout") != std::string::npos);
   CHECK(sim_error("faults: {gust: {start_s: 1, duration_s: 0.2, force_n: [0, 2, 0]}}\n")
             .find("gust.force_n") != std::string::npos);
-  CHECK(sim_error("faults: {gust: {force_n: [0, 1]}}\n").find("[fx, fy, fz]") !=
-        std::string::npos);
+  CHECK(sim_error("faults: {gust: {force_n: [0, 1]}}\n").find("[fx, fy, fz]") != std::string::npos);
   CHECK(sim_error("faults: {land_request_s: [5, 3]}\n").find("land_request_s") !=
         std::string::npos);
   CHECK(sim_error("faults: {link_los: {start_s: 1}}\n").find("unknown key 'link_los'") !=
@@ -210,9 +209,9 @@ TEST_CASE("bad fault values name the key; a section the command cannot use is an
   TruthSimConfig t;
   MocapSimConfig m;
   MocapEstimatorConfig est;
-  CHECK_THROWS_WITH_AS(load_sim_config(write_tmp("old.yaml", "faults: {stall: {start_s: 1}}\n"),
-                                       &t, &m, &est),
-                       doctest::Contains("not used by this command"), ConfigError);
+  CHECK_THROWS_WITH_AS(
+      load_sim_config(write_tmp("old.yaml", "faults: {stall: {start_s: 1}}\n"), &t, &m, &est),
+      doctest::Contains("not used by this command"), ConfigError);
 }
 
 ExperimentOptions resolve(std::vector<std::string> args) {
@@ -228,11 +227,28 @@ ExperimentOptions resolve(std::vector<std::string> args) {
 TEST_CASE("fault flags reach their fields and win over the sim file") {
   const std::string sim =
       write_tmp("flags.yaml", "faults: {stall: {start_s: 9, duration_ms: 50}}\n");
-  const ExperimentOptions ex =
-      resolve({"--sim", sim, "--stall", "1,100,2", "--mocap-dropout", "5,3", "--mocap-delay",
-               "2,1,300", "--link-loss", "6,0.5", "--gust", "3,0.3,0,0.25,0", "--optimizer-error",
-               "4,1", "--land-at", "7,8", "--mocap-freeze", "8,0.2", "--mocap-noise", "9,0.1,0.02",
-               "--fallback", "none"});
+  const ExperimentOptions ex = resolve({"--sim",
+                                        sim,
+                                        "--stall",
+                                        "1,100,2",
+                                        "--mocap-dropout",
+                                        "5,3",
+                                        "--mocap-delay",
+                                        "2,1,300",
+                                        "--link-loss",
+                                        "6,0.5",
+                                        "--gust",
+                                        "3,0.3,0,0.25,0",
+                                        "--optimizer-error",
+                                        "4,1",
+                                        "--land-at",
+                                        "7,8",
+                                        "--mocap-freeze",
+                                        "8,0.2",
+                                        "--mocap-noise",
+                                        "9,0.1,0.02",
+                                        "--fallback",
+                                        "none"});
   const LockstepConfig& c = ex.lockstep;
   CHECK(c.faults.stall.start_s == 1.0);
   CHECK(c.faults.stall.duration_ms == 100.0);
@@ -253,8 +269,7 @@ TEST_CASE("fault flags reach their fields and win over the sim file") {
   CHECK_THROWS_AS(resolve({"--stall", "1,-100"}), ConfigError);
   CHECK_THROWS_AS(resolve({"--gust", "1,0.3,0,3,0"}), ConfigError);
   CHECK_THROWS_AS(resolve({"--link-loss", "-1,2"}), ConfigError);
-  CHECK_THROWS_AS(resolve({"--safety", write_tmp("bad.yaml", "handback_plans: 0\n")}),
-                  ConfigError);
+  CHECK_THROWS_AS(resolve({"--safety", write_tmp("bad.yaml", "handback_plans: 0\n")}), ConfigError);
 }
 
 }  // namespace

@@ -194,8 +194,8 @@ struct Vehicle {
       thrust = sp.u[kThrust];
     }
     double dx[kStateDim];
-    rigid_body_derivative<double>(x.v, rates, thrust, p.mass_kg, p.gravity_m_s2,
-                                  p.rate_gain_per_s, nullptr, dx);
+    rigid_body_derivative<double>(x.v, rates, thrust, p.mass_kg, p.gravity_m_s2, p.rate_gain_per_s,
+                                  nullptr, dx);
     for (int i = 0; i < kStateDim; ++i) x[i] += dt * dx[i];
     if (x[kPz] < 0.05) {  // resting on the floor
       x[kPz] = 0.05;

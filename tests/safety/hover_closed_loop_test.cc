@@ -15,7 +15,7 @@ namespace pi2rh {
 namespace {
 
 struct HoldResult {
-  double max_dev_m = 0.0;        // |truth - reference| over the hold
+  double max_dev_m = 0.0;  // |truth - reference| over the hold
   double final_from_target = 0.0;
   double final_speed = 0.0;
   Contact contact = Contact::kNone;
@@ -41,8 +41,8 @@ HoldResult hold(std::uint64_t seed, double v0, double a0, double seconds) {
   REQUIRE(fw.configure(SimFirmwareConfig{}) == Status::kOk);
   Setpoint sp0;
   sp0.mode = SetpointMode::kRate;
-  sp0.u[kThrust] = static_cast<float>(truth.true_mass_kg() * qp.gravity_m_s2 /
-                                      std::cos(x0[kPitch]));
+  sp0.u[kThrust] =
+      static_cast<float>(truth.true_mass_kg() * qp.gravity_m_s2 / std::cos(x0[kPitch]));
   fw.reset(seed, 0, sp0);
   Commander c;
   REQUIRE(c.configure(CommanderConfig{}, qp, big) == Status::kOk);

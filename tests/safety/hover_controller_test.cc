@@ -165,8 +165,8 @@ TEST_CASE("closed loop on the analytic model: a 0.5 m step settles without overs
     h.compute(x, r, 1.0, &c);
     const double rates[3] = {c.rates[kCmdP], c.rates[kCmdQ], c.rates[kCmdR]};
     double dx[kStateDim];
-    rigid_body_derivative<double>(x.v, rates, c.rates[kThrust], kM, kG, kP.rate_gain_per_s,
-                                  nullptr, dx);
+    rigid_body_derivative<double>(x.v, rates, c.rates[kThrust], kM, kG, kP.rate_gain_per_s, nullptr,
+                                  dx);
     for (int i = 0; i < kStateDim; ++i) x[i] += dt * dx[i];
     max_x = std::max(max_x, x[kPx]);
   }

@@ -15,7 +15,7 @@ constexpr double kDt = 0.002;  // the lockstep runner's step
 
 struct Run {
   double max_accel = 0.0;
-  double max_jerk = 0.0;  // per step, as m/s^3
+  double max_jerk = 0.0;    // per step, as m/s^3
   double max_along = -1e9;  // furthest x reached
 };
 

@@ -55,18 +55,17 @@ const std::vector<Case>& cases() {
        Cause::kStopRequest},
       {"flying: land request", Mode::kFlying, kCondLandRequest | kHealthy, Mode::kLanding,
        Cause::kLandRequest},
-      {"flying: estimator divergence lands", Mode::kFlying, kCondDiverged | kUsable,
-       Mode::kLanding, Cause::kEstimatorDiverged},
+      {"flying: estimator divergence lands", Mode::kFlying, kCondDiverged | kUsable, Mode::kLanding,
+       Cause::kEstimatorDiverged},
       {"flying: mocap lost too long lands", Mode::kFlying, kCondEstimateLost | kUsable,
        Mode::kLanding, Cause::kMocapLost},
       {"flying: far outside the fence lands", Mode::kFlying,
        kCondFarOutside | kCondOutsideFence | kHealthy, Mode::kLanding, Cause::kGeofenceFar},
-      {"flying: mocap stale holds", Mode::kFlying, kUsable, Mode::kHoverHold,
-       Cause::kMocapStale},
+      {"flying: mocap stale holds", Mode::kFlying, kUsable, Mode::kHoverHold, Cause::kMocapStale},
       {"flying: outside the fence holds", Mode::kFlying, kCondOutsideFence | kHealthy,
        Mode::kHoverHold, Cause::kGeofenceState},
-      {"flying: optimizer error holds", Mode::kFlying, kCondOptimizerError | kOk,
-       Mode::kHoverHold, Cause::kOptimizerError},
+      {"flying: optimizer error holds", Mode::kFlying, kCondOptimizerError | kOk, Mode::kHoverHold,
+       Cause::kOptimizerError},
       {"flying: plan leaving the fence holds", Mode::kFlying, kCondPlanRejected | kOk,
        Mode::kHoverHold, Cause::kGeofencePlan},
       {"flying: deadline miss holds", Mode::kFlying, kOk, Mode::kHoverHold, Cause::kDeadline},
@@ -142,8 +141,7 @@ TEST_CASE("priorities: the more severe action wins") {
   CHECK(supervisor_next(Mode::kFlying, kOk | kCondOutsideFence | kCondPlanRejected).cause ==
         Cause::kGeofenceState);
   // An optimizer error outranks the deadline miss it also causes.
-  CHECK(supervisor_next(Mode::kFlying, kOk | kCondOptimizerError).cause ==
-        Cause::kOptimizerError);
+  CHECK(supervisor_next(Mode::kFlying, kOk | kCondOptimizerError).cause == Cause::kOptimizerError);
   // A rejected plan is not reported as a late one.
   CHECK(supervisor_next(Mode::kFlying, kOk | kCondPlanRejected).cause == Cause::kGeofencePlan);
 }
@@ -151,8 +149,7 @@ TEST_CASE("priorities: the more severe action wins") {
 TEST_CASE("blockers") {
   // Arming needs a good estimate and no pending land request.
   CHECK(supervisor_next(Mode::kIdle, kCondArmRequest).mode == Mode::kIdle);
-  CHECK(supervisor_next(Mode::kIdle, kCondArmRequest | kOk | kCondLandRequest).mode ==
-        Mode::kIdle);
+  CHECK(supervisor_next(Mode::kIdle, kCondArmRequest | kOk | kCondLandRequest).mode == Mode::kIdle);
   // Take-off needs a good estimate.
   CHECK(supervisor_next(Mode::kArmed, kCondTakeoffRequest).mode == Mode::kArmed);
   // The hand-back needs every part: N plans, a usable newest plan, a good estimate, inside the
@@ -162,8 +159,7 @@ TEST_CASE("blockers") {
   CHECK(supervisor_next(Mode::kHoverHold, back & ~kCondPlanUsable).mode == Mode::kHoverHold);
   CHECK(supervisor_next(Mode::kHoverHold, back & ~kCondEstimateOk).mode == Mode::kHoverHold);
   CHECK(supervisor_next(Mode::kHoverHold, back | kCondOutsideFence).mode == Mode::kHoverHold);
-  CHECK(supervisor_next(Mode::kHoverHold, back | kCondOptimizerError).mode ==
-        Mode::kHoverHold);
+  CHECK(supervisor_next(Mode::kHoverHold, back | kCondOptimizerError).mode == Mode::kHoverHold);
   // A landing is never undone by good news.
   CHECK(supervisor_next(Mode::kLanding, back).mode == Mode::kLanding);
   // Touchdown is only a landing's business.
