@@ -34,6 +34,10 @@
 // time gets the hover command in that same step() call; the optimizer flies again after
 // handback_plans consecutive on-time plans that pass the geofence check.
 //
+// One mode switch per step (the first matching row, as the firmware's supervisor does per tick):
+// a cascade such as flying -> hover-hold -> landing takes one step per switch, and the setpoint of
+// a step always belongs to the mode the step ends in.
+//
 // Without a usable estimate (stale, frozen or diverged) the commander acts on its own dead
 // reckoning from the last good estimate (safety/vehicle_model.h) and sends kAttitude setpoints,
 // so the vehicle's onboard attitude loop keeps it level (the firmware's own level-out, §5.5);

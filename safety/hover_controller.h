@@ -2,7 +2,7 @@
 // rate + thrust commands the optimizer does (and, for the vehicle's angle mode, the attitude
 // setpoint of the middle stage). Used for hover-hold, take-off and landing.
 //
-//   position   a = a_ref + kp (p_ref - p) + kd (v_ref - v); |a_xy| <= max_accel_xy,
+//   position   a = a_ref + drag(v_ref) + kp (p_ref - p) + kd (v_ref - v); |a_xy| <= max_accel_xy,
 //              a_z in [-max_accel_down, max_accel_up]
 //   attitude   thrust vector f = a + g e3, tilt limited to max_tilt; with the reference yaw psi_d,
 //              pitch_d = atan2(f_x', f_z), roll_d = atan2(-f_y', |(f_x', f_z)|), f' = Rz(-psi_d) f
@@ -15,10 +15,12 @@
 //              rates by the inverse Z-Y-X kinematics; rates and thrust clamped to the vehicle
 //              limits
 //
-// Tuning (tests/safety/hover_closed_loop_test.cc, on the realistic truth simulator): the truth's
-// rate loop is 15 /s (sim/truth_sim.h), so the attitude loop theta'' = 15 (k_att e - theta') has
-// omega_n = sqrt(15 k_att) = 11 rad/s and zeta 0.68 at k_att = 8; the position loop at
-// kp = 9, kd = 5 (omega_n 3 rad/s, zeta 0.83) stays a factor ~4 below it.
+// Tuning (tests/safety/hover_closed_loop_test.cc and the lockstep stall test, on the realistic
+// truth simulator): the truth's rate loop is 15 /s (sim/truth_sim.h), so the attitude loop
+// theta'' = 15 (k_att e - theta') has omega_n = sqrt(15 k_att) = 12 rad/s and zeta 0.61 at
+// k_att = 10; the position loop at kp = 12, kd = 6 (omega_n 3.5 rad/s, zeta 0.87) stays a factor
+// ~3.5 below it. Softer gains (kp 9, kd 5, k_att 8) left holds engaged at 4 m/s 0.14 m off their
+// braking path; these, with the jerk feed-forward, 0.07 m.
 //
 // Pure: compute() is const, noexcept and allocation-free.
 #pragma once
