@@ -125,6 +125,19 @@ TEST_CASE("geofence: a plan whose predicted path leaves the fence is never flown
   CHECK(b.c.stats().plans_rejected == 11);
 }
 
+TEST_CASE("a plan with a NaN anywhere is refused before any of it is flown") {
+  Bench b;
+  REQUIRE(b.fly());
+  b.new_plan();
+  b.plan.value.u[30][kThrust] = std::nanf("");  // 0.6 s ahead
+  b.step();
+  CHECK(b.out.mode == Mode::kHoverHold);
+  CHECK(b.last_switch()->cause == Cause::kGeofencePlan);
+  for (int c = 0; c < kControlDim; ++c) CHECK(std::isfinite(b.out.setpoint.u[c]));
+  CHECK(b.out.setpoint.u[kCmdP] == 0.0f);  // the hover command, not the plan's
+  CHECK(b.c.stats().plans_rejected == 1);
+}
+
 TEST_CASE("geofence: outside holds at the nearest point inside; far outside lands") {
   // The default fence: x, y in [-2, 2], z in [0.2, 2]; far beyond 0.3 m.
   Bench b;
