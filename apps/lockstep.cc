@@ -10,6 +10,7 @@
 #include <vector>
 
 #include "apps/lockstep_io.h"
+#include "apps/trial_log.h"
 #include "rt/deadline.h"
 
 namespace pi2rh {
@@ -50,15 +51,6 @@ Task planning_task(const LockstepConfig& cfg) {
   t.arena.z_max_m -= static_cast<float>(f.margin_m);
   t.arena.floor_z_m += static_cast<float>(f.floor_margin_m);
   return t;
-}
-
-double mean_of_smallest(std::vector<double> values, int n) {
-  if (values.empty()) return 0.0;
-  std::sort(values.begin(), values.end());
-  const size_t m = std::min(values.size(), static_cast<size_t>(n));
-  double s = 0.0;
-  for (size_t i = 0; i < m; ++i) s += values[i];
-  return s / static_cast<double>(m);
 }
 
 namespace {
@@ -144,7 +136,7 @@ TrialResult run_trial(const LockstepConfig& cfg, Optimizer& optimizer, int trial
   r.trial = trial;
   std::vector<double> plan_ms;
   plan_ms.reserve(static_cast<size_t>(t_end / period) + 1);
-  if (csv) write_log_header(*csv);
+  if (csv) write_trial_log_header(*csv, /*with_mode=*/true);
   if (events) write_event_header(*events);
   MocapFrame frame;
   double next_progress_s = 5.0;
@@ -156,7 +148,7 @@ TrialResult run_trial(const LockstepConfig& cfg, Optimizer& optimizer, int trial
   // [t, next row) (FlightLog's definition of u[i]): the commander switches to the new plan inside
   // that interval, compute_latency_ms after the row, so no single command describes it. A row is
   // written once its interval has been flown.
-  LogRow row;
+  TrialLogRow row;
   bool row_open = false;
   double cmd_sum[kControlDim] = {};
   TimeNs cmd_time = 0;
@@ -167,7 +159,7 @@ TrialResult run_trial(const LockstepConfig& cfg, Optimizer& optimizer, int trial
       for (int c = 0; c < kControlDim; ++c)
         mean[c] = static_cast<float>(cmd_sum[c] / static_cast<double>(cmd_time));
     }
-    if (csv) write_log_row(*csv, row, mean);
+    if (csv) write_trial_log_row(*csv, row, mean);
     if (flight) {
       flight->t_s.push_back(ns_to_s(row.t));
       flight->x.push_back(row.truth);
@@ -309,15 +301,15 @@ TrialResult run_trial(const LockstepConfig& cfg, Optimizer& optimizer, int trial
       const Goal g = tracker.goal();
       const double q = state_cost(task.cost, task.arena, xf, g.position_m, &crashed_flag);
       r.total_cost += q;
-      row = LogRow{t,
-                   truth.state(),
-                   est,
-                   est_valid,
-                   q,
-                   tracker.active(),
-                   tracker.laps_done(),
-                   touched_down ? Contact::kNone : truth.contact(),
-                   out.mode};
+      row = TrialLogRow{t,
+                        truth.state(),
+                        est,
+                        est_valid,
+                        q,
+                        tracker.active(),
+                        tracker.laps_done(),
+                        touched_down ? Contact::kNone : truth.contact(),
+                        to_string(out.mode)};
       row_open = true;
       for (double& v : cmd_sum) v = 0.0;
       cmd_time = 0;

@@ -21,6 +21,7 @@
 #include <vector>
 
 #include "apps/lockstep_faults.h"
+#include "apps/trial_log.h"
 #include "control/optimizer.h"
 #include "control/task.h"
 #include "estimation/mocap_estimator.h"
@@ -121,8 +122,5 @@ TrialResult run_trial(const LockstepConfig& cfg, Optimizer& optimizer, int trial
 // paths a hold could not stop inside the fence from (safety/geofence.h, stop_distance) and has
 // them refused. Build the optimizer with this task; the truth simulator keeps the real arena.
 Task planning_task(const LockstepConfig& cfg);
-
-// Mean of the n smallest values (all of them if fewer); 0 for none.
-double mean_of_smallest(std::vector<double> values, int n);
 
 }  // namespace pi2rh

@@ -19,7 +19,8 @@
 
 namespace pi2rh {
 
-struct FaultWindow {
+// [start_s, start_s + duration_s) in trial time (sim-vehicle has its own FaultWindow).
+struct LockstepFaultWindow {
   double start_s = 0.0;
   double duration_s = 0.0;  // 0: never
   bool contains(TimeNs t_ns) const {
@@ -36,8 +37,8 @@ struct StallFault {
 
 struct LockstepFaults {
   StallFault stall;
-  FaultWindow optimizer_error;
-  FaultWindow link_loss;
+  LockstepFaultWindow optimizer_error;
+  LockstepFaultWindow link_loss;
   double land_request_s[2] = {-1.0, -1.0};
   // Empty when every value is in range, else one message naming the field and its range.
   std::string validate() const;

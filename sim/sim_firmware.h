@@ -1,5 +1,7 @@
 // The vehicle's side of the link, minimally: what the Crazyflie firmware does with the setpoints
 // that reach it, before its rate loop (which the truth simulator models). Pure: time is passed in.
+// The lockstep shell's setpoint-level watchdog model; sim/crazyflie_firmware.h is the full
+// CRTP-level firmware model behind `pi2rh sim-vehicle` (same 500 ms / 2 s watchdogs, from packets).
 //
 //   kRate setpoint      passed through: body rates + thrust go to the rate loop
 //   kAttitude setpoint  the onboard attitude loop: p = kp (roll_sp - roll_hat),

@@ -1,7 +1,17 @@
 pi2rh_test(NAME apps_test SOURCES config_io_test.cc lockstep_test.cc lockstep_log_test.cc cli_test.cc
   lockstep_safety_test.cc config_io_safety_test.cc
-  spawn_test.cc LIBS pi2rh_app)
+  spawn_test.cc pipeline_test.cc flight_shell_test.cc LIBS pi2rh_app)
 # Exit codes of the real binary, checked exactly (0 ok, 1 runtime failure, 2 bad input).
 add_test(NAME cli_exit_codes COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli_exit_codes.sh
   $<TARGET_FILE:pi2rh> ${CMAKE_BINARY_DIR}/cli_exit_codes)
 set_tests_properties(cli_exit_codes PROPERTIES WORKING_DIRECTORY ${PROJECT_SOURCE_DIR})
+# No allocation and no page faults in the pipeline's real-time threads; replaces malloc for the
+# whole executable and locks the process memory, so kept apart from apps_test.
+pi2rh_test(NAME apps_realtime_test SOURCES pipeline_realtime_test.cc thread_alloc_hook.cc
+  LIBS pi2rh_app LABELS rt)
+# `pi2rh fly` with the simulated vehicle: bad configs exit 2 before flying, a short task completes,
+# SIGINT stops cleanly (real sockets, real threads, a child process; about a minute).
+add_test(NAME fly_cli COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/fly_cli.sh
+  $<TARGET_FILE:pi2rh> ${CMAKE_BINARY_DIR}/fly_cli)
+set_tests_properties(fly_cli PROPERTIES WORKING_DIRECTORY ${PROJECT_SOURCE_DIR} LABELS flight
+  TIMEOUT 600)

@@ -75,6 +75,15 @@ expect 2 experiment --fallback gpu
 expect 2 experiment --safety "$tmp/missing.yaml"
 printf 'handback_plans: 0\n' >"$tmp/badsafety.yaml"
 expect_msg 2 "handback_plans" experiment --safety "$tmp/badsafety.yaml"
+# Sub-rollouts: the analytic model is deterministic; bad values are config errors before any flight.
+expect_msg 2 'analytic model is deterministic: --subrollouts must be 1' experiment --subrollouts 4 \
+  --trials 1 --no-plots --out "$tmp/m4"
+expect_msg 2 'analytic model is deterministic' experiment --variance mixture --trials 1 --no-plots \
+  --out "$tmp/m1"
+expect_msg 2 'subrollouts must be in \[1, 32\]' experiment --subrollouts 40 --trials 1 --no-plots
+expect_msg 2 "unknown --variance 'eq1'" experiment --variance eq1
+expect_msg 2 "unknown --cuda-kernel 'fastest'" bench --cuda-kernel fastest
+expect_msg 2 'analytic model is deterministic' bench --subrollouts 1 4
 printf 'backend: gpu\n' >"$tmp/badbackend.yaml"
 expect_msg 2 "key 'backend' must be cpu or cuda" experiment --controller "$tmp/badbackend.yaml"
 # A trial that does not complete (0.4 s is too short for the leg) is a runtime failure.
