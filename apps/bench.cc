@@ -31,9 +31,11 @@ void run_optimizer_bench(const BenchOptions& opt, const Task& task, const Optimi
   const char* backend = to_string(opt.backend);
   js << std::fixed << std::setprecision(5) << "{\"benchmark\": \"" << backend
      << " optimizer\", \"backend\": \"" << backend << "\", \"model\": \"" << model_name
-     << "\", \"horizon\": " << opt.horizon << ", \"threads\": " << opt.threads
-     << ", \"variance\": \"" << to_string(opt.variance) << "\", \"rows\": [";
+     << "\", \"horizon\": " << opt.horizon << ", \"weighting\": \"" << to_string(opt.weighting)
+     << "\", \"threads\": " << opt.threads << ", \"variance\": \"" << to_string(opt.variance)
+     << "\", \"rows\": [";
   out << backend << " PI2-RH optimizer, " << model_name << " model, T = " << opt.horizon << ", "
+      << to_string(opt.weighting) << " weighting, "
       << (opt.backend == Backend::kCpu ? std::to_string(opt.threads) + " threads, " : "")
       << opt.iterations
       << " timed iterations per row (one plan() with 1 iteration each, upload and download "
@@ -54,6 +56,7 @@ void run_optimizer_bench(const BenchOptions& opt, const Task& task, const Optimi
       cfg.iterations = 1;
       cfg.threads = opt.threads;
       cfg.backend = opt.backend;
+      cfg.weighting = opt.weighting;
       std::string err;
       auto o = factory(cfg, &err);
       if (!o) throw std::runtime_error(err);
@@ -173,6 +176,7 @@ struct BenchCommand::Flags {
   BenchOptions bench;
   std::string model = "analytic";
   std::string backend = "cpu";
+  std::string weighting = "total";
   std::string variance = "auto";
   std::string cuda_kernel = "auto";
   std::string paper_model;
@@ -193,6 +197,8 @@ BenchCommand::BenchCommand(CLI::App& root) : f_(std::make_unique<Flags>()) {
   b->add_option("--rollouts", f.bench.rollouts, "rollout counts to time")->capture_default_str();
   b->add_option("--model", f.model, "dynamics model: analytic or lwpr:FILE")->capture_default_str();
   b->add_option("--backend", f.backend, "where rollouts run: cpu or cuda")->capture_default_str();
+  b->add_option("--weighting", f.weighting, "per_step (the paper's Eq. 2) or total (MPPI)")
+      ->capture_default_str();
   b->add_option("--subrollouts", f.bench.subrollouts,
                 "sub-rollout counts M to time with every K (learned models)")
       ->capture_default_str();
@@ -245,6 +251,7 @@ int BenchCommand::run() const {
   }
   BenchOptions b = f.bench;
   b.backend = backend_flag(f.backend);
+  b.weighting = weighting_flag(f.weighting);
   b.variance = variance_flag(f.variance);
   b.cuda_kernel = cuda_kernel_flag(f.cuda_kernel);
   std::string model = f.model;
@@ -259,6 +266,8 @@ int BenchCommand::run() const {
   OptimizerConfig probe;
   probe.horizon = b.horizon;
   probe.threads = b.threads;
+  probe.backend = b.backend;
+  probe.weighting = b.weighting;
   probe.variance = b.variance;
   probe.cuda_kernel = b.cuda_kernel;
   for (int k : b.rollouts) {

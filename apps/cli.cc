@@ -52,6 +52,13 @@ Backend backend_flag(const std::string& name) {
   return b;
 }
 
+Weighting weighting_flag(const std::string& name) {
+  Weighting w = Weighting::kTotal;
+  if (!parse_weighting(name, &w))
+    throw ConfigError("unknown --weighting '" + name + "' (expected per_step or total)");
+  return w;
+}
+
 SubrolloutVariance variance_flag(const std::string& name) {
   SubrolloutVariance v = SubrolloutVariance::kAuto;
   if (!parse_variance(name, &v))
@@ -163,6 +170,25 @@ void add_optimizer_flags(CLI::App* a, FlagLayer<OptimizerConfig>& o) {
   o.add_with<std::string>(
       a, "--cuda-kernel", "CUDA rollout kernel: auto, fast or plain", "auto",
       [](OptimizerConfig& c, const std::string& v) { c.cuda_kernel = cuda_kernel_flag(v); });
+  o.add_with<std::string>(
+      a, "--weighting",
+      "per_step (the paper's Eq. 2: cost-to-go per step) or total (MPPI: one weight a rollout)",
+      to_string(d.weighting),
+      [](OptimizerConfig& c, const std::string& v) { c.weighting = weighting_flag(v); });
+  o.add(a, "--terminal-weight", &OptimizerConfig::terminal_weight,
+        "terminal cost per metre of geodesic distance to the waypoint (0: the paper's none)");
+  o.add(a, "--terminal-grid", &OptimizerConfig::terminal_grid_m,
+        "grid spacing of the terminal cost's distance field, m");
+  o.add(a, "--terminal-clearance", &OptimizerConfig::terminal_clearance_m,
+        "the distance field grows each pole by the vehicle radius plus this, m");
+  o.add(a, "--stall-time", &OptimizerConfig::stall_time_s,
+        "more exploration after this long without progress to the waypoint, s (0: off)");
+  o.add(a, "--stall-progress", &OptimizerConfig::stall_progress_m,
+        "progress that resets the stall timer, m");
+  o.add(a, "--stall-noise-scale", &OptimizerConfig::stall_noise_scale,
+        "noise std factor while stalled");
+  o.add(a, "--stall-terminal-scale", &OptimizerConfig::stall_terminal_scale,
+        "terminal cost factor while stalled");
 }
 
 void ensure_parent_dir(const std::string& path) {

@@ -67,6 +67,8 @@ OptimizerFactory model_factory(const std::string& model, const QuadParams& param
 // --backend cpu | cuda as a Backend; ConfigError for anything else. The same for --variance
 // (auto | mean | mixture | confidence) and --cuda-kernel (auto | plain | fast).
 Backend backend_flag(const std::string& name);
+// --weighting per_step | total; ConfigError for anything else.
+Weighting weighting_flag(const std::string& name);
 SubrolloutVariance variance_flag(const std::string& name);
 CudaKernel cuda_kernel_flag(const std::string& name);
 
@@ -78,7 +80,10 @@ void check_model_config(const std::string& model, const OptimizerConfig& cfg);
 VarianceProbe model_variance_probe(const std::string& model, const QuadParams& params);
 
 // The optimizer's flags, the same for every command that plans (experiment, fly): --seed,
-// --rollouts, --horizon, --iterations, --lambda, --noise-hold, --threads, --noise-std, --backend.
+// --rollouts, --horizon, --iterations, --lambda, --noise-hold, --threads, --noise-std, --backend,
+// --subrollouts, --variance, --cuda-kernel, --weighting, --terminal-weight, --terminal-grid,
+// --terminal-clearance, --stall-time, --stall-progress, --stall-noise-scale,
+// --stall-terminal-scale.
 void add_optimizer_flags(CLI::App* app, FlagLayer<OptimizerConfig>& layer);
 
 // Creates the folder a file will be written into.

@@ -1,10 +1,12 @@
 // The one place where the command that goes to the vehicle is decided. The commander thread
-// (apps/pipeline.h) gathers a CommanderInput each cycle and calls CommandPolicy::step(); what
-// step() returns is what the radio writes. The safety supervisor (safety/) replaces
-// InterimCommandPolicy by implementing CommandPolicy: nothing else in the pipeline changes.
+// (apps/pipeline.h) gathers a PolicyInput each cycle and calls CommandPolicy::step(); what
+// step() returns is what the radio writes. The safety commander (safety/commander.h, which the
+// lockstep shell already runs) is to replace InterimCommandPolicy by implementing CommandPolicy:
+// nothing else in the pipeline changes. PolicyInput is this layer's input, not the commander's
+// CommanderInput.
 //
-// InterimCommandPolicy, until the supervisor lands (issue 6: "hold the last command briefly, then
-// zero thrust"):
+// InterimCommandPolicy, until `pi2rh fly` runs the commander (issue 6: "hold the last command
+// briefly, then zero thrust"):
 //   kArming    zero thrust, rates 0: the firmware opens its thrust lock on a zero-thrust setpoint
 //              (crazyflie-protocol.md §5.5).
 //   kFlying    with the newest plan on time (rt::PlanDeadline): the plan's command for effect_ns,
@@ -25,7 +27,7 @@
 
 namespace pi2rh::flight {
 
-struct CommanderInput {
+struct PolicyInput {
   TimeNs now_ns = 0;     // the commander's wake-up
   TimeNs effect_ns = 0;  // when a command written now takes effect on the vehicle
   Phase phase = Phase::kArming;
@@ -47,7 +49,7 @@ class CommandPolicy {
  public:
   virtual ~CommandPolicy() = default;
   virtual void reset() noexcept = 0;
-  virtual CommandDecision step(const CommanderInput& in) noexcept = 0;
+  virtual CommandDecision step(const PolicyInput& in) noexcept = 0;
 };
 
 struct InterimPolicyConfig {
@@ -60,7 +62,7 @@ class InterimCommandPolicy final : public CommandPolicy {
  public:
   explicit InterimCommandPolicy(const InterimPolicyConfig& cfg);
   void reset() noexcept override;
-  CommandDecision step(const CommanderInput& in) noexcept override;
+  CommandDecision step(const PolicyInput& in) noexcept override;
 
  private:
   TimeNs hold_ns_;

@@ -98,8 +98,25 @@ void read_optimizer_config(const std::string& path, const YAML::Node& root, Opti
   check_keys(path, root,
              {"rollouts", "horizon", "dt_s", "iterations", "lambda", "noise_std",
               "noise_hold_steps", "threads", "seed", "backend", "subrollouts", "variance",
-              "cuda_kernel"},
+              "cuda_kernel", "weighting", "terminal_weight", "terminal_grid_m",
+              "terminal_clearance_m", "stall_time_s", "stall_progress_m", "stall_noise_scale",
+              "stall_terminal_scale"},
              "");
+  if (root["weighting"]) {
+    const std::string w = get<std::string>(path, root["weighting"], "weighting");
+    if (!parse_weighting(w, &cfg->weighting))
+      fail(path, "key 'weighting' must be per_step or total (got '" + w + "')");
+  }
+  auto set = [&](const char* k, float* v) {
+    if (root[k]) *v = any_float(path, root[k], k);
+  };
+  set("terminal_weight", &cfg->terminal_weight);
+  set("terminal_grid_m", &cfg->terminal_grid_m);
+  set("terminal_clearance_m", &cfg->terminal_clearance_m);
+  set("stall_time_s", &cfg->stall_time_s);
+  set("stall_progress_m", &cfg->stall_progress_m);
+  set("stall_noise_scale", &cfg->stall_noise_scale);
+  set("stall_terminal_scale", &cfg->stall_terminal_scale);
   if (root["backend"]) {
     const std::string b = get<std::string>(path, root["backend"], "backend");
     if (!parse_backend(b, &cfg->backend))
@@ -343,8 +360,8 @@ void read_safety(const std::string& path, const YAML::Node& root, CommanderConfi
               "touchdown_tolerance_m",
               "touchdown_confirm_s",
               "blind_touchdown_wait_s",
-              "trapped_timeout_s",
-              "trapped_progress_m",
+              "trap_time_s",
+              "trap_progress_m",
               "fallback_backend",
               "thrust_gain_time_constant_s",
               "onboard_attitude_gain_per_s",
@@ -366,8 +383,8 @@ void read_safety(const std::string& path, const YAML::Node& root, CommanderConfi
   num_key(path, root, "touchdown_tolerance_m", &c->touchdown_tolerance_m);
   num_key(path, root, "touchdown_confirm_s", &c->touchdown_confirm_s);
   num_key(path, root, "blind_touchdown_wait_s", &c->blind_touchdown_wait_s);
-  num_key(path, root, "trapped_timeout_s", &c->trapped_timeout_s);
-  num_key(path, root, "trapped_progress_m", &c->trapped_progress_m);
+  num_key(path, root, "trap_time_s", &c->trap_time_s);
+  num_key(path, root, "trap_progress_m", &c->trap_progress_m);
   if (root["fallback_backend"])
     c->fallback_backend = get<bool>(path, root["fallback_backend"], "fallback_backend");
   num_key(path, root, "thrust_gain_time_constant_s", &c->thrust_gain_time_constant_s);

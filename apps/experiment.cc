@@ -16,6 +16,7 @@
 
 #include "apps/cli.h"
 #include "apps/config_io.h"
+#include "apps/layout_runner.h"
 #include "apps/spawn.h"
 
 namespace pi2rh {
@@ -29,8 +30,11 @@ std::string landing_cause(const TrialResult& r) {
   return "?";
 }
 
+}  // namespace
+
 std::string outcome(const TrialResult& r) {
   if (r.completed) return "completed";
+  if (r.trapped) return "trapped";
   if (r.landed) return "landed: " + landing_cause(r);
   switch (r.contact) {
     case Contact::kObstacle: return "crashed: obstacle";
@@ -41,6 +45,8 @@ std::string outcome(const TrialResult& r) {
   if (r.final_mode == Mode::kStopped) return "motors stopped";
   return r.timed_out ? "timed out" : "stopped";
 }
+
+namespace {
 
 // "deadline 5, recovered 5": the switches by cause that happened.
 std::string switches_line(const TrialResult& r) {
@@ -103,10 +109,10 @@ std::string format_results(const std::vector<TrialResult>& results, const std::s
       << std::setw(6) << "laps" << std::setw(10) << "time s" << std::setw(12) << "total cost"
       << std::setw(10) << "cost/s" << std::setw(12) << "8 closest m" << std::setw(12)
       << "plan ms p50" << std::setw(9) << "p99" << std::setw(8) << "stalls" << std::setw(8)
-      << "hovers" << std::setw(9) << "trapped"
+      << "hovers"
       << "\n";
-  long stalls = 0, hovers = 0, trapped = 0;
-  int done = 0, obstacle = 0, floor = 0, left = 0, timeout = 0;
+  long stalls = 0, hovers = 0;
+  int done = 0, obstacle = 0, floor = 0, left = 0, timeout = 0, trapped = 0, landed = 0;
   double t = 0, c = 0, cps = 0, cp = 0;
   for (size_t i = 0; i < results.size(); ++i) {
     const TrialResult& r = results[i];
@@ -115,25 +121,24 @@ std::string format_results(const std::vector<TrialResult>& results, const std::s
         << r.time_s << std::setw(12) << std::setprecision(0) << r.total_cost << std::setw(10)
         << std::setprecision(1) << r.cost_per_s << std::setw(12) << std::setprecision(3)
         << r.closest_passes_mean_m << std::setw(12) << r.plan_ms_median << std::setw(9)
-        << r.plan_ms_p99 << std::setw(8) << r.stalls << std::setw(8) << r.hover_engagements
-        << std::setw(9) << r.trapped << "\n"
+        << r.plan_ms_p99 << std::setw(8) << r.stalls << std::setw(8) << r.hover_engagements << "\n"
         << "      switches: " << switches_line(r) << "\n";
     stalls += r.stalls;
     hovers += r.hover_engagements;
-    trapped += r.trapped;
     double worst_dev = 0.0;
     for (const HoldRecord& h : r.holds) worst_dev = std::max(worst_dev, h.max_deviation_m);
     js << (i ? ", " : "") << "{\"trial\": " << r.trial
        << ", \"completed\": " << (r.completed ? "true" : "false") << ", \"contact\": \""
        << contact_id(r.contact) << "\", \"timed_out\": " << (r.timed_out ? "true" : "false")
-       << ", \"laps\": " << r.laps_done << ", \"time_s\": " << r.time_s
-       << ", \"total_cost\": " << r.total_cost << ", \"cost_per_s\": " << r.cost_per_s
+       << ", \"trapped\": " << (r.trapped ? "true" : "false") << ", \"laps\": " << r.laps_done
+       << ", \"time_s\": " << r.time_s << ", \"total_cost\": " << r.total_cost
+       << ", \"cost_per_s\": " << r.cost_per_s
        << ", \"closest_passes_mean_m\": " << r.closest_passes_mean_m << ", \"passes\": " << r.passes
        << ", \"plans\": " << r.plans << ", \"hover_fallback_steps\": " << r.hover_fallback_steps
        << ", \"plan_ms_median\": " << r.plan_ms_median << ", \"plan_ms_p99\": " << r.plan_ms_p99
        << ", \"outcome\": \"" << outcome(r) << "\", \"final_mode\": \"" << to_string(r.final_mode)
        << "\", \"landed\": " << (r.landed ? "true" : "false") << ", \"stalls\": " << r.stalls
-       << ", \"hover_engagements\": " << r.hover_engagements << ", \"trapped\": " << r.trapped
+       << ", \"hover_engagements\": " << r.hover_engagements
        << ", \"link_losses\": " << r.link_losses << ", \"plans_late\": " << r.plans_late
        << ", \"plans_rejected\": " << r.plans_rejected
        << ", \"fallback_used\": " << (r.fallback_used ? "true" : "false")
@@ -159,6 +164,10 @@ std::string format_results(const std::vector<TrialResult>& results, const std::s
       ++floor;
     } else if (r.contact == Contact::kLeftArena) {
       ++left;
+    } else if (r.trapped) {
+      ++trapped;
+    } else if (r.landed) {
+      ++landed;
     } else {
       ++timeout;
     }
@@ -166,19 +175,19 @@ std::string format_results(const std::vector<TrialResult>& results, const std::s
   const double n = done > 0 ? done : 1;
   out << "\nTable 3 (" << model << "): completed " << done << "/" << results.size()
       << "; crashed: obstacle " << obstacle << ", floor " << floor << ", left arena " << left
-      << "; timed out " << timeout << "\n";
+      << "; timed out " << timeout << "; trapped " << trapped << "; landed " << landed << "\n";
   out << "  over completed trials: time " << std::setprecision(2) << t / n << " s, total cost "
       << std::setprecision(0) << c / n << ", cost/s " << std::setprecision(1) << cps / n
       << ", mean of 8 closest passes " << std::setprecision(3) << cp / n << " m\n";
   out << "  paper (analytic): 37.05 s, 6943, 186.9, 0.23 m\n";
-  out << "  supervisor: " << stalls << " optimizer stalls, " << hovers << " hover engagements, "
-      << trapped << " trapped reports\n";
+  out << "  supervisor: " << stalls << " optimizer stalls, " << hovers << " hover engagements\n";
   js << "], \"summary\": {\"completed\": " << done << ", \"trials\": " << results.size()
      << ", \"crashed_obstacle\": " << obstacle << ", \"crashed_floor\": " << floor
-     << ", \"left_arena\": " << left << ", \"timed_out\": " << timeout << ", \"time_s\": " << t / n
+     << ", \"left_arena\": " << left << ", \"timed_out\": " << timeout
+     << ", \"trapped\": " << trapped << ", \"landed\": " << landed << ", \"time_s\": " << t / n
      << ", \"total_cost\": " << c / n << ", \"cost_per_s\": " << cps / n
      << ", \"closest_passes_mean_m\": " << cp / n << ", \"stalls\": " << stalls
-     << ", \"hover_engagements\": " << hovers << ", \"trapped\": " << trapped << "}";
+     << ", \"hover_engagements\": " << hovers << "}";
   if (variance && !variance->empty()) {
     // Table 4: every trial's trajectory mean, then the mean over all trials (crashed ones too:
     // the variance along where the optimizer chose to fly).
@@ -224,8 +233,8 @@ std::vector<TrialResult> run_experiment(const ExperimentOptions& opt,
       << ", T = " << opt.optimizer.horizon << ", " << opt.optimizer.iterations
       << " iterations/step, M = " << opt.optimizer.subrollouts << " sub-rollouts (variance "
       << to_string(opt.optimizer.effective_variance()) << "), lambda " << opt.optimizer.lambda
-      << ", backend " << to_string(opt.optimizer.backend) << ", compute latency "
-      << opt.lockstep.compute_latency_ms
+      << ", weighting " << to_string(opt.optimizer.weighting) << ", backend "
+      << to_string(opt.optimizer.backend) << ", compute latency " << opt.lockstep.compute_latency_ms
       << " ms\n  run folder: " << dir << "\n";
   std::vector<TrialResult> results;
   std::vector<FlightLog> flights;
@@ -304,6 +313,7 @@ std::uint64_t trial_seed(std::uint64_t base, int trial) {
 std::string ExperimentOptions::validate() const {
   std::vector<std::string> e;
   if (trials < 1 || trials > 100) e.push_back("trials must be in [1, 100]");
+  if (layouts < 0 || layouts > 1000) e.push_back("layouts must be in [0, 1000]");
   if (std::string s = optimizer.validate(); !s.empty()) e.push_back(s);
   if (std::string s = lockstep.validate(); !s.empty()) e.push_back(s);
   if (e.empty()) {
@@ -337,6 +347,8 @@ struct ExperimentCommand::Flags {
   // Fault flags (comma lists; empty: not given).
   std::vector<double> stall, optimizer_error, link_loss, land_at, mocap_dropout, mocap_freeze,
       mocap_delay, mocap_noise, gust;
+  std::string layouts;
+  std::uint64_t layout_seed = ExperimentOptions{}.layout_seed;
   FlagLayer<OptimizerConfig> optimizer;
   FlagLayer<LockstepConfig> lockstep;
 };
@@ -427,6 +439,19 @@ ExperimentCommand::ExperimentCommand(CLI::App& root) : f_(std::make_unique<Flags
   fault("--mocap-noise", &f.mocap_noise, 3, 3,
         "START_S,DURATION_S,STD_M: extra mocap position noise");
   fault("--gust", &f.gust, 5, 5, "START_S,DURATION_S,FX,FY,FZ: a force pulse (N) on the vehicle");
+  f.lockstep.add_with<double>(
+      a, "--trap-time", "a trial ends as trapped after this long without progress, s (0: off)",
+      CommanderConfig{}.trap_time_s,
+      [](LockstepConfig& c, const double& v) { c.safety.trap_time_s = v; });
+  f.lockstep.add_with<double>(
+      a, "--trap-progress", "progress towards the waypoint that resets the trapped timer, m",
+      CommanderConfig{}.trap_progress_m,
+      [](LockstepConfig& c, const double& v) { c.safety.trap_progress_m = v; });
+  a->add_option("--layouts", f.layouts,
+                "random:N: fly one trial on each of N generated layouts (arena and costs from "
+                "--task)");
+  a->add_option("--layout-seed", f.layout_seed, "seed of the generated layouts")
+      ->capture_default_str();
 }
 
 ExperimentCommand::~ExperimentCommand() = default;
@@ -451,6 +476,8 @@ ExperimentOptions ExperimentCommand::resolve() const {
   size_mocap_queue(&ex.lockstep.mocap);
   if (!f.fallback.empty()) ex.lockstep.safety.fallback_backend = f.fallback == "cpu";
   ex.trials = f.trials;
+  if (!f.layouts.empty()) ex.layouts = parse_layouts_flag(f.layouts);
+  ex.layout_seed = f.layout_seed;
   ex.out_dir = f.out_dir;
   ex.plots = !f.no_plots;
   ex.model_name = f.model;
@@ -461,6 +488,20 @@ ExperimentOptions ExperimentCommand::resolve() const {
 
 int ExperimentCommand::run() const {
   const ExperimentOptions ex = resolve();
+  if (ex.layouts > 0) {
+    // Each layout's optimizer plans inside its geofence (run_layouts passes planning_task).
+    const LayoutFactory lf = [&ex](const Task& task, Backend backend) {
+      return model_factory(ex.model_name, ex.lockstep.model_params, task, backend);
+    };
+    const auto runs = run_layouts(ex, lf, std::cout, std::cerr);
+    int failed = 0;
+    for (const auto& r : runs) failed += r.result.completed ? 0 : 1;
+    if (failed > 0) {
+      std::cerr << "pi2rh: " << failed << " of " << runs.size() << " layouts did not complete\n";
+      return kExitFailure;
+    }
+    return kExitOk;
+  }
   // The optimizer plans inside the geofence (planning_task); the truth simulator flies the arena.
   const Task plan_task = planning_task(ex.lockstep);
   const OptimizerFactory factory =

@@ -272,6 +272,11 @@ TrialResult run_trial(const LockstepConfig& cfg, Optimizer& optimizer, int trial
       busy_until = t;
     }
     if (out.mode != Mode::kFlying) ++r.hover_fallback_steps;
+    // The commander's trapped report (CommanderConfig::trap_time_s) ends the trial, at that step.
+    if (out.trapped) {
+      r.trapped = true;
+      break;
+    }
     // Take-off and landing cross the fence's floor margin by design: the fence is measured while
     // flying and holding.
     if (out.mode == Mode::kFlying || out.mode == Mode::kHoverHold)
@@ -370,7 +375,6 @@ TrialResult run_trial(const LockstepConfig& cfg, Optimizer& optimizer, int trial
   r.hover_engagements = static_cast<long>(cs.hover_engagements);
   for (int i = 0; i < kNumCauses; ++i)
     r.switches[static_cast<size_t>(i)] = static_cast<long>(cs.switches_by_cause[i]);
-  r.trapped = static_cast<long>(cs.trapped_reports);
   r.link_losses = static_cast<long>(cs.link_losses);
   r.plans_late = static_cast<long>(cs.plans_late);
   r.plans_rejected = static_cast<long>(cs.plans_rejected);

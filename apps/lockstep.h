@@ -10,7 +10,9 @@
 // produced - measured <= safety.plan_deadline_ms and now - measured <= control period + deadline
 // (rt::plan_timeliness). A trial ends when the task is done, at a contact (a floor contact during
 // a landing at most touchdown_max_speed_m_s fast is a touchdown, not a crash), when the commander
-// has landed or stopped the motors (once the vehicle is at rest), or at the task's time limit.
+// has landed or stopped the motors (once the vehicle is at rest), at the commander's trapped report
+// (safety.trap_time_s without safety.trap_progress_m of progress; 0: never), or at the task's time
+// limit.
 #pragma once
 
 #include <array>
@@ -66,6 +68,9 @@ struct TrialResult {
   int trial = 0;
   bool completed = false;  // all laps flown without contact
   bool timed_out = false;
+  // Ended at the commander's trapped report: no progress towards the active waypoint for
+  // safety.trap_time_s (CommanderConfig; kTrapped in events).
+  bool trapped = false;
   Contact contact = Contact::kNone;
   double time_s = 0.0;      // to completion, or to the end of the trial
   double total_cost = 0.0;  // the task's running cost of the true state, summed at 50 Hz
@@ -85,7 +90,6 @@ struct TrialResult {
   std::vector<double> stall_call_s;  // when each delayed call started
   long hover_engagements = 0;        // switches into kHoverHold (the start excluded)
   std::array<long, kNumCauses> switches{};  // switches by cause
-  long trapped = 0;                         // trapped reports
   long link_losses = 0;                     // reported by the commander
   long plans_late = 0;
   long plans_rejected = 0;     // failed the geofence check

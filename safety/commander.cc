@@ -53,8 +53,9 @@ std::string CommanderConfig::validate() const {
   check(in_range("touchdown_tolerance_m", touchdown_tolerance_m, 0.005, 0.2, "m"));
   check(in_range("touchdown_confirm_s", touchdown_confirm_s, 0.0, 2.0, "s"));
   check(in_range("blind_touchdown_wait_s", blind_touchdown_wait_s, 0.0, 10.0, "s"));
-  check(in_range("trapped_timeout_s", trapped_timeout_s, 0.5, 120.0, "s"));
-  check(in_range("trapped_progress_m", trapped_progress_m, 0.01, 5.0, "m"));
+  // Up to an hour (0: off); at least 1 cm of progress, at most the size of an arena.
+  check(in_range("trap_time_s", trap_time_s, 0.0, 3600.0, "s"));
+  check(in_range("trap_progress_m", trap_progress_m, 0.01, 5.0, "m"));
   // A few command cycles to a minute: battery sag is 0.2 %/s (sim/truth_sim.h).
   check(in_range("thrust_gain_time_constant_s", thrust_gain_time_constant_s, 0.2, 60.0, "s"));
   // The firmware's attitude kp is 6 (§5.4); 1-25 /s covers retuned vehicles.
@@ -103,7 +104,7 @@ Status Commander::configure(const CommanderConfig& config, const QuadParams& par
   reckoner_.configure(params, config.onboard_attitude_gain_per_s);
   gain_.configure(params, config.thrust_gain_time_constant_s, kGainPriorS, kGainMin, kGainMax,
                   config.motor_tau_up_s, config.motor_tau_down_s);
-  progress_.configure(config.trapped_timeout_s, config.trapped_progress_m);
+  progress_.configure(s_to_ns(config.trap_time_s), config.trap_progress_m);
   touchdown_z_ = static_cast<double>(arena.floor_z_m) + static_cast<double>(arena.vehicle_radius_m);
   configured_ = true;
   reset(0, Start::kOnGround, nullptr);
@@ -125,6 +126,7 @@ void Commander::reset(TimeNs now_ns, Start start, const State* initial) noexcept
   touch_since_ns_ = -1;
   gain_.reset();
   progress_.reset();
+  trapped_ = false;
   State x0;
   if (initial != nullptr) x0 = *initial;
   for (int i = kVx; i <= kVz; ++i) x0[i] = 0.0;
@@ -369,11 +371,12 @@ void Commander::step(const CommanderInput& in, CommanderOutput* out) noexcept {
 
   bool trapped = false;
   if (in.has_goal && est_ok && (mode_ == Mode::kFlying || mode_ == Mode::kHoverHold)) {
-    if (progress_.update(now, &reckoner_.state()[kPx], in.goal.position_m)) {
+    trapped = progress_.update(now, &reckoner_.state()[kPx], in.goal.position_m);
+    if (trapped && !trapped_) {
       ++stats_.trapped_reports;
       emit(out, CommanderEvent{now, EventKind::kTrapped, mode_, mode_, Cause::kNone});
     }
-    trapped = progress_.trapped();
+    trapped_ = trapped;
   }
 
   Setpoint sp = limit(command(in, blind));

@@ -52,6 +52,7 @@
 #include <cstdint>
 #include <string>
 
+#include "control/progress_watch.h"
 #include "control/task.h"
 #include "core/arena.h"
 #include "core/setpoint.h"
@@ -62,7 +63,6 @@
 #include "safety/geofence.h"
 #include "safety/hover_controller.h"
 #include "safety/motion_reference.h"
-#include "safety/progress_monitor.h"
 #include "safety/supervisor.h"
 #include "safety/vehicle_model.h"
 
@@ -84,8 +84,11 @@ struct CommanderConfig {
   double touchdown_confirm_s = 0.2;     // at rest on the floor this long: touchdown
   double blind_touchdown_wait_s = 1.0;  // blind landing: motors off this long after the reference
                                         // reached the floor
-  double trapped_timeout_s = 3.0;
-  double trapped_progress_m = 0.2;
+  // Trapped: no progress of trap_progress_m towards the active waypoint for trap_time_s
+  // (control/progress_watch.h), reported once (kTrapped) until progress or a new waypoint; 0: off.
+  // 15 s is several legs' worth of hovering (a paper lap's legs take 1.5-3 s).
+  double trap_time_s = 15.0;
+  double trap_progress_m = 0.1;
   bool fallback_backend = true;  // on an optimizer error, ask the shell for its fallback backend
   double thrust_gain_time_constant_s = 2.0;
   // Motor lag the thrust gain estimate models: CrazyS rotor time constants
@@ -127,7 +130,7 @@ enum class EventKind : std::uint8_t {
   kTransition = 0,  // a mode switch: from, to, cause
   kLinkLost,        // no ack for link_timeout_ms (reported; the commander keeps sending)
   kLinkRestored,
-  kTrapped,            // no progress towards the goal for trapped_timeout_s
+  kTrapped,            // no progress towards the goal for trap_time_s
   kFallbackRequested,  // the shell should switch to its fallback backend
 };
 const char* to_string(EventKind k);
@@ -207,7 +210,8 @@ class Commander {
   MotionReference ref_;
   DeadReckoner reckoner_;
   ThrustGainEstimator gain_;
-  ProgressMonitor progress_;
+  ProgressWatch progress_;
+  bool trapped_ = false;  // reported; cleared by progress or a new goal
   bool configured_ = false;
   double touchdown_z_ = 0.0;
 

@@ -10,8 +10,8 @@ takeoff_height_m: 1.0
 touchdown_tolerance_m: 0.03
 touchdown_confirm_s: 0.2
 blind_touchdown_wait_s: 1.0
-trapped_timeout_s: 3.0
-trapped_progress_m: 0.2
+trap_time_s: 15.0                 # no progress this long: trapped (ends a lockstep trial; 0: off)
+trap_progress_m: 0.1              # progress towards the waypoint that resets the trap timer
 fallback_backend: true            # on an optimizer error, switch to the CPU backend
 thrust_gain_time_constant_s: 2.0
 motor_tau_up_s: 0.0125            # CrazyS rotor time constants (crazyflie-protocol.md §11)

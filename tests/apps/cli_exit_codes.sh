@@ -75,6 +75,18 @@ expect 2 experiment --fallback gpu
 expect 2 experiment --safety "$tmp/missing.yaml"
 printf 'handback_plans: 0\n' >"$tmp/badsafety.yaml"
 expect_msg 2 "handback_plans" experiment --safety "$tmp/badsafety.yaml"
+# The trapped timer: one setting, from --trap-time or the safety file's trap_time_s.
+expect_msg 2 "trap_time_s" experiment --trap-time -1
+printf 'trap_time_s: -1\n' >"$tmp/badtrap.yaml"
+expect_msg 2 "trap_time_s" experiment --safety "$tmp/badtrap.yaml"
+expect_msg 2 "unknown --weighting" experiment --weighting mppi
+expect_msg 2 "layouts must be random:N" experiment --layouts grid:3
+expect_msg 2 "terminal_weight" experiment --terminal-weight -1
+expect_msg 2 "not yet on the cuda backend" experiment --controller configs/controllers/paper_analytic.yaml \
+  --backend cuda --trials 1 --no-plots --out "$tmp/cuda_run"
+expect_msg 2 "unknown --weighting" bench --weighting mppi
+# A layout run whose layouts do not all complete (0.4 s each) is a runtime failure.
+expect 1 experiment --task "$tmp/short.yaml" --layouts random:1 --rollouts 64 --no-plots --out "$tmp/lay"
 # Sub-rollouts: the analytic model is deterministic; bad values are config errors before any flight.
 expect_msg 2 'analytic model is deterministic: --subrollouts must be 1' experiment --subrollouts 4 \
   --trials 1 --no-plots --out "$tmp/m4"
@@ -84,6 +96,11 @@ expect_msg 2 'subrollouts must be in \[1, 32\]' experiment --subrollouts 40 --tr
 expect_msg 2 "unknown --variance 'eq1'" experiment --variance eq1
 expect_msg 2 "unknown --cuda-kernel 'fastest'" bench --cuda-kernel fastest
 expect_msg 2 'analytic model is deterministic' bench --subrollouts 1 4
+# The sampled sub-rollout path has no per-step costs and no terminal cost: refused, not ignored.
+printf 'subrollouts: 4\nweighting: per_step\n' >"$tmp/sampled.yaml"
+expect_msg 2 "not yet on sampled sub-rollouts" experiment --controller "$tmp/sampled.yaml" \
+  --trials 1 --no-plots --out "$tmp/sampled_run"
+expect_msg 2 "not yet on sampled sub-rollouts" fly --controller "$tmp/sampled.yaml" --out "$tmp/sampled_fly"
 printf 'backend: gpu\n' >"$tmp/badbackend.yaml"
 expect_msg 2 "key 'backend' must be cpu or cuda" experiment --controller "$tmp/badbackend.yaml"
 # A trial that does not complete (0.4 s is too short for the leg) is a runtime failure.

@@ -56,6 +56,8 @@ TEST_CASE("configs/safety/default.yaml holds exactly the defaults") {
   c.plan_deadline_ms = 1;
   c.handback_plans = 9;
   c.fence.margin_m = 1.0;
+  c.trap_time_s = 1.0;
+  c.trap_progress_m = 1.0;
   c.hover.pos_kp_per_s2 = 1.0;
   c.reference.max_jerk_m_s3 = 2.0;
   load_safety_config("configs/safety/default.yaml", &c);
@@ -70,8 +72,8 @@ TEST_CASE("configs/safety/default.yaml holds exactly the defaults") {
   CHECK(c.touchdown_tolerance_m == d.touchdown_tolerance_m);
   CHECK(c.touchdown_confirm_s == d.touchdown_confirm_s);
   CHECK(c.blind_touchdown_wait_s == d.blind_touchdown_wait_s);
-  CHECK(c.trapped_timeout_s == d.trapped_timeout_s);
-  CHECK(c.trapped_progress_m == d.trapped_progress_m);
+  CHECK(c.trap_time_s == d.trap_time_s);
+  CHECK(c.trap_progress_m == d.trap_progress_m);
   CHECK(c.fallback_backend == d.fallback_backend);
   CHECK(c.thrust_gain_time_constant_s == d.thrust_gain_time_constant_s);
   CHECK(c.motor_tau_up_s == d.motor_tau_up_s);
@@ -113,6 +115,8 @@ plan_deadline_ms: 12
 handback_plans: 5
 mocap_stale_hold_s: 0.7
 fallback_backend: false
+trap_time_s: 20
+trap_progress_m: 0.3
 fence: {margin_m: 0.4, stop_check: true, hold_inset_m: 0.1}
 hover: {pos_kp_per_s2: 10, max_tilt_rad: 0.6}
 reference: {brake_accel_m_s2: 5, max_jerk_m_s3: 40}
@@ -125,6 +129,8 @@ reference: {brake_accel_m_s2: 5, max_jerk_m_s3: 40}
   CHECK(c.fence.margin_m == 0.4);
   CHECK(c.fence.stop_check);
   CHECK(c.fence.hold_inset_m == 0.1);
+  CHECK(c.trap_time_s == 20.0);
+  CHECK(c.trap_progress_m == 0.3);
   CHECK(c.hover.pos_kp_per_s2 == 10.0);
   CHECK(c.hover.max_tilt_rad == 0.6);
   CHECK(c.reference.brake_accel_m_s2 == 5.0);
@@ -143,6 +149,10 @@ TEST_CASE("bad safety values name the key") {
   CHECK(safety_error("hold_timout_s: 3\n").find("unknown key 'hold_timout_s'") !=
         std::string::npos);
   CHECK(safety_error("fence: {margin: 1}\n").find("unknown key 'margin'") != std::string::npos);
+  CHECK(safety_error("trap_time_s: -1\n").find("trap_time_s") != std::string::npos);
+  // The pre-merge name of the trapped timer is gone: trap_time_s is the one setting.
+  CHECK(safety_error("trapped_timeout_s: 3\n").find("unknown key 'trapped_timeout_s'") !=
+        std::string::npos);
   CHECK(safety_error("handback_plans: many\n").find("wrong type") != std::string::npos);
 }
 

@@ -1,5 +1,6 @@
 #include "apps/config_io.h"
 
+#include <cmath>
 #include <filesystem>
 #include <fstream>
 #include <string>
@@ -41,6 +42,27 @@ TEST_CASE("the paper task file loads with its layout and weights") {
   CHECK(t.cost.w_z == doctest::Approx(10.0f));
   CHECK(t.cost.w_obstacle == doctest::Approx(100.0f));
   CHECK(t.cost.control_cost_scale == 0.0f);
+  // The layout its comment states: leg 0 -> 1 crosses the segment between poles 0 and 1 (0.75 m
+  // apart), leg 1 -> 2 the segment between poles 1 and 2 (proper crossings, by orientation signs);
+  // no pole within 0.7 m of a waypoint; pole 2 within 0.3 m of the wall at x = 2.5.
+  auto orient = [](const float* a, const float* b, const float* c) {
+    return (b[0] - a[0]) * (c[1] - a[1]) - (b[1] - a[1]) * (c[0] - a[0]);
+  };
+  float pole[3][2];
+  for (int i = 0; i < 3; ++i) {
+    pole[i][0] = t.arena.obs_x_m[i];
+    pole[i][1] = t.arena.obs_y_m[i];
+  }
+  auto crosses = [&](const float* a, const float* b, const float* c, const float* d) {
+    return orient(a, b, c) * orient(a, b, d) < 0 && orient(c, d, a) * orient(c, d, b) < 0;
+  };
+  CHECK(crosses(t.waypoints_m[0], t.waypoints_m[1], pole[0], pole[1]));
+  CHECK(crosses(t.waypoints_m[1], t.waypoints_m[2], pole[1], pole[2]));
+  CHECK(std::hypot(pole[1][0] - pole[0][0], pole[1][1] - pole[0][1]) == doctest::Approx(0.75));
+  for (int i = 0; i < 3; ++i)
+    for (int w = 0; w < 3; ++w)
+      CHECK(std::hypot(pole[i][0] - t.waypoints_m[w][0], pole[i][1] - t.waypoints_m[w][1]) >= 0.7);
+  CHECK(t.arena.x_max_m - pole[2][0] <= 0.3f + 1e-6f);
 }
 
 TEST_CASE("a small task file loads; unspecified values keep their defaults") {
@@ -218,10 +240,15 @@ noise_std: [0.6, 0.7, 0.3, 0.02]
 noise_hold_steps: 3
 threads: 1
 seed: 12345678901
-backend: cuda
-subrollouts: 8
-variance: confidence
-cuda_kernel: plain
+backend: cpu
+weighting: per_step
+terminal_weight: 12.5
+terminal_grid_m: 0.04
+terminal_clearance_m: 0.07
+stall_time_s: 2.5
+stall_progress_m: 0.2
+stall_noise_scale: 3.5
+stall_terminal_scale: 7
 )"),
                         &oc);
   CHECK(oc.rollouts == 333);
@@ -236,10 +263,45 @@ cuda_kernel: plain
   CHECK(oc.noise_hold_steps == 3);
   CHECK(oc.threads == 1);
   CHECK(oc.seed == 12345678901ULL);
-  CHECK(oc.backend == Backend::kCuda);  // the default is kCpu
-  CHECK(oc.subrollouts == 8);            // the default is 1
-  CHECK(oc.variance == SubrolloutVariance::kConfidence);  // the default is kAuto
-  CHECK(oc.cuda_kernel == CudaKernel::kPlain);            // the default is kAuto
+  CHECK(oc.backend == Backend::kCpu);
+  CHECK(oc.weighting == Weighting::kPerStep);  // the default is kTotal
+  CHECK(oc.terminal_weight == 12.5f);
+  CHECK(oc.terminal_grid_m == 0.04f);
+  CHECK(oc.terminal_clearance_m == 0.07f);
+  CHECK(oc.stall_time_s == 2.5f);
+  CHECK(oc.stall_progress_m == 0.2f);
+  CHECK(oc.stall_noise_scale == 3.5f);
+  CHECK(oc.stall_terminal_scale == 7.f);
+  // backend: cuda and the sub-rollout keys reach their fields too (the CPU-only, unsampled
+  // options above are off then).
+  OptimizerConfig cu;
+  load_optimizer_config(write_tmp("cuda_ctrl.yaml", "backend: cuda\nsubrollouts: 8\n"
+                                                    "variance: confidence\ncuda_kernel: plain\n"),
+                        &cu);
+  CHECK(cu.backend == Backend::kCuda);  // the default is kCpu
+  CHECK(cu.subrollouts == 8);            // the default is 1
+  CHECK(cu.variance == SubrolloutVariance::kConfidence);  // the default is kAuto
+  CHECK(cu.cuda_kernel == CudaKernel::kPlain);            // the default is kAuto
+}
+
+TEST_CASE("weighting is per_step or total; the CPU-only options are refused on cuda") {
+  OptimizerConfig oc;
+  load_optimizer_config(write_tmp("w_total.yaml", "weighting: total\n"), &oc);
+  CHECK(oc.weighting == Weighting::kTotal);
+  CHECK_THROWS_WITH_AS(load_optimizer_config(write_tmp("w_bad.yaml", "weighting: step\n"), &oc),
+                       doctest::Contains("weighting"), ConfigError);
+  CHECK_THROWS_AS(load_optimizer_config(write_tmp("w_seq.yaml", "weighting: [total]\n"), &oc),
+                  ConfigError);
+  CHECK_THROWS_WITH_AS(
+      load_optimizer_config(write_tmp("w_cuda.yaml", "backend: cuda\nweighting: per_step\n"), &oc),
+      doctest::Contains("not yet on the cuda backend"), ConfigError);
+  CHECK_THROWS_WITH_AS(
+      load_optimizer_config(write_tmp("t_cuda.yaml", "backend: cuda\nterminal_weight: 1\n"), &oc),
+      doctest::Contains("not yet on the cuda backend"), ConfigError);
+  CHECK_THROWS_WITH_AS(load_optimizer_config(write_tmp("t_neg.yaml", "terminal_weight: -1\n"), &oc),
+                       doctest::Contains("terminal_weight"), ConfigError);
+  CHECK_THROWS_WITH_AS(load_optimizer_config(write_tmp("s_bad.yaml", "stall_noise_scale: 0.5\n"), &oc),
+                       doctest::Contains("stall_noise_scale"), ConfigError);
 }
 
 TEST_CASE("the controller's sub-rollout keys are range-checked and name the key") {
@@ -253,6 +315,23 @@ TEST_CASE("the controller's sub-rollout keys are range-checked and name the key"
       doctest::Contains("identical copies"), ConfigError);
   CHECK_THROWS_WITH_AS(load_optimizer_config(write_tmp("k_bad.yaml", "cuda_kernel: fastest\n"), &oc),
                        doctest::Contains("key 'cuda_kernel' must be"), ConfigError);
+}
+
+TEST_CASE("per_step, the terminal cost and stall settings are refused with sampled sub-rollouts") {
+  OptimizerConfig oc;
+  for (const char* key : {"weighting: per_step\n", "terminal_weight: 1\n", "stall_time_s: 2\n"}) {
+    CAPTURE(key);
+    for (const char* sampled : {"subrollouts: 4\n", "variance: mixture\n", "variance: confidence\n"}) {
+      CAPTURE(sampled);
+      CHECK_THROWS_WITH_AS(
+          load_optimizer_config(write_tmp("sampled.yaml", std::string(key) + sampled), &oc),
+          doctest::Contains("not yet on sampled sub-rollouts"), ConfigError);
+    }
+    // M = 1 with the mean model is the unsampled path: accepted.
+    OptimizerConfig ok;
+    CHECK_NOTHROW(load_optimizer_config(
+        write_tmp("unsampled.yaml", std::string(key) + "subrollouts: 1\nvariance: mean\n"), &ok));
+  }
 }
 
 TEST_CASE("the controller's backend key takes cpu or cuda only") {

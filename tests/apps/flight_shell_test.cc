@@ -42,9 +42,9 @@ Stamped<Plan> ramp_plan(TimeNs t0, float base) {
   return p;
 }
 
-flight::CommanderInput flying(TimeNs now, const Stamped<Plan>* plan, const Stamped<Plan>* prev,
-                              rt::PlanTimeliness t = rt::PlanTimeliness::kOnTime) {
-  flight::CommanderInput in;
+flight::PolicyInput flying(TimeNs now, const Stamped<Plan>* plan, const Stamped<Plan>* prev,
+                           rt::PlanTimeliness t = rt::PlanTimeliness::kOnTime) {
+  flight::PolicyInput in;
   in.now_ns = now;
   in.effect_ns = now + 2 * kMs;
   in.phase = Phase::kFlying;
@@ -64,7 +64,7 @@ std::string write_file(const std::string& name, const std::string& text) {
 
 TEST_CASE("policy: arming sends zero thrust; a plan on time gives its command at effect time") {
   InterimCommandPolicy pol{InterimPolicyConfig{}};
-  flight::CommanderInput arm;
+  flight::PolicyInput arm;
   arm.phase = Phase::kArming;
   const Stamped<Plan> p = ramp_plan(1000 * kMs, 0.0f);
   arm.plan = &p;  // a plan during arming is not flown
@@ -133,7 +133,7 @@ TEST_CASE("policy: stopping is zero thrust for stop_after_ms, then notify-stop")
   cfg.stop_after_ms = 30.0;
   InterimCommandPolicy pol(cfg);
   const Stamped<Plan> p = ramp_plan(0, 1.0f);
-  flight::CommanderInput in = flying(500 * kMs, &p, nullptr);
+  flight::PolicyInput in = flying(500 * kMs, &p, nullptr);
   in.phase = Phase::kStopping;
   CommandDecision d = pol.step(in);
   CHECK(d.kind == CommandKind::kSetpoint);

@@ -1,8 +1,9 @@
-// The safety issue's "must show" items in lockstep, on the realistic truth simulator: periodic
-// optimizer stalls, a 3 s mocap dropout, link loss with the firmware's watchdogs, a waypoint
-// outside the geofence, a gust out of it, an optimizer error with the fallback backend, and land
-// requests. Expected times are derived in the comments from the configs (2 ms runner steps, 20 ms
-// control period, 5 ms compute latency, 10 ms plan deadline, 100 Hz mocap with 6 ms latency).
+// The safety issue's "must show" items in lockstep, on the realistic truth simulator and the
+// wide-gap paper layout: periodic optimizer stalls, a 3 s mocap dropout, link loss with the
+// firmware's watchdogs, a waypoint outside the geofence, a gust out of it, an optimizer error with
+// the fallback backend, and land requests. Expected times are derived in the comments from the
+// configs (2 ms runner steps, 20 ms control period, 5 ms compute latency, 10 ms plan deadline,
+// 100 Hz mocap with 6 ms latency).
 #include <cmath>
 #include <sstream>
 #include <string>
@@ -19,9 +20,11 @@ namespace {
 
 constexpr double kStepS = 0.002;
 
+// The wide-gap layout of the paper task (tests/apps/data/wide_gates.yaml), as the other lockstep
+// tests fly it: the re-laid configs/tasks/paper.yaml traps these quick paper-settings optimizers.
 LockstepConfig paper(int laps, float max_time_s) {
   LockstepConfig c;
-  c.task = load_task("configs/tasks/paper.yaml");
+  c.task = load_task("tests/apps/data/wide_gates.yaml");
   c.task.laps = laps;
   c.task.max_time_s = max_time_s;
   return c;
@@ -247,6 +250,7 @@ TEST_CASE("a waypoint outside the fence: the vehicle never leaves the fence") {
     for (int j = 0; j < 3; ++j) c.task.waypoints_m[i][j] = wps[i][j];
   c.task.laps = 1;
   c.task.max_time_s = 10.0f;
+  c.safety.trap_time_s = 3.0;  // held at the fence, it makes no progress: trapped, well before 10 s
   REQUIRE(c.task.validate().empty());
   for (std::uint64_t seed : {1, 2, 3}) {
     CAPTURE(seed);
@@ -265,7 +269,8 @@ TEST_CASE("a waypoint outside the fence: the vehicle never leaves the fence") {
     }
     CHECK(r.plans_rejected > 0);
     CHECK(n(r, Cause::kGeofencePlan) >= 1);
-    CHECK(r.trapped >= 1);  // it never gets closer than the fence lets it
+    CHECK(r.trapped);  // it never gets closer than the fence lets it
+    CHECK(!r.timed_out);
   }
 }
 

@@ -1,6 +1,7 @@
-// Closed-loop tests in lockstep: the controller flies one lap of the paper task; a seed reproduces
-// a flight; faults (mocap dropout, a stalled optimizer) end in the supervisor's hover-hold, not in
-// a crash. The fault scenarios are in lockstep_safety_test.cc.
+// Closed-loop tests in lockstep: the controller flies one lap of the wide-gap paper layout
+// (tests/apps/data/wide_gates.yaml); a seed reproduces a flight; faults (mocap dropout, a stalled
+// optimizer) end in the supervisor's hover-hold, not in a crash; no progress ends a trial as
+// trapped. The fault scenarios are in lockstep_safety_test.cc.
 #include "apps/lockstep.h"
 
 #include <algorithm>
@@ -20,7 +21,7 @@ namespace {
 
 LockstepConfig one_lap() {
   LockstepConfig c;
-  c.task = load_task("configs/tasks/paper.yaml");
+  c.task = load_task("tests/apps/data/wide_gates.yaml");
   c.task.laps = 1;
   c.task.max_time_s = 20.0f;
   return c;
@@ -53,7 +54,7 @@ bool crosses(const double a[2], const double b[2], const double c[2], const doub
   return side(a, b, c) * side(a, b, d) < 0 && side(c, d, a) * side(c, d, b) < 0;
 }
 
-TEST_CASE("one lap of the paper task in lockstep, reproducible for a seed") {
+TEST_CASE("one lap of the wide-gap paper layout in lockstep, reproducible for a seed") {
   const LockstepConfig c = one_lap();
   std::string a_log, b_log;
   FlightLog flight;
@@ -71,7 +72,7 @@ TEST_CASE("one lap of the paper task in lockstep, reproducible for a seed") {
 
   // The true path, from the CSV's true_* columns at every control step (the flight log lacks the
   // last one, where the lap completes), checked against the task file's geometry by hand
-  // (configs/tasks/paper.yaml): walls +-2.5 m, ceiling 2.5 m, floor 0, vehicle radius 0.05 m,
+  // (tests/apps/data/wide_gates.yaml): walls +-2.5 m, ceiling 2.5 m, floor 0, vehicle radius 0.05 m,
   // poles of radius 0.1 m at (0.36, -1.92), (0.36, -0.48), (1.61, 0.23); waypoints w0 (-1.6, -1.2),
   // w1 (1.6, -1.2), w2 (0, 1.6), all at 1 m.
   std::vector<std::array<double, 3>> path;
@@ -200,6 +201,41 @@ TEST_CASE("a compute latency longer than the horizon leaves only hover") {
   CHECK(r.plans == 3);
   CHECK(r.plans_late == 2);
   CHECK(r.hover_engagements == 0);
+}
+
+TEST_CASE("a vehicle that makes no progress ends the trial as trapped, exactly trap_time_s in") {
+  LockstepConfig c = one_lap();
+  c.task.max_time_s = 30.0f;
+  c.compute_latency_ms = 1100.0;  // only hover (as above): no progress towards waypoint 1
+  c.truth = TruthSimConfig::ideal();
+  c.safety.trap_time_s = 2.0;
+  const TrialResult r = fly(c, 7);
+  CHECK(r.trapped);
+  CHECK_FALSE(r.completed);
+  CHECK_FALSE(r.timed_out);
+  CHECK(r.contact == Contact::kNone);
+  // The commander's watch starts at its first step with a usable estimate: min_frames (10) mocap
+  // frames at 100 Hz, the 10th captured at 90 ms and arriving 6 ms later (mocap latency), at
+  // 96 ms, on the 2 ms simulation grid. It fires, and the trial ends, at the first commander step
+  // (every sim step) 2 s after that.
+  REQUIRE(c.estimator.min_frames == 10);
+  REQUIRE(c.mocap.rate_hz == 100.0);
+  REQUIRE(c.mocap.latency_ms == 6.0);
+  CHECK(r.time_s == doctest::Approx(2.096).epsilon(1e-12));
+  const auto trapped_events = std::count_if(r.events.begin(), r.events.end(), [](const auto& e) {
+    return e.kind == EventKind::kTrapped;
+  });
+  CHECK(trapped_events == 1);
+  CHECK(r.events.back().kind == EventKind::kTrapped);
+  CHECK(ns_to_s(r.events.back().t_ns) == doctest::Approx(r.time_s).epsilon(1e-12));
+}
+
+TEST_CASE("a flight that keeps making progress is never trapped") {
+  LockstepConfig c = one_lap();
+  c.safety.trap_time_s = 3.0;  // a leg takes ~1.5 s, the start-up hover well under 1 s
+  const TrialResult r = fly(c, 3);
+  CHECK(r.completed);
+  CHECK_FALSE(r.trapped);
 }
 
 TEST_CASE("mean_of_smallest") {

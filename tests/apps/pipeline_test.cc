@@ -330,7 +330,7 @@ TEST_CASE("mocap dropout: no estimate, no plan, hold then zero thrust; plans res
 TEST_CASE("the command policy is the one place the command is decided: a swapped one rules") {
   struct Fixed final : CommandPolicy {
     void reset() noexcept override {}
-    CommandDecision step(const flight::CommanderInput& in) noexcept override {
+    CommandDecision step(const flight::PolicyInput& in) noexcept override {
       CommandDecision d;
       d.source = CommandSource::kOther;
       d.u[kCmdP] = 1.5f;

@@ -255,6 +255,39 @@ TEST_CASE("plan() allocates nothing after configure: analytic model") {
   check_plan_allocates_nothing(AnalyticModel{}, false);
 }
 
+TEST_CASE("plan() allocates nothing: per-step weighting, terminal cost, stall exploration") {
+  // Through the factory, which builds the distance fields (allocates) before the loop.
+  Task task = one_pole_task();
+  task.n_waypoints = 2;
+  task.waypoints_m[0][2] = 1.f;
+  task.waypoints_m[1][0] = 1.5f;
+  task.waypoints_m[1][2] = 1.f;
+  OptimizerConfig c;
+  c.weighting = Weighting::kPerStep;
+  c.terminal_weight = 30.f;
+  c.stall_time_s = 0.05f;
+  c.stall_noise_scale = 2.f;
+  c.stall_terminal_scale = 10.f;
+  std::string err;
+  auto o = make_cpu_optimizer(c, AnalyticModel{}, task, &err);
+  REQUIRE(o);
+  Stamped<State> s;
+  s.value[kPz] = 1.0;
+  Goal g;
+  g.position_m[0] = 1.5f;  // waypoint 1: its field is the terminal cost
+  Stamped<Plan> p;
+  REQUIRE(o->plan(s, g, &p) == Status::kOk);
+  bool all_ok = true;
+  const long before = test::allocations();
+  for (int i = 0; i < 10; ++i) {  // the vehicle does not move: stalled after 50 ms
+    s.measured_ns += 20'000'000;
+    all_ok &= o->plan(s, g, &p) == Status::kOk;
+  }
+  const long allocated = test::allocations() - before;
+  CHECK(allocated == 0);
+  CHECK(all_ok);
+}
+
 TEST_CASE("plan() allocates nothing after configure: LWPR model on the tile path") {
   const LwprRolloutModel r = make_lwpr_rollout_model(small_lwpr(), QuadParams{});
   REQUIRE(r.model4.is_tile_capable());
@@ -298,6 +331,23 @@ TEST_CASE("validate() bounds every value by its physical range and names the key
   check_range("lambda", &OptimizerConfig::lambda, 1.0f, 0.0f);
   check_range("lambda", &OptimizerConfig::lambda, 1.0f, nan);
   check_range("lambda", &OptimizerConfig::lambda, 1.0f, std::numeric_limits<float>::infinity());
+  check_range("terminal_weight", &OptimizerConfig::terminal_weight, 1e4f, 1.1e4f);
+  check_range("terminal_weight", &OptimizerConfig::terminal_weight, 0.f, -1.f);
+  check_range("terminal_weight", &OptimizerConfig::terminal_weight, 0.f, nan);
+  check_range("terminal_grid_m", &OptimizerConfig::terminal_grid_m, 0.005f, 0.004f);
+  check_range("terminal_grid_m", &OptimizerConfig::terminal_grid_m, 0.5f, 0.6f);
+  check_range("terminal_clearance_m", &OptimizerConfig::terminal_clearance_m, 1.f, 1.1f);
+  check_range("terminal_clearance_m", &OptimizerConfig::terminal_clearance_m, 0.f, -0.01f);
+  check_range("stall_time_s", &OptimizerConfig::stall_time_s, 60.f, 61.f);
+  check_range("stall_time_s", &OptimizerConfig::stall_time_s, 0.f, -1.f);
+  check_range("stall_progress_m", &OptimizerConfig::stall_progress_m, 0.01f, 0.005f);
+  check_range("stall_progress_m", &OptimizerConfig::stall_progress_m, 5.f, 6.f);
+  check_range("stall_noise_scale", &OptimizerConfig::stall_noise_scale, 1.f, 0.9f);
+  check_range("stall_noise_scale", &OptimizerConfig::stall_noise_scale, 10.f, 11.f);
+  check_range("stall_terminal_scale", &OptimizerConfig::stall_terminal_scale, 1.f, 0.5f);
+  check_range("stall_terminal_scale", &OptimizerConfig::stall_terminal_scale, 100.f, 101.f);
+  check_range("weighting", &OptimizerConfig::weighting, Weighting::kPerStep,
+              static_cast<Weighting>(7));
   // Noise std up to the command range of its channel (models/quad_params.h).
   const QuadParams p;
   const float limit[kControlDim] = {p.max_rate_rp_rad_s, p.max_rate_rp_rad_s, p.max_rate_yaw_rad_s,

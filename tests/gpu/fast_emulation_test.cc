@@ -1,7 +1,8 @@
 // The CUDA backend's fast path emulated on the host, against the CPU backend: the fast kernel's
 // phases (gpu/fast_rollout.h) run thread after thread and phase after phase, as the threads of a
 // block run them between barriers, and the weighted update in the device kernels' order
-// (block_partial, lane_tree); the weights by compute_weights (the device's differs only in the
+// (block_partial, lane_tree); the weights by pi2_normalized_weights inline, as the CPU backend
+// computes them (control/pi2_weighting.h; the device's differs only in the
 // double sum's order, checked on the GPU by tests/gpu/cuda_optimizer_test.cc). The factored
 // rollout must give the CPU's costs and plans bit for bit: analytic, LWPR mean, sub-rollouts with
 // either sigma^2, M from 1 to 32, several rollouts per block and one. Needs no GPU (no label).
@@ -84,7 +85,9 @@ class FastEmulator {
     for (int it = 0; it < cfg_.iterations; ++it) {
       blk.stream[it] = noise_stream(cfg_.seed, counter_++);
       rollouts(blk, it);
-      REQUIRE(compute_weights(cost_.data(), cfg_.rollouts, cfg_.lambda, w_.data()) > 0.f);
+      // Inline, as SamplingOptimizer::iterate() weighs (compute_weights in optimizer.cc may be
+      // built with other flags and round differently).
+      REQUIRE(pi2_normalized_weights(cost_.data(), cfg_.rollouts, cfg_.lambda, w_.data()) > 0.f);
       update(&blk);
     }
     for (int t = 0; t < cfg_.horizon; ++t)

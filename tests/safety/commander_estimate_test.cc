@@ -158,7 +158,8 @@ TEST_CASE("link loss is reported after the link timeout, and nothing else change
 
 TEST_CASE("no progress towards the goal for the timeout is reported as trapped, once") {
   CommanderConfig cfg;
-  cfg.trapped_timeout_s = 1.0;
+  cfg.trap_time_s = 1.0;
+  cfg.trap_progress_m = 0.2;
   Bench b(cfg);
   REQUIRE(b.fly());
   b.in.has_goal = true;
@@ -169,17 +170,34 @@ TEST_CASE("no progress towards the goal for the timeout is reported as trapped, 
     b.step();
   }
   REQUIRE(b.count(EventKind::kTrapped) == 1);
+  // The watch starts at the first step with the goal (t0) and fires at the first step a full
+  // trap_time_s later without progress (control/progress_watch.h).
   for (const CommanderEvent& e : b.events) {
-    if (e.kind == EventKind::kTrapped) CHECK(e.t_ns == t0 + kNsPerS + kStep);
+    if (e.kind == EventKind::kTrapped) CHECK(e.t_ns == t0 + kNsPerS);
   }
   CHECK(b.out.trapped);
-  // 0.2 m of progress clears it; a new stall reports again.
+  // 0.25 m of progress (more than trap_progress_m) clears it; a new stall reports again.
   b.in.estimate[kPx] = 0.25;
   b.step();
   CHECK(!b.out.trapped);
   b.run_for(1100 * kNsPerMs);
   CHECK(b.count(EventKind::kTrapped) == 2);
   CHECK(b.c.stats().trapped_reports == 2);
+}
+
+TEST_CASE("trap_time_s 0 turns the trapped report off") {
+  CommanderConfig cfg;
+  cfg.trap_time_s = 0.0;
+  Bench b(cfg);
+  REQUIRE(b.fly());
+  b.in.has_goal = true;
+  b.in.goal.position_m[0] = 1.0f;
+  for (int k = 0; k < 1500; ++k) {  // 3 s at the bench's 2 ms step, the estimate still
+    if (k % 10 == 0) b.new_plan();
+    b.step();
+  }
+  CHECK(b.count(EventKind::kTrapped) == 0);
+  CHECK(!b.out.trapped);
 }
 
 // The analytic model flown by the commander's own setpoints, for the ground start.
