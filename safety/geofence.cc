@@ -47,6 +47,8 @@ std::string GeofenceConfig::validate() const {
   check(in_range("hold_inset_m", hold_inset_m, 0.0, 1.0, "m"));
   // Within the shortest plan a 1 s horizon gives.
   check(in_range("stop_check_after_s", stop_check_after_s, 0.0, 1.0, "s"));
+  // At least two 20 ms cycles; at most the longest plan (kMaxHorizon steps of 20 ms, 2.56 s).
+  check(in_range("check_horizon_s", check_horizon_s, 0.04, 3.0, "s"));
   return e;
 }
 
@@ -120,7 +122,8 @@ PlanCheck Geofence::plan_check(const Plan& plan, const State& x0, TimeNs now_ns,
   double x[kStateDim];
   for (int i = 0; i < kStateDim; ++i) x[i] = x0[i];
   if (!contains(&x[kPx])) return PlanCheck::kLeaves;
-  const TimeNs t_end = plan.t0_ns + plan.steps * plan.dt_ns;
+  const TimeNs t_end =
+      std::min(plan.t0_ns + plan.steps * plan.dt_ns, now_ns + s_to_ns(cfg_.check_horizon_s));
   // Two Euler steps per plan step (10 ms at the paper's 20 ms): the explicit Euler error of one
   // 1 s path is then well below the model error the check carries anyway.
   const TimeNs h_ns = std::max<TimeNs>(1, plan.dt_ns / 2);

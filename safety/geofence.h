@@ -3,18 +3,18 @@
 // it. Obstacles are not part of the fence (the optimizer's cost and the truth simulator's contact
 // handle them).
 //
-// plan_check() flies a plan from the current state to its end through the analytic rigid body
-// (models/rigid_body.h: r_dot = k (r_cmd - r), m a = g_hat R e3 F - m g e3), explicit Euler in
-// double, and reports whether that predicted path stays inside, and whether the vehicle could
-// still stop inside from where the plan puts it stop_check_after_s from now, as a hold reference
-// would stop (stop_distance() below, at the hold's largest acceleration): a plan is flown for
-// about one
-// cycle before the next replaces
-// it, and if that next one fails, the hold starts from there, so a plan racing towards a wall
-// must leave it room. (Checking the stop point at the end of the horizon instead refuses half a
-// dozen healthy plans per paper-task flight: their last steps, never flown, often dive at
-// 1-2 m/s.) It is a prediction with the model's error (about 0.4 m after 1 s on the realistic
-// truth simulator, README Table 1), re-run on every new plan, not a guarantee.
+// plan_check() flies a plan from the current state for check_horizon_s (or to its end, if
+// sooner) through the analytic rigid body (models/rigid_body.h: r_dot = k (r_cmd - r),
+// m a = g_hat R e3 F - m g e3), explicit Euler in double, and reports whether that predicted path
+// stays inside, and whether the vehicle could still stop inside from where the plan puts it
+// stop_check_after_s from now, as a hold reference would stop (stop_distance() below, at the
+// hold's largest acceleration): a plan is flown for about one cycle before the next replaces it,
+// and if that next one fails, the hold starts from there, so a plan racing towards a wall must
+// leave it room. (Checking the stop point at the end of the horizon instead refuses half a dozen
+// healthy plans per paper-task flight: their last steps, never flown, often dive at 1-2 m/s; the
+// same dives are why the path is checked for check_horizon_s, not to the plan's end.) It is a
+// prediction with the model's error (about 0.4 m after 1 s on the realistic truth simulator,
+// README Table 1), re-run on every new plan, not a guarantee.
 //
 // Pure; everything here is noexcept, bounded (at most 2 kMaxHorizon Euler steps) and never
 // allocates. Units: metres, world frame z up.
@@ -42,6 +42,14 @@ struct GeofenceConfig {
   // 8 m/s^2 stops inside it, so it refuses 13-23 healthy plans a flight (README, the geofence).
   bool stop_check = false;
   double stop_check_after_s = 0.05;  // ~ a 20 ms cycle + a 10 ms deadline + margin
+  // The predicted path is checked this far ahead of now (or to the plan's end, if sooner). Not the
+  // whole 1 s: a plan is replaced every 20 ms, and its last steps are where the optimizer's stall
+  // escape (a 30x terminal pull, configs/controllers/default.yaml) trades height for reach. With
+  // the whole horizon checked, of 804 plans refused on one paper-task trial and 10 layouts, 601
+  // left through the fence floor, all but 3 of them after 0.6 s, and a hold that refused every
+  // such plan for 5 s landed one layout on the hold timeout. At 0.7 s all 50 layouts of
+  // `--layouts random:50` complete and the fence tests hold (README, the fallback ladder).
+  double check_horizon_s = 0.7;
   std::string validate() const;
 };
 

@@ -56,6 +56,7 @@ TEST_CASE("configs/safety/default.yaml holds exactly the defaults") {
   c.plan_deadline_ms = 1;
   c.handback_plans = 9;
   c.fence.margin_m = 1.0;
+  c.fence.check_horizon_s = 2.0;
   c.trap_time_s = 1.0;
   c.trap_progress_m = 1.0;
   c.hover.pos_kp_per_s2 = 1.0;
@@ -86,6 +87,7 @@ TEST_CASE("configs/safety/default.yaml holds exactly the defaults") {
   CHECK(c.fence.hold_inset_m == d.fence.hold_inset_m);
   CHECK(c.fence.stop_check == d.fence.stop_check);
   CHECK(c.fence.stop_check_after_s == d.fence.stop_check_after_s);
+  CHECK(c.fence.check_horizon_s == d.fence.check_horizon_s);
   CHECK(c.hover.pos_kp_per_s2 == d.hover.pos_kp_per_s2);
   CHECK(c.hover.vel_kd_per_s == d.hover.vel_kd_per_s);
   CHECK(c.hover.max_accel_xy_m_s2 == d.hover.max_accel_xy_m_s2);
@@ -117,7 +119,7 @@ mocap_stale_hold_s: 0.7
 fallback_backend: false
 trap_time_s: 20
 trap_progress_m: 0.3
-fence: {margin_m: 0.4, stop_check: true, hold_inset_m: 0.1}
+fence: {margin_m: 0.4, stop_check: true, hold_inset_m: 0.1, check_horizon_s: 0.9}
 hover: {pos_kp_per_s2: 10, max_tilt_rad: 0.6}
 reference: {brake_accel_m_s2: 5, max_jerk_m_s3: 40}
 )"),
@@ -129,6 +131,7 @@ reference: {brake_accel_m_s2: 5, max_jerk_m_s3: 40}
   CHECK(c.fence.margin_m == 0.4);
   CHECK(c.fence.stop_check);
   CHECK(c.fence.hold_inset_m == 0.1);
+  CHECK(c.fence.check_horizon_s == 0.9);
   CHECK(c.trap_time_s == 20.0);
   CHECK(c.trap_progress_m == 0.3);
   CHECK(c.hover.pos_kp_per_s2 == 10.0);
@@ -149,6 +152,7 @@ TEST_CASE("bad safety values name the key") {
   CHECK(safety_error("hold_timout_s: 3\n").find("unknown key 'hold_timout_s'") !=
         std::string::npos);
   CHECK(safety_error("fence: {margin: 1}\n").find("unknown key 'margin'") != std::string::npos);
+  CHECK(safety_error("fence: {check_horizon_s: 0}\n").find("check_horizon_s") != std::string::npos);
   CHECK(safety_error("trap_time_s: -1\n").find("trap_time_s") != std::string::npos);
   // The pre-merge name of the trapped timer is gone: trap_time_s is the one setting.
   CHECK(safety_error("trapped_timeout_s: 3\n").find("unknown key 'trapped_timeout_s'") !=

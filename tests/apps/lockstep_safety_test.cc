@@ -320,17 +320,17 @@ TEST_CASE("an optimizer error: hover at once, then the fallback backend flies") 
   CHECK(r.contact == Contact::kNone);
   CHECK(n(r, Cause::kOptimizerError) == 1);
   // The error is in the plan() call of the control step at 2.000 s, and the commander switches in
-  // the same runner step. The fallback starts cold (its warm start is hover): its first plan, at
-  // 2.020 s, from the vehicle still moving fast, fails the geofence check (the flight's one
-  // rejected plan), so the three on-time accepted plans are those of 2.040, 2.060 and 2.080 s, and
-  // the hand-back comes 5 ms after the last: at 2.086 s.
+  // the same runner step. The fallback starts cold (its warm start is hover); its first plans, from
+  // 2.020 s on, pass the geofence check over its 0.7 s horizon (none is refused on this flight), so
+  // the three on-time accepted plans are those of 2.020, 2.040 and 2.060 s, and the hand-back
+  // comes when the last takes effect, 5 ms later, on the 2 ms runner grid: at 2.066 s.
   const std::vector<CommanderEvent> s = switches(r);
   REQUIRE(s.size() >= 4);
   CHECK(s[2].cause == Cause::kOptimizerError);
   CHECK(s[2].t_ns == s_to_ns(2.000));
-  CHECK(r.plans_rejected == 1);
+  CHECK(r.plans_rejected == 0);
   CHECK(s[3].cause == Cause::kRecovered);
-  CHECK(s[3].t_ns == s_to_ns(2.086));
+  CHECK(s[3].t_ns == s_to_ns(2.066));
   int requests = 0;
   for (const CommanderEvent& e : r.events) requests += e.kind == EventKind::kFallbackRequested;
   CHECK(requests == 1);

@@ -105,7 +105,9 @@ TEST_CASE("a missed deadline gets the hover command in the same step") {
 }
 
 TEST_CASE("geofence: a plan whose predicted path leaves the fence is never flown") {
-  Bench b;
+  CommanderConfig cfg;
+  cfg.fence.check_horizon_s = 1.0;  // the whole 1 s plan
+  Bench b(cfg);
   REQUIRE(b.fly());
   // 2 rad/s of pitch rate for a second: the predicted path tilts over and leaves the 4 m box.
   b.new_plan();
@@ -123,6 +125,28 @@ TEST_CASE("geofence: a plan whose predicted path leaves the fence is never flown
   }
   CHECK(b.out.mode == Mode::kHoverHold);
   CHECK(b.c.stats().plans_rejected == 11);
+}
+
+TEST_CASE("geofence: only the next check_horizon_s of a plan is checked") {
+  // The plan above, pitching at 2 rad/s from level hover at z = 1, sinks by
+  // g (t^2 / 2 - (1 - cos 2t) / 4) (instant rates; the rate lag only delays it): through the
+  // 0.2 m fence floor at about 0.86 s, after the default 0.7 s horizon. It is flown.
+  Bench b;
+  REQUIRE(b.cfg.fence.check_horizon_s == 0.7);
+  REQUIRE(b.fly());
+  b.new_plan();
+  for (int i = 0; i < 50; ++i) b.plan.value.u[i][kCmdQ] = 2.0f;
+  b.step();
+  CHECK(b.out.mode == Mode::kFlying);
+  CHECK(b.c.stats().plans_rejected == 0);
+  // At 4 rad/s it is through the floor by 0.7 s (0.245 g - (1 - cos 2.8) / 16 g = 1.2 m of sink):
+  // refused.
+  b.new_plan();
+  for (int i = 0; i < 50; ++i) b.plan.value.u[i][kCmdQ] = 4.0f;
+  b.step();
+  CHECK(b.out.mode == Mode::kHoverHold);
+  CHECK(b.last_switch()->cause == Cause::kGeofencePlan);
+  CHECK(b.c.stats().plans_rejected == 1);
 }
 
 TEST_CASE("a plan with a NaN anywhere is refused before any of it is flown") {

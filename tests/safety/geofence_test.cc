@@ -15,11 +15,14 @@ Arena arena() {
   return a;
 }
 
-Geofence fence(double margin = 0.5, double floor_margin = 0.2, double far = 0.3) {
+// check_horizon 1 s: the whole of the 1 s plans below is checked.
+Geofence fence(double margin = 0.5, double floor_margin = 0.2, double far = 0.3,
+               double check_horizon = 1.0) {
   GeofenceConfig c;
   c.margin_m = margin;
   c.floor_margin_m = floor_margin;
   c.far_outside_m = far;
+  c.check_horizon_s = check_horizon;
   Geofence f;
   REQUIRE(f.configure(c, arena()) == Status::kOk);
   return f;
@@ -127,6 +130,34 @@ TEST_CASE("a plan's predicted path: straight at hover thrust, checked against th
   out[kPx] = 2.2;
   out[kPz] = 1.0;
   CHECK(f.plan_check(p, out, 0, QuadParams{}, 1.0) == PlanCheck::kLeaves);
+}
+
+TEST_CASE("only the next check_horizon_s of a plan's path is checked") {
+  // From x = 1.0 at 1.5 m/s towards +x the level path reaches the 2.0 m wall at 2/3 s.
+  State x;
+  x[kPx] = 1.0;
+  x[kPz] = 1.0;
+  x[kVx] = 1.5;
+  const Plan p = hover_plan(0, 50);
+  CHECK(fence(0.5, 0.2, 0.3, 0.7).plan_check(p, x, 0, QuadParams{}, 1.0) == PlanCheck::kLeaves);
+  CHECK(fence(0.5, 0.2, 0.3, 0.6).plan_check(p, x, 0, QuadParams{}, 1.0) == PlanCheck::kInside);
+  // The horizon runs from now, not from the plan's start: at now = 0.2 s (the state is now's,
+  // 1.0 m from the wall) a 0.6 s horizon covers 0.9 m of the path: inside.
+  CHECK(fence(0.5, 0.2, 0.3, 0.6).plan_check(p, x, 200 * kNsPerMs, QuadParams{}, 1.0) ==
+        PlanCheck::kInside);
+  State near = x;
+  near[kPx] = 1.2;  // 0.8 m from the wall: reached at 0.533 s, inside a 0.6 s horizon
+  CHECK(fence(0.5, 0.2, 0.3, 0.6).plan_check(p, near, 200 * kNsPerMs, QuadParams{}, 1.0) ==
+        PlanCheck::kLeaves);
+  // A horizon longer than what is left of the plan stops at the plan's end: at now = 0.5 s half a
+  // second is left, 0.75 m at 1.5 m/s, to 1.75.
+  CHECK(fence(0.5, 0.2, 0.3, 2.0).plan_check(p, x, 500 * kNsPerMs, QuadParams{}, 1.0) ==
+        PlanCheck::kInside);
+  GeofenceConfig bad;
+  bad.check_horizon_s = 0.01;
+  CHECK(bad.validate().find("check_horizon_s") != std::string::npos);
+  bad.check_horizon_s = 5.0;
+  CHECK(bad.validate().find("check_horizon_s") != std::string::npos);
 }
 
 TEST_CASE("stop_distance: braking, lag and the jerk-limited turn by hand") {
