@@ -374,8 +374,9 @@ TEST_CASE("frozen and garbage mocap: hold on a frozen tracker, land on a diverge
   // Five frames over the NIS gate: those captured at 4.00 .. 4.04 s (every one of them, at a 3 cm
   // std against a filter that expects 0.5 mm), the fifth arriving at 4.046 s. (The noisy
   // estimate may have had a plan refused by the geofence before that: a hold, then the landing.)
+  const std::vector<CommanderEvent> dv_switches = switches(dv);  // land points into it
   const CommanderEvent* land = nullptr;
-  for (const CommanderEvent& e : switches(dv)) {
+  for (const CommanderEvent& e : dv_switches) {
     if (e.to == Mode::kLanding && land == nullptr) land = &e;
   }
   REQUIRE(land != nullptr);
