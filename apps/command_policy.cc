@@ -61,7 +61,7 @@ bool plan_covers(const Stamped<Plan>& p, TimeNs t) noexcept {
   return v.steps >= 1 && t >= v.t0_ns && t < v.t0_ns + v.steps * v.dt_ns;
 }
 
-CommandDecision InterimCommandPolicy::step(const CommanderInput& in) noexcept {
+CommandDecision InterimCommandPolicy::step(const PolicyInput& in) noexcept {
   CommandDecision d;  // zero thrust, rates 0
   if (in.phase == Phase::kStopping) {
     if (!stopping_) {

@@ -54,17 +54,22 @@ struct ExperimentOptions {
   std::string validate() const;
 };
 
-// "completed", "trapped", "crashed: obstacle" (floor, left arena), "timed out" or "stopped".
-const char* outcome(const TrialResult& r);
+// "completed", "trapped", "landed: CAUSE" (the commander landed it, for that cause), "crashed:
+// obstacle" (floor, left arena), "motors stopped", "timed out" or "stopped".
+std::string outcome(const TrialResult& r);
 
 // The seed trial i flies with, from the base seed.
 std::uint64_t trial_seed(std::uint64_t base, int trial);
 
-// Runs the trials, writes the run folder (task.json, trial_NN.csv, summary.json, plots) and
-// prints the table; with a variance probe (a learned model) also Table 4. Returns the results.
+// Runs the trials, writes the run folder (task.json, trial_NN.csv, trial_NN_events.csv,
+// summary.json, plots) and prints the table; with a variance probe (a learned model) also Table 4.
+// fallback_factory (may be null) builds the CPU optimizer a trial switches to when the supervisor
+// asks for its fallback backend. Returns the results.
 std::vector<TrialResult> run_experiment(const ExperimentOptions& opt,
                                         const OptimizerFactory& factory, std::ostream& out,
-                                        std::ostream& progress, const VarianceProbe& probe = {});
+                                        std::ostream& progress,
+                                        const OptimizerFactory* fallback_factory = nullptr,
+                                        const VarianceProbe& probe = {});
 
 // Prints Table 3 style rows and a summary, and Table 4 when variance is given (one entry per
 // trial); returns the same as JSON, with the optimizer settings.
@@ -83,9 +88,9 @@ class ExperimentCommand {
   bool parsed() const;
   ExperimentOptions resolve() const;  // throws ConfigError
   int run() const;                    // an exit code (apps/cli.h)
+  struct Flags;                       // the parsed flags (experiment.cc)
 
  private:
-  struct Flags;
   std::unique_ptr<Flags> f_;
 };
 

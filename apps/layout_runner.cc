@@ -15,12 +15,14 @@
 namespace pi2rh {
 namespace {
 
-// Outcome as an identifier for the CSV/JSON: completed, trapped, obstacle, floor, left_arena,
-// timed_out, stopped.
+// Outcome as an identifier for the CSV/JSON: completed, trapped, landed, obstacle, floor,
+// left_arena, motors_stopped, timed_out, stopped.
 const char* outcome_id(const TrialResult& r) {
   if (r.completed) return "completed";
   if (r.trapped) return "trapped";
+  if (r.landed) return "landed";
   if (r.contact != Contact::kNone) return contact_id(r.contact);
+  if (r.final_mode == Mode::kStopped) return "motors_stopped";
   return r.timed_out ? "timed_out" : "stopped";
 }
 
@@ -53,7 +55,7 @@ std::string format_layout_results(const std::vector<LayoutRun>& runs, const std:
       << "outcome" << std::right << std::setw(5) << "laps" << std::setw(9) << "time s"
       << std::setw(10) << "cost" << std::setw(12) << "8 closest m"
       << "\n";
-  int done = 0, obstacle = 0, floor = 0, left = 0, timeout = 0, trapped = 0;
+  int done = 0, obstacle = 0, floor = 0, left = 0, timeout = 0, trapped = 0, landed = 0;
   double t = 0, c = 0, cp = 0;
   for (size_t i = 0; i < runs.size(); ++i) {
     const Layout& l = runs[i].layout;
@@ -88,6 +90,8 @@ std::string format_layout_results(const std::vector<LayoutRun>& runs, const std:
       ++left;
     } else if (r.trapped) {
       ++trapped;
+    } else if (r.landed) {
+      ++landed;
     } else {
       ++timeout;
     }
@@ -95,15 +99,15 @@ std::string format_layout_results(const std::vector<LayoutRun>& runs, const std:
   const double n = done > 0 ? done : 1;
   out << "\nLayouts (" << label << "): completed " << done << "/" << runs.size()
       << "; crashed: obstacle " << obstacle << ", floor " << floor << ", left arena " << left
-      << "; timed out " << timeout << "; trapped " << trapped << "\n"
+      << "; timed out " << timeout << "; trapped " << trapped << "; landed " << landed << "\n"
       << "  over completed layouts: time " << std::setprecision(2) << t / n << " s, total cost "
       << std::setprecision(0) << c / n << ", mean of 8 closest passes " << std::setprecision(3)
       << cp / n << " m\n";
   js << "], \"summary\": {\"layouts\": " << runs.size() << ", \"completed\": " << done
      << ", \"crashed_obstacle\": " << obstacle << ", \"crashed_floor\": " << floor
      << ", \"left_arena\": " << left << ", \"timed_out\": " << timeout
-     << ", \"trapped\": " << trapped << ", \"time_s\": " << t / n << ", \"total_cost\": " << c / n
-     << ", \"closest_passes_mean_m\": " << cp / n << "}}\n";
+     << ", \"trapped\": " << trapped << ", \"landed\": " << landed << ", \"time_s\": " << t / n
+     << ", \"total_cost\": " << c / n << ", \"closest_passes_mean_m\": " << cp / n << "}}\n";
   return js.str();
 }
 
@@ -125,7 +129,7 @@ std::vector<LayoutRun> run_layouts(const ExperimentOptions& opt, const LayoutFac
   out << "pi2rh experiment: " << opt.layouts << " random layouts (seed " << opt.layout_seed
       << ") from " << opt.task_name << ", " << label.str() << ", " << oc0.iterations
       << " iterations/step, lambda " << oc0.lambda << ", trapped after "
-      << opt.lockstep.trap_time_s << " s without " << opt.lockstep.trap_progress_m
+      << opt.lockstep.safety.trap_time_s << " s without " << opt.lockstep.safety.trap_progress_m
       << " m of progress\n  run folder: " << dir << "\n";
   std::vector<LayoutRun> runs;
   for (int i = 0; i < opt.layouts; ++i) {
@@ -142,18 +146,29 @@ std::vector<LayoutRun> run_layouts(const ExperimentOptions& opt, const LayoutFac
     lc.task = run.layout.task;
     OptimizerConfig oc = oc0;
     oc.seed = trial_seed(oc0.seed, i);
+    const Task plan_task = planning_task(lc);
     std::string err;
-    std::unique_ptr<Optimizer> optimizer = factory(lc.task)(oc, &err);
+    std::unique_ptr<Optimizer> optimizer = factory(plan_task, oc.backend)(oc, &err);
     if (!optimizer) throw std::runtime_error("cannot build the optimizer: " + err);
+    std::unique_ptr<Optimizer> fallback;
+    if (lc.safety.fallback_backend) {
+      OptimizerConfig fc = oc;
+      fc.backend = Backend::kCpu;
+      fallback = factory(plan_task, Backend::kCpu)(fc, &err);
+      if (!fallback) throw std::runtime_error("cannot build the fallback optimizer: " + err);
+    }
     std::ofstream csv(std::string(name) + ".csv");
     if (!csv) throw std::runtime_error(std::string("cannot write ") + name + ".csv");
     csv.precision(7);
+    std::ofstream ev(std::string(name) + "_events.csv");
+    if (!ev) throw std::runtime_error(std::string("cannot write ") + name + "_events.csv");
+    ev.precision(9);
     const auto w0 = std::chrono::steady_clock::now();
     auto prog = [&](int, double t_s, int laps) {
       progress << "\r  layout " << i + 1 << "/" << opt.layouts << ": t = " << std::fixed
                << std::setprecision(1) << t_s << " s, lap " << laps + 1 << "   " << std::flush;
     };
-    run.result = run_trial(lc, *optimizer, i, oc.seed, &csv, prog);
+    run.result = run_trial(lc, *optimizer, i, oc.seed, &csv, prog, nullptr, fallback.get(), &ev);
     const double wall =
         std::chrono::duration<double>(std::chrono::steady_clock::now() - w0).count();
     progress << "\r  layout " << i + 1 << "/" << opt.layouts << " (" << to_string(run.layout.pattern)
@@ -181,7 +196,8 @@ std::vector<LayoutRun> run_layouts(const ExperimentOptions& opt, const LayoutFac
     }
     if (!f) throw std::runtime_error("cannot write " + dir + "/layouts.csv");
   }
-  out << "  wrote " << dir << "/layouts.json, layouts.csv, layout_NN.json and layout_NN.csv\n";
+  out << "  wrote " << dir
+      << "/layouts.json, layouts.csv, layout_NN.json, layout_NN.csv and layout_NN_events.csv\n";
   if (opt.plots) {
     std::string err;
     const int rc =

@@ -629,7 +629,7 @@ void Pipeline::Impl::commander_loop() {
     CommandRecord rec;
     rec.phase = phase.load(std::memory_order_acquire);
     rec.timeliness = plan_deadline->check(now);
-    CommanderInput in;
+    PolicyInput in;
     in.now_ns = now;
     in.effect_ns = now + link_latency;
     in.phase = rec.phase;

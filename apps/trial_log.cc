@@ -6,13 +6,14 @@
 
 namespace pi2rh {
 
-void write_trial_log_header(std::ostream& o) {
+void write_trial_log_header(std::ostream& o, bool with_mode) {
   static const char* kNames[kStateDim] = {"px",   "py",    "pz",  "vx", "vy", "vz",
                                           "roll", "pitch", "yaw", "p",  "q",  "r"};
   o << "t_s";
   for (const char* n : kNames) o << ",true_" << n;
   for (const char* n : kNames) o << ",est_" << n;
-  o << ",cmd_p,cmd_q,cmd_r,cmd_thrust_n,cost,waypoint,lap,contact\n";
+  o << ",cmd_p,cmd_q,cmd_r,cmd_thrust_n,cost,waypoint,lap,contact"
+    << (with_mode ? ",mode\n" : "\n");
 }
 
 void write_trial_log_row(std::ostream& o, const TrialLogRow& row, const Control& cmd) {
@@ -20,8 +21,9 @@ void write_trial_log_row(std::ostream& o, const TrialLogRow& row, const Control&
   for (int i = 0; i < kStateDim; ++i) o << ',' << row.truth[i];
   for (int i = 0; i < kStateDim; ++i) o << ',' << (row.est_valid ? row.est[i] : std::nan(""));
   for (int c = 0; c < kControlDim; ++c) o << ',' << cmd[c];
-  o << ',' << row.cost << ',' << row.waypoint << ',' << row.lap << ',' << contact_id(row.contact)
-    << '\n';
+  o << ',' << row.cost << ',' << row.waypoint << ',' << row.lap << ',' << contact_id(row.contact);
+  if (row.mode) o << ',' << row.mode;
+  o << '\n';
 }
 
 PassTracker::PassTracker(const Arena& a, double radius)

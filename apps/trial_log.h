@@ -24,10 +24,14 @@ struct TrialLogRow {
   int waypoint = 0;
   int lap = 0;
   Contact contact = Contact::kNone;
+  // The supervisor's mode (safety/supervisor.h to_string(Mode)), written as a last "mode" column
+  // by the lockstep shell; null in `pi2rh fly`, which does not run the supervisor yet.
+  const char* mode = nullptr;
 };
 
 // t_s, true_{px..r}, est_{px..r}, cmd_p, cmd_q, cmd_r, cmd_thrust_n, cost, waypoint, lap, contact
-void write_trial_log_header(std::ostream& o);
+// [, mode]: with_mode adds the last column; its rows then carry a non-null mode.
+void write_trial_log_header(std::ostream& o, bool with_mode = false);
 void write_trial_log_row(std::ostream& o, const TrialLogRow& row, const Control& cmd);
 
 // Passes by each obstacle: a pass is a stretch closer than the pass radius (centre to pole axis);

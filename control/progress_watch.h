@@ -1,8 +1,9 @@
 // "No progress towards the goal for a while": the test behind the optimizer's stall exploration
-// (OptimizerConfig::stall_time_s) and the lockstep runner's trapped outcome
-// (LockstepConfig::trap_time_s). Progress is a new best straight-line distance to the goal, at
-// least progress_m below the previous best; the watch fires once stall_ns have passed without
-// any. A new goal (another position) starts afresh. Host only, noexcept, no allocation.
+// (OptimizerConfig::stall_time_s) and the safety commander's trapped report
+// (CommanderConfig::trap_time_s, which ends a lockstep trial as trapped). Progress is a new best
+// straight-line distance to the goal, at least progress_m below the previous best; the watch
+// fires once stall_ns have passed without any. A new goal (another position) starts afresh. Host
+// only, noexcept, no allocation.
 #pragma once
 
 #include <cmath>

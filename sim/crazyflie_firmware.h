@@ -3,6 +3,8 @@
 // collective thrust, levelled, or motors off. Written from the firmware's decoders as
 // ../shared/reference/crazyflie-protocol.md describes them (cited by section), with its own field
 // parsing and unit and sign conversions: it does not use drivers/crtp.h.
+// Used by `pi2rh sim-vehicle`; the lockstep shell uses the simpler setpoint-level
+// sim/sim_firmware.h (the same watchdogs on core/setpoint.h setpoints, no CRTP).
 //
 // What it models
 //   RPYT 3:0 (§5.1): thrust locked while the commander priority is DISABLE (at boot; on firmware

@@ -30,7 +30,7 @@ from matplotlib.patches import Circle, Rectangle  # noqa: E402
 
 PROG = "plot_layouts.py"
 COLOURS = {"completed": "#2ca02c", "trapped": "#ff7f0e", "timed_out": "#ff7f0e",
-           "stopped": "#7f7f7f"}
+           "landed": "#1f77b4", "stopped": "#7f7f7f", "motors_stopped": "#7f7f7f"}
 CRASH_COLOUR = "#d62728"
 
 

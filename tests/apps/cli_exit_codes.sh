@@ -71,6 +71,19 @@ if ! command -v nvidia-smi >/dev/null 2>&1; then
     --controller configs/controllers/default.yaml --backend cuda --trials 1 --no-plots \
     --out "$tmp/cuda_run"
 fi
+# Fault flags and the safety file: a wrong count or an out-of-range value is bad input.
+expect 2 experiment --stall 1
+expect 2 experiment --stall 1,-100
+expect_msg 2 "faults.dropout" experiment --mocap-dropout 1,500
+expect_msg 2 "gust.force_n" experiment --gust 1,0.3,0,3,0
+expect 2 experiment --fallback gpu
+expect 2 experiment --safety "$tmp/missing.yaml"
+printf 'handback_plans: 0\n' >"$tmp/badsafety.yaml"
+expect_msg 2 "handback_plans" experiment --safety "$tmp/badsafety.yaml"
+# The trapped timer: one setting, from --trap-time or the safety file's trap_time_s.
+expect_msg 2 "trap_time_s" experiment --trap-time -1
+printf 'trap_time_s: -1\n' >"$tmp/badtrap.yaml"
+expect_msg 2 "trap_time_s" experiment --safety "$tmp/badtrap.yaml"
 expect_msg 2 "unknown --weighting" experiment --weighting mppi
 expect_msg 2 "layouts must be random:N" experiment --layouts grid:3
 expect_msg 2 "terminal_weight" experiment --terminal-weight -1

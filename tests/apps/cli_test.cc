@@ -141,12 +141,21 @@ TEST_CASE("--latency-ms wins over the default; a sim file does not reset it") {
 
 TEST_CASE("--trap-time defaults to 15 s in experiments; --layouts takes random:N") {
   const ExperimentOptions d = resolve({});
-  CHECK(d.lockstep.trap_time_s == 15.0);
+  CHECK(d.lockstep.safety.trap_time_s == 15.0);
+  CHECK(d.lockstep.safety.trap_progress_m == 0.1);
   CHECK(d.layouts == 0);
   const ExperimentOptions ex = resolve({"--trap-time", "0", "--trap-progress", "0.2", "--layouts",
                                         "random:7", "--layout-seed", "9"});
-  CHECK(ex.lockstep.trap_time_s == 0.0);
-  CHECK(ex.lockstep.trap_progress_m == 0.2);
+  CHECK(ex.lockstep.safety.trap_time_s == 0.0);
+  CHECK(ex.lockstep.safety.trap_progress_m == 0.2);
+  // The safety file's trap_time_s / trap_progress_m are the same setting; a flag wins over them.
+  const std::string safety = write_tmp("trap.yaml", "trap_time_s: 7\ntrap_progress_m: 0.3\n");
+  const ExperimentOptions file = resolve({"--safety", safety});
+  CHECK(file.lockstep.safety.trap_time_s == 7.0);
+  CHECK(file.lockstep.safety.trap_progress_m == 0.3);
+  const ExperimentOptions both = resolve({"--safety", safety, "--trap-time", "4"});
+  CHECK(both.lockstep.safety.trap_time_s == 4.0);
+  CHECK(both.lockstep.safety.trap_progress_m == 0.3);
   CHECK(ex.layouts == 7);
   CHECK(ex.layout_seed == 9u);
   for (const char* bad : {"7", "random:", "random:0", "random:1001", "random:3x", "grid:4"}) {

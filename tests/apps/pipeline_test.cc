@@ -383,7 +383,7 @@ TEST_CASE("mocap dropout: no estimate, no plan, hold then zero thrust; plans res
 TEST_CASE("the command policy is the one place the command is decided: a swapped one rules") {
   struct Fixed final : CommandPolicy {
     void reset() noexcept override {}
-    CommandDecision step(const CommanderInput& in) noexcept override {
+    CommandDecision step(const flight::PolicyInput& in) noexcept override {
       CommandDecision d;
       d.source = CommandSource::kOther;
       d.u[kCmdP] = 1.5f;
@@ -486,7 +486,7 @@ class StallScript final : public CommandPolicy {
   StallScript(const test::RecordingLink& link, int block_at) : link_(link), block_at_(block_at) {}
   int zero_until = 0, stop_at = 0, zero_at = 0;
   void reset() noexcept override { k_ = 0; }
-  CommandDecision step(const CommanderInput&) noexcept override {
+  CommandDecision step(const PolicyInput&) noexcept override {
     const std::uint64_t k = ++k_;
     CommandDecision d;
     d.source = CommandSource::kOther;
