@@ -117,7 +117,15 @@ fi
 
 # Without privileges (root here: drop to uid nobody with setpriv; RLIMIT_RTPRIO stays 0): hardware
 # flight is refused without --allow-non-rt; a simulated flight says so once and flies.
-if [[ $(id -u) -eq 0 ]] && command -v setpriv >/dev/null; then
+# (Skipped where uid nobody cannot read the checkout or the build, e.g. a clone in a mode-0700
+# mktemp folder: the flight would fail on file permissions, not on real-time ones.)
+unreadable() {
+  ! setpriv --reuid=65534 --regid=65534 --clear-groups test -r "$1" 2>/dev/null
+}
+if [[ $(id -u) -eq 0 ]] && command -v setpriv >/dev/null &&
+  { unreadable configs/tasks/paper.yaml || unreadable "$tmp/short.yaml" || unreadable "$pi2rh"; }; then
+  echo "skip: uid nobody cannot read the checkout or the build folder here"
+elif [[ $(id -u) -eq 0 ]] && command -v setpriv >/dev/null; then
   drop=(setpriv --reuid=65534 --regid=65534 --clear-groups)
   "${drop[@]}" "$pi2rh" fly --link radio://0/80/2M >/dev/null 2>"$tmp/hw.err"
   rc=$?
