@@ -1,7 +1,7 @@
 # The flight pipeline and its command policy, and the YAML config loaders: libraries of their own
 # so that the pipeline tests link only these (the ThreadSanitizer stage of tools/run_tests.sh
 # builds them alone).
-add_library(pi2rh_pipeline STATIC command_policy.cc pipeline.cc)
+add_library(pi2rh_pipeline STATIC command_policy.cc pipeline.cc pipeline_threads.cc)
 target_link_libraries(pi2rh_pipeline PUBLIC pi2rh_control pi2rh_estimation pi2rh_rt)
 pi2rh_warnings(pi2rh_pipeline)
 add_library(pi2rh_config STATIC config_io.cc lockstep_faults.cc)
