@@ -25,6 +25,7 @@
 #include "drivers/vicon_sender.h"
 #include "models/analytic_model.h"
 #include "rt/periodic_timer.h"
+#include "tests/apps/loopback_drivers.h"
 #include "tests/apps/pipeline_fakes.h"
 
 using namespace pi2rh;
@@ -37,42 +38,13 @@ TEST_CASE("a flight over the real drivers on loopback: the vehicle gets the writ
                             &cfg.worker_threads, &cfg.commander_thread, &cfg.radio_thread}) {
     t->fifo_priority = 0;  // behaviour, not timing: unprivileged and shared
   }
-  ViconReceiver receiver;
-  ViconReceiverConfig rc;
-  rc.bind_address = "127.0.0.1";
-  rc.port = 0;
-  rc.source_address = "127.0.0.1";
-  rc.object_name = "cf1";
-  receiver.open(rc);
-  ViconSender sender;
-  ViconSenderConfig sc;
-  sc.destination_port = receiver.bound_port();
-  sender.open(sc);
-  SimVehicleLink vehicle;
-  SimVehicleLinkConfig vc;
-  vc.port = 0;
-  vc.ack_loss = 0.3;  // 30 % of acks lost: resends of 10 ms each, so commands queue up
-  vc.seed = 7;
-  vehicle.open(vc);
-  SimLink link;
-  SimLinkConfig lc;
-  lc.vehicle_port = vehicle.port();
-  link.open(lc);
-
+  // 30 % of acks lost: resends of 10 ms each, so commands queue up.
+  test::LoopbackDrivers io(0.3, 7);
+  ViconReceiver& receiver = io.receiver;
+  SimVehicleLink& vehicle = io.vehicle;
+  SimLink& link = io.link;
   std::atomic<bool> stop{false};
-  std::thread stream([&] {
-    std::uint32_t frame = 0;
-    rt::PeriodicTimer timer(10 * kNsPerMs);
-    vicon::ViconObjectPose pose;
-    pose.name = "cf1";
-    pose.position_m[0] = -1.6;  // the paper task's first waypoint
-    pose.position_m[1] = -1.2;
-    pose.position_m[2] = 1.0;
-    while (!stop.load()) {
-      timer.wait();
-      (void)sender.send(++frame, std::span(&pose, 1));
-    }
-  });
+  std::thread stream = io.stream_pose(stop);
   std::vector<VehicleRx> got;  // the vehicle thread's until joined
   got.reserve(1 << 14);
   std::thread vehicle_thread([&] {

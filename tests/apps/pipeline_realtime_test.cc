@@ -30,6 +30,7 @@
 #include "drivers/vicon_receiver.h"
 #include "drivers/vicon_sender.h"
 #include "models/analytic_model.h"
+#include "tests/apps/loopback_drivers.h"
 #include "tests/apps/pipeline_fakes.h"
 #include "tests/apps/thread_alloc_hook.h"
 
@@ -201,47 +202,17 @@ TEST_CASE("no allocation and no page fault in the real-time threads after start-
 // (fed by a sender thread of this test), the simulated link to a vehicle endpoint (served by
 // another thread of this test) and the CRTP encoder.
 TEST_CASE("no allocation and no page fault with the real drivers (Vicon UDP, sim link, CRTP)") {
-  ViconSender sender;
-  ViconSenderConfig sc;
-  sc.destination_port = 0;  // set below, once the receiver has a port
-  ViconReceiver receiver;
-  ViconReceiverConfig rc;
-  rc.bind_address = "127.0.0.1";
-  rc.port = 0;
-  rc.source_address = "127.0.0.1";
-  rc.object_name = "cf1";
-  receiver.open(rc);
-  sc.destination_port = receiver.bound_port();
-  sender.open(sc);
-  SimVehicleLink vehicle;
-  SimVehicleLinkConfig vc;
-  vc.port = 0;
-  vehicle.open(vc);
-  SimLink link;
-  SimLinkConfig lc;
-  lc.vehicle_port = vehicle.port();
-  link.open(lc);
+  test::LoopbackDrivers io;
+  SimVehicleLink& vehicle = io.vehicle;
   std::atomic<bool> stop{false};
-  std::thread stream([&] {
-    std::uint32_t frame = 0;
-    rt::PeriodicTimer timer(10 * kNsPerMs);
-    vicon::ViconObjectPose pose;
-    pose.name = "cf1";
-    pose.position_m[0] = -1.6;
-    pose.position_m[1] = -1.2;
-    pose.position_m[2] = 1.0;
-    while (!stop.load()) {
-      timer.wait();
-      (void)sender.send(++frame, std::span(&pose, 1));
-    }
-  });
+  std::thread stream = io.stream_pose(stop);
   std::thread acks([&] {
     VehicleRx rx;
     while (!stop.load()) (void)vehicle.receive(rx, 20 * kNsPerMs);
   });
   crtp::ThrustScale scale;
   CrtpCommandEncoder encoder(crtp::RateSetpointFormat::kManual, scale);
-  const Counts c = run_counted(receiver, link, encoder);
+  const Counts c = run_counted(io.receiver, io.link, encoder);
   stop.store(true);
   stream.join();
   acks.join();
