@@ -11,14 +11,13 @@
 
 #include "apps/config_io.h"
 #include "apps/experiment.h"
+#include "tests/apps/temp_file.h"
 
 namespace pi2rh {
 namespace {
 
 std::string write_tmp(const std::string& name, const std::string& text) {
-  const std::string p = (std::filesystem::temp_directory_path() / ("pi2rh_sf_" + name)).string();
-  std::ofstream(p) << text;
-  return p;
+  return test::write_temp_file("pi2rh_sf_", name, text);
 }
 
 std::string safety_error(const std::string& text) {

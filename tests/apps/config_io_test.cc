@@ -1,4 +1,5 @@
 #include "apps/config_io.h"
+#include "tests/apps/temp_file.h"
 
 #include <cmath>
 #include <filesystem>
@@ -11,9 +12,7 @@ namespace pi2rh {
 namespace {
 
 std::string write_tmp(const std::string& name, const std::string& text) {
-  const std::string p = (std::filesystem::temp_directory_path() / ("pi2rh_cfg_" + name)).string();
-  std::ofstream(p) << text;
-  return p;
+  return test::write_temp_file("pi2rh_cfg_", name, text);
 }
 
 std::string load_error(const std::string& text) {

@@ -22,6 +22,7 @@
 #include "apps/flight_recorder.h"
 #include "apps/sim_telemetry.h"
 #include "apps/station_config.h"
+#include "tests/apps/temp_file.h"
 
 using namespace pi2rh;
 using namespace pi2rh::flight;
@@ -55,9 +56,7 @@ flight::PolicyInput flying(TimeNs now, const Stamped<Plan>* plan, const Stamped<
 }
 
 std::string write_file(const std::string& name, const std::string& text) {
-  const std::string path = (std::filesystem::temp_directory_path() / name).string();
-  std::ofstream(path) << text;
-  return path;
+  return test::write_temp_file("", name, text);
 }
 
 }  // namespace
