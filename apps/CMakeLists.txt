@@ -1,12 +1,13 @@
 # The flight pipeline and its command policy, and the YAML config loaders: libraries of their own
 # so that the pipeline tests link only these (the ThreadSanitizer stage of tools/run_tests.sh
 # builds them alone).
-add_library(pi2rh_pipeline STATIC command_policy.cc pipeline.cc pipeline_threads.cc)
-target_link_libraries(pi2rh_pipeline PUBLIC pi2rh_control pi2rh_estimation pi2rh_rt)
+add_library(pi2rh_pipeline STATIC command_policy.cc safety_policy.cc lockstep_faults.cc pipeline.cc
+  pipeline_threads.cc)
+target_link_libraries(pi2rh_pipeline PUBLIC pi2rh_control pi2rh_estimation pi2rh_rt pi2rh_safety)
 pi2rh_warnings(pi2rh_pipeline)
-add_library(pi2rh_config STATIC config_io.cc lockstep_faults.cc)
+add_library(pi2rh_config STATIC config_io.cc)
 target_link_libraries(pi2rh_config PUBLIC pi2rh_control pi2rh_sim pi2rh_estimation pi2rh_safety
-  yaml-cpp)
+  pi2rh_pipeline yaml-cpp)
 pi2rh_warnings(pi2rh_config)
 
 add_library(pi2rh_app STATIC cli.cc lockstep.cc lockstep_io.cc experiment.cc

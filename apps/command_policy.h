@@ -34,6 +34,13 @@ struct PolicyInput {
   const Stamped<Plan>* plan = nullptr;                          // newest plan (nullptr: none yet)
   const Stamped<Plan>* previous = nullptr;                      // the one before it (nullptr: none)
   rt::PlanTimeliness timeliness = rt::PlanTimeliness::kNoPlan;  // of the newest, at now_ns
+  // What a supervising policy also reads (apps/safety_policy.h; the interim policy does not):
+  const EstimateMsg* estimate = nullptr;  // the newest published (nullptr: none yet)
+  Status optimizer_status = Status::kOk;  // of the newest plan() call
+  TimeNs link_last_ack_ns = 0;            // newest acknowledged packet; 0: none yet
+  int waypoint = -1;                      // the task's active waypoint; -1: task done
+  std::uint32_t land_requests = 0;        // Pipeline::request_land() calls so far
+  bool stop_request = false;              // Pipeline::request_stop(): motors off now
 };
 
 enum class PlanUsed : std::uint8_t { kNone = 0, kNewest, kPrevious };
@@ -43,6 +50,7 @@ struct CommandDecision {
   CommandSource source = CommandSource::kZeroThrust;
   Control u;  // rad/s, N; all zero for kStop
   PlanUsed used = PlanUsed::kNone;
+  bool request_fallback = false;  // plan with the fallback optimizer from now on (Parts::fallback)
 };
 
 class CommandPolicy {

@@ -132,7 +132,10 @@ void FlightRecorder::on_command(const CommandRecord& r) {
   ++records_;
   const CommandMsg& m = r.msg;
   commands_ << m.seq << ',' << to_string(r.phase) << ',' << to_string(m.source) << ','
-            << (m.kind == CommandKind::kStop ? "stop" : "setpoint") << ','
+            << (m.kind == CommandKind::kStop       ? "stop"
+                : m.kind == CommandKind::kAttitude ? "attitude"
+                                                   : "setpoint")
+            << ','
             << rt::to_string(r.timeliness) << ',' << m.first_of_plan << ',' << m.deadline_ns << ','
             << m.woke_ns << ',' << m.pushed_ns << ',' << m.effect_ns << ',' << m.chain.plan_seq;
   for (int i = 0; i < kControlDim; ++i) commands_ << ',' << m.u[i];
@@ -167,6 +170,7 @@ void FlightRecorder::drain_telemetry() {
     telemetry_n_.store(truth_.size());
     if (t.contact != 0 && contact_.load() == 0) {
       contact_ns_.store(t.mono_ns);
+      impact_speed_.store(t.impact_speed_m_s);
       contact_.store(t.contact);
     }
     if (t.final_packet) goodbye_.store(true);
@@ -253,6 +257,11 @@ TrialResult FlightRecorder::finish(TimeNs flight_start_ns, TimeNs end_ns, bool c
   r.passes = static_cast<int>(pv.size());
   r.closest_passes_mean_m = mean_of_smallest(pv, 8);
   r.contact = contact();
+  if (r.contact != Contact::kNone && touchdown_.load()) {
+    r.contact = Contact::kNone;
+    r.landed = true;
+    r.touchdown_speed_m_s = impact_speed_.load();
+  }
   r.completed = completed_task && r.contact == Contact::kNone;
   r.timed_out = timed_out;
   r.time_s = ns_to_s(end_ns - flight_start_ns);

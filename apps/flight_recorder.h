@@ -55,6 +55,10 @@ class FlightRecorder final : public flight::LogSink {
   // Any thread.
   Contact contact() const { return static_cast<Contact>(contact_.load()); }
   TimeNs contact_ns() const { return contact_ns_.load(); }
+  float impact_speed_m_s() const { return impact_speed_.load(); }  // of that contact
+  // The contact was the landing's touchdown (the shell judged it soft): finish() reports it as
+  // landed, not as a crash.
+  void accept_touchdown() { touchdown_.store(true); }
   std::uint64_t telemetry_count() const { return telemetry_n_.load(); }
   bool vehicle_said_goodbye() const { return goodbye_.load(); }
 
@@ -85,6 +89,8 @@ class FlightRecorder final : public flight::LogSink {
   std::vector<Tick> ticks_;
   std::atomic<int> contact_{0};
   std::atomic<TimeNs> contact_ns_{0};
+  std::atomic<float> impact_speed_{0.f};
+  std::atomic<bool> touchdown_{false};
   std::atomic<std::uint64_t> telemetry_n_{0};
   std::atomic<bool> goodbye_{false};
   std::uint64_t bad_telemetry_ = 0;

@@ -59,6 +59,8 @@ struct EstimateMsg {
   TimeNs target_ns = 0;
   State at_tick;
   State predicted;
+  bool frozen = false;    // MocapEstimator::frozen(): repeated identical frames
+  bool diverged = false;  // MocapEstimator::diverged(): the innovation checks failed
   Chain chain;
 };
 
@@ -70,7 +72,13 @@ struct PlanMsg {
   int legs_done = 0;
 };
 
-enum class CommandKind : std::uint8_t { kSetpoint = 0, kStop };
+// kSetpoint: body rates + thrust (the rate setpoint); kAttitude: roll, pitch (rad), yaw rate and
+// thrust, angle mode (core/setpoint.h kAttitude: the supervisor's blind hold); kStop:
+// notify-setpoint-stop. Setpoints are state (a newer one replaces them), kStop is an event.
+enum class CommandKind : std::uint8_t { kSetpoint = 0, kStop, kAttitude };
+inline bool is_setpoint(CommandKind k) {
+  return k == CommandKind::kSetpoint || k == CommandKind::kAttitude;
+}
 // Why the command is what it is.
 enum class CommandSource : std::uint8_t {
   kPlan = 0,    // the plan's command for when it takes effect

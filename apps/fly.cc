@@ -27,6 +27,7 @@
 #include "apps/flight_recorder.h"
 #include "apps/flight_report.h"
 #include "apps/pipeline.h"
+#include "apps/safety_policy.h"
 #include "apps/sim_vehicle.h"
 #include "apps/spawn.h"
 #include "apps/station_config.h"
@@ -40,13 +41,16 @@ namespace {
 
 using namespace flight;
 
-std::atomic<bool> g_sigint{false};
-void on_sigint(int) { g_sigint.store(true); }
+// SIGINT / SIGTERM: the first lands, the second stops the motors (safety/commander.h).
+std::atomic<int> g_signals{0};
+void on_signal(int) { g_signals.fetch_add(1); }
+bool signalled() { return g_signals.load() > 0; }
 
-void sleep_s(double s) {
+// Sleeps s, or until the signal count passes `signals_seen`.
+void sleep_s(double s, int signals_seen = 0) {
   const TimeNs ns = s_to_ns(s);
   timespec ts{static_cast<time_t>(ns / kNsPerS), static_cast<long>(ns % kNsPerS)};
-  while (nanosleep(&ts, &ts) != 0 && !g_sigint.load()) {
+  while (nanosleep(&ts, &ts) != 0 && g_signals.load() <= signals_seen) {
   }
 }
 
@@ -68,6 +72,8 @@ struct FlyOptions {
   std::string hardware_link;              // radio://...: hardware named
   std::vector<std::string> vehicle_args;  // fault flags for the sim-vehicle
   PipelineConfig pipeline;
+  std::string safety_path;
+  SafetyPolicyConfig safety;
 };
 
 // A UDP port that can be bound now (bound and released at once): checked before the simulated
@@ -142,6 +148,8 @@ struct FlyCommand::Flags {
   std::string dropout, freeze, delay, link_down;
   double garbage_hz = 0.0, link_loss = 0.0, ack_loss = 0.0;
   double latency_ms = -1.0;  // < 0: the station file's expected_compute_ms
+  std::string safety_path, fallback;
+  std::vector<double> stall, optimizer_error;  // START_S,DURATION_MS[,PERIOD_S]; START_S,DUR_S
   FlagLayer<OptimizerConfig> optimizer;
 };
 
@@ -181,6 +189,23 @@ FlyCommand::FlyCommand(CLI::App& root) : f_(std::make_unique<Flags>()) {
   a->add_option("--latency-ms", f.latency_ms,
                 "expected compute: a plan's first command takes effect this long (plus the link "
                 "latency) after its tick (default: the station file's timing.expected_compute_ms)");
+  a->add_option("--safety", f.safety_path,
+                "safety file (YAML): supervisor, geofence, hover controller keys "
+                "(configs/safety/default.yaml lists them)");
+  a->add_option("--fallback", f.fallback,
+                "on an optimizer error: cpu (switch to the CPU backend) or none (hover, then land)")
+      ->check(CLI::IsMember({"cpu", "none"}));
+  a->add_option("--stall", f.stall,
+                "station fault: START_S,DURATION_MS[,PERIOD_S]: the optimizer thread sleeps before "
+                "a plan (once, or every PERIOD_S); flight time")
+      ->expected(2, 3)
+      ->delimiter(',')
+      ->group("Fault injection");
+  a->add_option("--optimizer-error", f.optimizer_error,
+                "station fault: START_S,DURATION_S: plan() fails (Status::kDeviceError)")
+      ->expected(2, 2)
+      ->delimiter(',')
+      ->group("Fault injection");
   add_optimizer_flags(a, f.optimizer);
 }
 
@@ -261,8 +286,27 @@ FlyOptions resolve(const auto& f) {
   o.vehicle_args.push_back("--seed");
   o.vehicle_args.push_back(std::to_string(f.vehicle_seed));
 
+  o.safety_path = f.safety_path;
+  if (!f.safety_path.empty()) load_safety_config(f.safety_path, &o.safety.commander);
+  if (f.fallback == "none") o.safety.commander.fallback_backend = false;
+  if (f.fallback == "cpu") o.safety.commander.fallback_backend = true;
+  o.safety.stale_ms = o.estimator.stale_timeout_ms;
+  o.safety.stop_after_ms = o.station.policy.stop_after_ms;
+  if (std::string e = o.safety.validate(); !e.empty())
+    throw ConfigError("safety" + (f.safety_path.empty() ? std::string() : " (" + f.safety_path + ")") +
+                      ": " + e);
+
   PipelineConfig& pc = o.pipeline;
   pc = o.station.pipeline;
+  if (!f.stall.empty()) {
+    pc.stall.start_s = f.stall[0];
+    pc.stall.duration_ms = f.stall[1];
+    pc.stall.period_s = f.stall.size() > 2 ? f.stall[2] : 0.0;
+  }
+  if (!f.optimizer_error.empty()) {
+    pc.optimizer_error.start_s = f.optimizer_error[0];
+    pc.optimizer_error.duration_s = f.optimizer_error[1];
+  }
   pc.task = o.task;
   pc.model_params = o.params;
   pc.estimator = o.estimator;
@@ -369,7 +413,7 @@ int FlyCommand::run() const {
             << st.mocap_port << "\n  session folder: " << dir << "\n";
 
   struct sigaction sa {};
-  sa.sa_handler = on_sigint;
+  sa.sa_handler = on_signal;
   sigaction(SIGINT, &sa, nullptr);
   sigaction(SIGTERM, &sa, nullptr);
 
@@ -403,10 +447,24 @@ int FlyCommand::run() const {
   WorkerRtSetup workers(o.pipeline.worker_threads);
   OptimizerConfig oc = o.optimizer;
   oc.worker_init = workers.hook();
-  const OptimizerFactory factory = model_factory(o.model, o.params, o.task, oc.backend);
+  // The optimizer plans inside the geofence, as in lockstep (planning_task); the tracker and the
+  // supervisor see the task's arena.
+  const Task plan_task = planning_task(o.task, o.safety.commander.fence);
+  const OptimizerFactory factory = model_factory(o.model, o.params, plan_task, oc.backend);
   std::string err;
   std::unique_ptr<Optimizer> optimizer = factory(oc, &err);
   if (!optimizer) throw std::runtime_error("cannot build the optimizer: " + err);
+  // The fallback: the CPU backend, built now so that switching costs nothing in flight.
+  std::unique_ptr<Optimizer> fallback;
+  if (o.safety.commander.fallback_backend && oc.backend != Backend::kCpu) {
+    OptimizerConfig fc = oc;
+    fc.backend = Backend::kCpu;
+    fallback = model_factory(o.model, o.params, plan_task, Backend::kCpu)(fc, &err);
+    if (!fallback) throw std::runtime_error("cannot build the fallback optimizer: " + err);
+  }
+  SafetyCommandPolicy policy;
+  if (policy.configure(o.safety, o.params, o.task, &err) != Status::kOk)
+    throw ConfigError("safety: " + err);
   const crtp::RateSetpointFormat format = st.setpoint_format == "rpyt"
                                               ? crtp::RateSetpointFormat::kRpyt
                                               : crtp::RateSetpointFormat::kManual;
@@ -421,14 +479,14 @@ int FlyCommand::run() const {
     encoder.encode(zero, &pkt);
     const TimeNs deadline = rt::monotonic_now_ns() + s_to_ns(st.vehicle_timeout_s);
     bool acked = false;
-    while (!acked && rt::monotonic_now_ns() < deadline && !g_sigint.load()) {
+    while (!acked && rt::monotonic_now_ns() < deadline && !signalled()) {
       LinkResult res;
       if (link.send(pkt, res, rt::monotonic_now_ns()) == Status::kOk && res.acked) acked = true;
       if (const int rc2 = vehicle_failed(); rc2 >= 0) return rc2;
       if (!acked) sleep_s(0.02);
     }
-    if (g_sigint.load()) {
-      std::cerr << "pi2rh: stopped before the flight (SIGINT)\n";
+    if (signalled()) {
+      std::cerr << "pi2rh: stopped before the flight (signal)\n";
       return kExitOk;
     }
     if (!acked)
@@ -465,12 +523,12 @@ int FlyCommand::run() const {
   }
 
   // ---- threads ----
-  InterimCommandPolicy policy(st.policy);
   Pipeline::Parts parts;
   parts.mocap = &mocap_rx;
   parts.link = &link;
   parts.optimizer = optimizer.get();
   parts.policy = &policy;
+  parts.fallback = fallback.get();
   parts.encoder = &encoder;
   parts.sink = recorder.get();
   parts.workers = &workers;
@@ -493,11 +551,11 @@ int FlyCommand::run() const {
   int rc = kExitOk;
   const TimeNs est_deadline = rt::monotonic_now_ns() + s_to_ns(st.estimator_timeout_s);
   while (!pipeline.progress().estimate_valid && rt::monotonic_now_ns() < est_deadline &&
-         !g_sigint.load())
+         !signalled())
     sleep_s(0.01);
   bool flew = false;
-  if (g_sigint.load()) {
-    stop_reason = "SIGINT before the flight";
+  if (signalled()) {
+    stop_reason = "signal before the flight";
   } else if (!pipeline.progress().estimate_valid) {
     stop_reason =
         "the estimate did not become valid within " + std::to_string(st.estimator_timeout_s) + " s";
@@ -507,74 +565,159 @@ int FlyCommand::run() const {
     pipeline.set_phase(Phase::kFlying);
     flew = true;
   }
+  // The supervisor's events, as they happen: events.csv, and each mode switch on stderr.
+  std::ofstream events_csv(dir + "/events.csv");
+  events_csv << "t_s,kind,from,to,cause\n";
+  events_csv.precision(9);
+  std::uint64_t n_events = 0;
+  Cause last_cause = Cause::kNone;  // of the newest mode switch
+  auto drain_events = [&](bool print) {
+    CommanderEvent ev;
+    const TimeNs t0 = pipeline.progress().flight_start_ns;
+    while (policy.pop_event(&ev)) {
+      ++n_events;
+      if (ev.kind == EventKind::kTransition) last_cause = ev.cause;
+      const double t = ns_to_s(ev.t_ns - t0);
+      events_csv << t << ',' << to_string(ev.kind) << ',' << to_string(ev.from) << ','
+                 << to_string(ev.to) << ',' << to_string(ev.cause) << '\n';
+      if (!print) continue;
+      std::cerr << "\n  t " << std::fixed << std::setprecision(2) << t << " s  ";
+      if (ev.kind == EventKind::kTransition)
+        std::cerr << to_string(ev.from) << " -> " << to_string(ev.to) << " ("
+                  << to_string(ev.cause) << ")";
+      else
+        std::cerr << to_string(ev.kind);
+      std::cerr << std::defaultfloat;
+    }
+  };
   TimeNs end_ns = 0;
   bool completed = false, timed_out = false, stopped = false;
   const TimeNs max_ns = s_to_ns(o.task.max_time_s);
-  TimeNs next_print = 0;
+  // Landing from the highest waypoint at the reference's land speed takes a few seconds; a landing
+  // still going after this long is a failure (motors stopped).
+  constexpr double kLandTimeoutS = 20.0;
+  TimeNs next_print = 0, landing_since = 0;
+  bool landing = false;
+  int signals_handled = 0;
+  auto begin_landing = [&](TimeNs now) {
+    if (landing) return;
+    landing = true;
+    landing_since = now;
+    pipeline.set_phase(Phase::kStopping);  // the policy lands (a first land request)
+  };
   while (flew) {
-    sleep_s(0.02);
+    sleep_s(0.02, signals_handled);
     const Progress p = pipeline.progress();
     const TimeNs now = rt::monotonic_now_ns();
-    if (p.done_ns != 0) {
-      completed = true;
-      end_ns = p.done_ns;
-      stop_reason = "task complete";
-      break;
-    }
-    if (recorder->contact() != Contact::kNone) {
-      end_ns = recorder->contact_ns();
-      stop_reason = std::string("contact: ") + contact_id(recorder->contact());
-      rc = kExitFailure;
-      break;
-    }
-    if (p.flight_start_ns != 0 && now - p.flight_start_ns > max_ns) {
-      timed_out = true;
-      end_ns = p.flight_start_ns + max_ns;
-      stop_reason = "the task's max_time_s ran out";
-      rc = kExitFailure;
-      break;
-    }
-    if (g_sigint.load()) {
-      stopped = true;
-      end_ns = now;
-      stop_reason = "SIGINT";
-      break;
+    drain_events(true);
+    if (const int sig = g_signals.load(); sig > signals_handled) {
+      for (int i = signals_handled; i < std::min(sig, 2); ++i) pipeline.request_land();
+      signals_handled = sig;
+      if (!landing) {
+        stopped = true;
+        end_ns = now;
+        stop_reason = "signal: landed";
+        begin_landing(now);
+      }
+      if (sig >= 2) stop_reason = "second signal: motors stopped";
     }
     if (const int rc2 = vehicle_failed(); rc2 >= 0) {
-      end_ns = now;
+      if (end_ns == 0) end_ns = now;
       stop_reason = "the simulated vehicle exited";
       rc = kExitFailure;
       break;
     }
     if (p.link.last_ack_ns != 0 && now - p.link.last_ack_ns > 2 * kNsPerS) {
-      end_ns = now;
+      // The vehicle's own 2 s setpoint watchdog has cut its motors (crazyflie-protocol.md §5.5).
+      if (end_ns == 0) end_ns = now;
       stop_reason = "the vehicle stopped answering";
       rc = kExitFailure;
       break;
     }
-    if (now >= next_print && p.flight_start_ns != 0) {
+    const Contact contact = recorder->contact();
+    // A floor contact while landing, no faster than a Crazyflie survives, is the touchdown
+    // (lockstep's rule, LockstepConfig::touchdown_max_speed_m_s).
+    const bool touchdown =
+        contact == Contact::kFloor &&
+        recorder->impact_speed_m_s() <= LockstepConfig{}.touchdown_max_speed_m_s &&
+        (landing || policy.mode() == Mode::kLanding || policy.mode() == Mode::kLanded ||
+         policy.mode() == Mode::kStopped);
+    if (touchdown) recorder->accept_touchdown();
+    if (landing) {
+      if (policy.down()) break;
+      if (now - landing_since > s_to_ns(kLandTimeoutS)) {
+        pipeline.request_stop();
+        stop_reason += "; the landing did not finish within " +
+                       std::to_string(static_cast<int>(kLandTimeoutS)) + " s (motors stopped)";
+        rc = kExitFailure;
+        break;
+      }
+      continue;
+    }
+    if (policy.down() && policy.started()) {
+      // The supervisor landed (or stopped) on its own: mocap lost, estimator diverged, far
+      // outside the fence, a hold that timed out.
+      end_ns = now;
+      stop_reason = std::string("the supervisor ended the flight (") + to_string(last_cause) + ")";
+      rc = kExitFailure;
+      break;
+    }
+    if (p.done_ns != 0) {
+      completed = true;
+      end_ns = p.done_ns;
+      stop_reason = "task complete, landed";
+      begin_landing(now);
+    } else if (contact != Contact::kNone && !touchdown) {
+      end_ns = recorder->contact_ns();
+      stop_reason = std::string("contact: ") + contact_id(recorder->contact());
+      rc = kExitFailure;
+      pipeline.request_stop();  // a crashed vehicle: motors off
+      begin_landing(now);
+    } else if (p.flight_start_ns != 0 && now - p.flight_start_ns > max_ns) {
+      timed_out = true;
+      end_ns = p.flight_start_ns + max_ns;
+      stop_reason = "the task's max_time_s ran out, landed";
+      rc = kExitFailure;
+      begin_landing(now);
+    } else if (now >= next_print && p.flight_start_ns != 0) {
       next_print = now + 500 * kNsPerMs;
       const int n = std::max(1, o.task.n_waypoints);
       std::cerr << "\r  t " << std::fixed << std::setprecision(1)
-                << ns_to_s(now - p.flight_start_ns) << " s  lap "
-                << std::min(o.task.laps, p.legs_done / n + 1) << "/" << o.task.laps << "  waypoint "
-                << p.waypoint << "  plans " << p.plans << "  frames " << p.frames << "  ack rate "
-                << std::setprecision(2) << p.link.ack_rate << "   " << std::defaultfloat
-                << std::flush;
+                << ns_to_s(now - p.flight_start_ns) << " s  " << to_string(policy.mode())
+                << "  lap " << std::min(o.task.laps, p.legs_done / n + 1) << "/" << o.task.laps
+                << "  waypoint " << p.waypoint << "  plans " << p.plans << "  frames " << p.frames
+                << "  ack rate " << std::setprecision(2) << p.link.ack_rate << "   "
+                << std::defaultfloat << std::flush;
     }
   }
   if (flew) std::cerr << "\n";
   pipeline.set_phase(Phase::kStopping);
-  sleep_s(st.stop_s);
+  // On the ground: zero thrust for stop_after_ms, then notify-setpoint-stop for stop_s.
+  sleep_s(o.safety.stop_after_ms * 1e-3 + st.stop_s, 2);
   const TimeNs flight_start = pipeline.progress().flight_start_ns;
   if (end_ns == 0) end_ns = rt::monotonic_now_ns();
   pipeline.stop();
+  drain_events(false);
   if (o.start_vehicle) vehicle.terminate(3.0);
 
   // ---- results ----
   const PipelineReport report = pipeline.report();
   TrialResult r =
       recorder->finish(flight_start != 0 ? flight_start : end_ns, end_ns, completed, timed_out);
+  // The supervisor's side of the row, as lockstep fills it (apps/lockstep.cc run_trial).
+  const CommanderStats& cs = policy.stats();
+  r.final_mode = policy.mode();
+  r.landed = r.final_mode == Mode::kLanded && r.contact == Contact::kNone;
+  r.stalls = static_cast<long>(report.stalls_injected);
+  r.hover_engagements = static_cast<long>(cs.hover_engagements);
+  for (int i = 0; i < kNumCauses; ++i)
+    r.switches[static_cast<size_t>(i)] = static_cast<long>(cs.switches_by_cause[i]);
+  r.link_losses = static_cast<long>(cs.link_losses);
+  r.plans_late = static_cast<long>(cs.plans_late);
+  r.plans_rejected = static_cast<long>(cs.plans_rejected);
+  r.blind_steps = static_cast<long>(cs.blind_steps);
+  r.fallback_used = report.fallback_used;
+  r.trapped = !r.completed && cs.trapped_reports > 0;  // reported; the flight went on
   std::cout << "\nflight: " << outcome_text(r) << " (" << stop_reason << ")\n";
   const std::string table = format_results({r}, o.model, std::cout);
   std::cout << "\nper-stage latency (" << report.hist[static_cast<size_t>(Hist::kEndToEnd)].count
@@ -584,6 +727,24 @@ int FlyCommand::run() const {
   print_deadlines(report, std::cout);
   std::cout << "real-time set-up: "
             << (rt::realtime_ok(all) ? "all items ok" : rt::summarize_problems(all)) << "\n";
+  std::ostringstream causes, causes_json;
+  for (int c = 0; c < kNumCauses; ++c) {
+    if (cs.switches_by_cause[c] == 0) continue;
+    causes << (causes.tellp() > 0 ? ", " : "") << to_string(static_cast<Cause>(c)) << " "
+           << cs.switches_by_cause[c];
+    causes_json << (causes_json.tellp() > 0 ? ", " : "") << "\""
+                << to_string(static_cast<Cause>(c)) << "\": " << cs.switches_by_cause[c];
+  }
+  const Mode final_mode = policy.mode();
+  std::cout << "supervisor: final mode " << to_string(final_mode) << "; "
+            << cs.hover_engagements << " hover engagements; stalls injected "
+            << report.stalls_injected << ", optimizer errors injected " << report.errors_injected
+            << "; plans late " << cs.plans_late << ", rejected " << cs.plans_rejected << " of "
+            << cs.plans_seen << "; link losses " << cs.link_losses << "; trapped reports "
+            << cs.trapped_reports << "; blind steps " << cs.blind_steps
+            << (report.fallback_used ? "; planned with the fallback (CPU) backend" : "")
+            << "\n  mode switches by cause: " << (causes.tellp() > 0 ? causes.str() : "none")
+            << " (" << n_events << " events in events.csv)\n";
   {
     std::ofstream lj(dir + "/latency.json");
     lj << report_json(report);
@@ -597,10 +758,21 @@ int FlyCommand::run() const {
        << ", \"trial_rows\": " << recorder->rows_written()
        << ", \"telemetry_samples\": " << recorder->telemetry_count()
        << ", \"bad_telemetry\": " << recorder->bad_telemetry()
-       << ", \"realtime_ok\": " << (rt::realtime_ok(all) ? "true" : "false") << "}\n";
+       << ", \"realtime_ok\": " << (rt::realtime_ok(all) ? "true" : "false")
+       << ", \"supervisor\": {\"final_mode\": \"" << to_string(final_mode)
+       << "\", \"hover_engagements\": " << cs.hover_engagements
+       << ", \"stalls_injected\": " << report.stalls_injected
+       << ", \"errors_injected\": " << report.errors_injected
+       << ", \"plans_seen\": " << cs.plans_seen << ", \"plans_late\": " << cs.plans_late
+       << ", \"plans_rejected\": " << cs.plans_rejected << ", \"link_losses\": " << cs.link_losses
+       << ", \"trapped_reports\": " << cs.trapped_reports
+       << ", \"blind_steps\": " << cs.blind_steps
+       << ", \"fallback_used\": " << (report.fallback_used ? "true" : "false")
+       << ", \"events\": " << n_events << ", \"switches_by_cause\": {" << causes_json.str()
+       << "}}}\n";
   }
   std::cout << "  wrote " << dir << "/{trial_00.csv, summary.json, latency.json, flight.json, "
-            << "mocap.csv, estimates.csv, plans.csv, commands.csv, radio.csv, sim_vehicle.json}\n";
+            << "events.csv, mocap.csv, estimates.csv, plans.csv, commands.csv, radio.csv, sim_vehicle.json}\n";
   if (o.plots) {
     std::string perr;
     const int p1 =
@@ -615,7 +787,7 @@ int FlyCommand::run() const {
   }
   if (report.overflows.total() > 0)
     std::cerr << "pi2rh: " << report.overflows.total() << " ring overflows (records lost)\n";
-  if (stopped) return kExitOk;
+  if (stopped && rc == kExitOk) return kExitOk;  // the operator's signal: landed (or stopped)
   if (rc == kExitOk && !completed) rc = kExitFailure;
   return rc;
 }

@@ -41,9 +41,10 @@ std::string LockstepConfig::validate() const {
   return s;
 }
 
-Task planning_task(const LockstepConfig& cfg) {
-  Task t = cfg.task;
-  const GeofenceConfig& f = cfg.safety.fence;
+Task planning_task(const LockstepConfig& cfg) { return planning_task(cfg.task, cfg.safety.fence); }
+
+Task planning_task(const Task& task, const GeofenceConfig& f) {
+  Task t = task;
   t.arena.x_min_m += static_cast<float>(f.margin_m);
   t.arena.x_max_m -= static_cast<float>(f.margin_m);
   t.arena.y_min_m += static_cast<float>(f.margin_m);

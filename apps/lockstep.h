@@ -126,5 +126,6 @@ TrialResult run_trial(const LockstepConfig& cfg, Optimizer& optimizer, int trial
 // paths a hold could not stop inside the fence from (safety/geofence.h, stop_distance) and has
 // them refused. Build the optimizer with this task; the truth simulator keeps the real arena.
 Task planning_task(const LockstepConfig& cfg);
+Task planning_task(const Task& task, const GeofenceConfig& fence);  // both shells'
 
 }  // namespace pi2rh

@@ -58,6 +58,12 @@ std::string PipelineConfig::validate() const {
   }
   if (std::string s = estimator.validate(); !s.empty()) e << "estimator: " << s << "; ";
   if (task.n_waypoints < 2) e << "the task needs at least 2 waypoints; ";
+  {
+    LockstepFaults f;  // the same ranges as the lockstep shell's faults
+    f.stall = stall;
+    f.optimizer_error = optimizer_error;
+    if (std::string s = f.validate(); !s.empty()) e << "faults: " << s << "; ";
+  }
   std::string out = e.str();
   if (!out.empty()) out.resize(out.size() - 2);
   return out;
@@ -201,6 +207,12 @@ rt::RtReport Pipeline::start(TimeNs grid_origin_ns) {
 }
 
 void Pipeline::set_phase(Phase p) noexcept { impl_->phase.store(p, std::memory_order_release); }
+void Pipeline::request_land() noexcept {
+  impl_->land_requests.fetch_add(1, std::memory_order_acq_rel);
+}
+void Pipeline::request_stop() noexcept {
+  impl_->stop_request.store(true, std::memory_order_release);
+}
 
 void Pipeline::stop() {
   Impl& m = *impl_;
@@ -274,6 +286,9 @@ PipelineReport Pipeline::report() const {
   r.sends = m.sends.load();
   r.acks = m.acks.load();
   r.radio_skipped = m.radio_skipped.load();
+  r.stalls_injected = m.stalls_injected.load();
+  r.errors_injected = m.errors_injected.load();
+  r.fallback_used = m.use_fallback.load() && m.parts.fallback != nullptr;
   r.optimizer_overruns = m.opt_overruns.load();
   r.optimizer_skipped = m.opt_skipped.load();
   r.commander_overruns = m.cmd_overruns.load();

@@ -62,6 +62,7 @@
 
 #include "apps/command_policy.h"
 #include "apps/flight_types.h"
+#include "apps/lockstep_faults.h"
 #include "control/optimizer.h"
 #include "control/task.h"
 #include "drivers/link.h"
@@ -113,6 +114,13 @@ struct PipelineConfig {
   ThreadRtConfig commander_thread = ThreadRtConfig::fifo(75);
   ThreadRtConfig radio_thread = ThreadRtConfig::fifo(80);
   double logger_period_ms = 5.0;  // how often the logger drains the rings
+  // Fault injection (`pi2rh fly --stall`, --optimizer-error; tests), in flight time (from the
+  // first optimizer tick in kFlying), as the lockstep shell's (apps/lockstep_faults.h): the
+  // optimizer thread sleeps stall.duration_ms before the plan() call that starts first at or
+  // after each stall instant; plan() calls in the optimizer_error window are not made and count
+  // as Status::kDeviceError (the fallback optimizer, once switched to, is not affected).
+  StallFault stall;
+  LockstepFaultWindow optimizer_error;
   // Every value in range and the periods consistent. Empty when valid.
   std::string validate() const;
 };
@@ -226,6 +234,8 @@ struct PipelineReport {
   std::uint64_t optimizer_overruns = 0, optimizer_skipped = 0;
   std::uint64_t commander_overruns = 0, commander_skipped = 0;
   std::uint64_t worker_parts = 0;  // not tracked by the pipeline (0)
+  std::uint64_t stalls_injected = 0, errors_injected = 0;  // fault injection
+  bool fallback_used = false;      // the policy switched planning to Parts::fallback
   rt::RtReport rt;                 // every thread's set-up checks
   std::string rt_message;          // one line (empty when all real-time)
 };
@@ -237,6 +247,8 @@ class Pipeline {
     Link* link = nullptr;
     Optimizer* optimizer = nullptr;
     CommandPolicy* policy = nullptr;
+    // Planned with once the policy asks for it (CommandDecision::request_fallback); may be null.
+    Optimizer* fallback = nullptr;
     CommandEncoder* encoder = nullptr;
     LogSink* sink = nullptr;                 // may be null: records are drained and dropped
     ThreadProbe* probe = nullptr;            // may be null
@@ -255,6 +267,11 @@ class Pipeline {
   // be created. The optimizer grid starts at grid_origin_ns (0: a few ms from now).
   rt::RtReport start(TimeNs grid_origin_ns = 0);
   void set_phase(Phase p) noexcept;
+  // The operator's requests, any thread, passed to the policy each cycle (PolicyInput): a land
+  // request per call (SIGINT/SIGTERM: the first lands, the second stops the motors), a stop
+  // request (motors off now).
+  void request_land() noexcept;
+  void request_stop() noexcept;
   // Stops and joins the real-time threads, then lets the logger drain every ring and joins it.
   // Idempotent.
   void stop();

@@ -59,7 +59,8 @@ struct Pipeline::Impl {
   rt::SpscRing<FrameMsg, 256> frames;
   rt::SpscRing<SentCommand, 256> sent;
   rt::SpscRing<CommandMsg, 64> commands;
-  rt::Latest<EstimateMsg> estimate;
+  rt::Latest<EstimateMsg> estimate;      // the optimizer's
+  rt::Latest<EstimateMsg> estimate_cmd;  // the commander's (one reader per slot)
   rt::Latest<PlanMsg> plan;
   rt::Latest<MocapRxStats> rx_stats;
   rt::Latest<LinkStats> link_stats;
@@ -103,6 +104,13 @@ struct Pipeline::Impl {
   std::atomic<std::uint64_t> radio_skipped{0};
   std::atomic<std::uint64_t> opt_overruns{0}, opt_skipped{0}, cmd_overruns{0}, cmd_skipped{0};
   std::atomic<std::uint64_t> plans_published{0};
+  // The policy's inputs from other threads.
+  std::atomic<TimeNs> last_ack_ns{0};
+  std::atomic<Status> optimizer_status{Status::kOk};
+  std::atomic<std::uint32_t> land_requests{0};
+  std::atomic<bool> stop_request{false};
+  std::atomic<bool> use_fallback{false};
+  std::atomic<std::uint64_t> stalls_injected{0}, errors_injected{0};
   MocapRxStats last_rx{};
   LinkStats last_link{};
 

@@ -74,12 +74,15 @@ void Pipeline::Impl::estimator_loop() {
     const bool predicted = estimator.estimate(e.target_ns, &e.predicted);
     const bool at_tick = estimator.estimate(e.tick_ns, &e.at_tick);
     e.valid = predicted && at_tick && estimator.valid(now);
+    e.frozen = estimator.frozen();
+    e.diverged = estimator.diverged();
     e.chain.frame_measured_ns = last.frame.measured_ns;
     e.chain.frame_arrival_ns = last.frame.arrival_ns;
     e.chain.frame_pushed_ns = last.pushed_ns;
     e.chain.frame_number = last.frame.frame_number;
     e.chain.estimate_published_ns = rt::monotonic_now_ns();
     estimate.publish(e);
+    estimate_cmd.publish(e);
     bump(estimates, std::uint64_t{1});
     if (!e.valid) bump(estimates_invalid, std::uint64_t{1});
     estimate_valid.store(e.valid, std::memory_order_relaxed);
@@ -104,6 +107,8 @@ void Pipeline::Impl::optimizer_loop() {
   rt::PeriodicTimer timer(grid_origin, control_period);
   std::uint64_t seq = 0;
   bool flying = false;
+  StallSchedule stalls;
+  stalls.reset(cfg.stall);
   signal_ready("optimizer");
   while (!stop_flag[2].load(std::memory_order_acquire)) {
     const rt::PeriodicTimer::Wake w = timer.wait();
@@ -146,13 +151,28 @@ void Pipeline::Impl::optimizer_loop() {
         } else {
           const Stamped<State> s{e.predicted, e.target_ns, e.chain.estimate_published_ns};
           rec.chain.plan_woke_ns = w.woke_ns;
+          const bool fallback = parts.fallback != nullptr &&
+                                use_fallback.load(std::memory_order_acquire);
+          Optimizer* opt = fallback ? parts.fallback : parts.optimizer;
+          const TimeNs flight_t = w.deadline_ns - flight_start.load(std::memory_order_relaxed);
+          // Fault injection: the stall is part of this plan() call's time, as a slow one's.
+          if (const TimeNs stall = stalls.delay_for_call(flight_t); stall > 0) {
+            bump(stalls_injected, std::uint64_t{1});
+            sleep_ns(stall);
+          }
           rec.chain.plan_begin_ns = rt::monotonic_now_ns();
-          rec.status = parts.optimizer->plan(s, tracker.goal(), &plan_out.plan);
+          if (!fallback && cfg.optimizer_error.contains(flight_t)) {
+            rec.status = Status::kDeviceError;
+            bump(errors_injected, std::uint64_t{1});
+          } else {
+            rec.status = opt->plan(s, tracker.goal(), &plan_out.plan);
+          }
+          optimizer_status.store(rec.status, std::memory_order_release);
           rec.chain.plan_end_ns = rt::monotonic_now_ns();
           hist[static_cast<size_t>(Hist::kPlanCompute)].record(rec.chain.plan_end_ns -
                                                                rec.chain.plan_begin_ns);
           stages.record(kStageOptimizer, rec.chain.plan_begin_ns, rec.chain.plan_end_ns);
-          rec.stats = parts.optimizer->stats();
+          rec.stats = opt->stats();
           if (rec.status == Status::kOk) {
             plan_out.seq = ++seq;
             plan_out.plan.produced_ns = rec.chain.plan_end_ns;
@@ -214,6 +234,8 @@ void Pipeline::Impl::commander_loop() {
     CommandRecord rec;
     rec.phase = phase.load(std::memory_order_acquire);
     rec.timeliness = plan_deadline->check(now);
+    bool est_fresh = false;
+    const EstimateMsg& est = estimate_cmd.read(&est_fresh);
     PolicyInput in;
     in.now_ns = now;
     in.effect_ns = now + link_latency;
@@ -221,7 +243,16 @@ void Pipeline::Impl::commander_loop() {
     in.plan = have_current ? &current_plan.plan : nullptr;
     in.previous = have_previous ? &previous_plan.plan : nullptr;
     in.timeliness = rec.timeliness;
+    in.estimate = est.seq != 0 ? &est : nullptr;
+    in.optimizer_status = optimizer_status.load(std::memory_order_acquire);
+    in.link_last_ack_ns = last_ack_ns.load(std::memory_order_acquire);
+    in.waypoint = done_at.load(std::memory_order_acquire) != 0
+                      ? -1
+                      : waypoint.load(std::memory_order_relaxed);
+    in.land_requests = land_requests.load(std::memory_order_acquire);
+    in.stop_request = stop_request.load(std::memory_order_acquire);
     const CommandDecision d = parts.policy->step(in);
+    if (d.request_fallback) use_fallback.store(true, std::memory_order_release);
 
     CommandMsg& m = rec.msg;
     m.seq = ++seq;
@@ -256,7 +287,7 @@ void Pipeline::Impl::commander_loop() {
 // ---- radio ----
 
 bool radio_skips(const CommandMsg& cmd, const CommandMsg& behind, bool thrust_lock_open) noexcept {
-  if (cmd.kind != CommandKind::kSetpoint) return false;  // events are always sent
+  if (!is_setpoint(cmd.kind)) return false;  // events are always sent
   if (behind.kind == CommandKind::kStop) return false;   // the setpoint a stop leaves in force
   if (!thrust_lock_open && cmd.u[kThrust] == 0.0f) return false;  // opens the thrust lock
   return true;
@@ -276,8 +307,12 @@ void Pipeline::Impl::radio_write(RadioRecord& rec, RadioState& st) {
     bump(sends, std::uint64_t{1});
     if (rec.status != Status::kOk) bump(send_errors, std::uint64_t{1});
     if (rec.result.acked) bump(acks, std::uint64_t{1});
-    if (rec.status == Status::kOk && rec.cmd.kind == CommandKind::kSetpoint) {
-      (void)sent.push(SentCommand{rec.send_begin_ns + link_latency, rec.cmd.u});
+    if (rec.status == Status::kOk && is_setpoint(rec.cmd.kind)) {
+      // What the vehicle's rate loop gets, for the estimator's prediction: an attitude setpoint's
+      // rates are the vehicle's own, taken as level (its yaw rate and thrust as sent).
+      Control u = rec.cmd.u;
+      if (rec.cmd.kind == CommandKind::kAttitude) u[kCmdP] = u[kCmdQ] = 0.0f;
+      (void)sent.push(SentCommand{rec.send_begin_ns + link_latency, u});
       if (rec.cmd.u[kThrust] == 0.0f) st.thrust_lock_open = true;
     }
     hist[static_cast<size_t>(Hist::kRadioSend)].record(rec.send_end_ns - rec.send_begin_ns);
@@ -297,6 +332,7 @@ void Pipeline::Impl::radio_write(RadioRecord& rec, RadioState& st) {
   rec.skipped_total = st.skipped;
   stages.record(kStageRadio, rec.cmd.pushed_ns, rec.send_end_ns);
   rec.stats = parts.link->stats();
+  last_ack_ns.store(rec.stats.last_ack_ns, std::memory_order_release);
   link_stats.publish(rec.stats);
   (void)log_radio.push(rec);
 }

@@ -16,7 +16,7 @@
 namespace pi2rh {
 
 inline constexpr std::uint32_t kTelemetryMagic = 0x50325448;  // "HT2P"
-inline constexpr std::uint32_t kTelemetryVersion = 1;
+inline constexpr std::uint32_t kTelemetryVersion = 2;  // 2: impact_speed_m_s
 
 struct SimTelemetry {
   std::uint32_t magic = kTelemetryMagic;
@@ -32,7 +32,7 @@ struct SimTelemetry {
   std::uint8_t final_packet = 0;     // 1: the vehicle is shutting down
   std::uint32_t mocap_frames_sent = 0;
   std::uint32_t crtp_packets = 0;
-  std::uint32_t reserved = 0;
+  float impact_speed_m_s = 0.f;  // |velocity| at the contact (0 before one): a landing is slow
 };
 static_assert(std::is_trivially_copyable_v<SimTelemetry>);
 static_assert(sizeof(SimTelemetry) == 4 + 4 + 8 + 8 + 8 + 96 + 16 + 4 + 12, "no padding");

@@ -366,6 +366,10 @@ void Vehicle::send_telemetry(TimeNs now, const Control& applied, bool final_pack
   for (int i = 0; i < kStateDim; ++i) t.state[i] = xs[i];
   for (int c = 0; c < kControlDim; ++c) t.applied[c] = applied[c];
   t.contact = static_cast<std::uint8_t>(truth_.contact());
+  if (truth_.contact() != Contact::kNone) {
+    const double* v = truth_.contact_event().impact_velocity_m_s;
+    t.impact_speed_m_s = static_cast<float>(std::sqrt(v[0] * v[0] + v[1] * v[1] + v[2] * v[2]));
+  }
   t.launched = launched_ ? 1 : 0;
   t.firmware_output = static_cast<std::uint8_t>(firmware_.command().output);
   t.final_packet = final_packet ? 1 : 0;

@@ -224,6 +224,17 @@ Status encode_rate_setpoint(const Control& u, RateSetpointFormat format, const T
   return Status::kOk;
 }
 
+Status encode_attitude_setpoint(const Control& u, RateSetpointFormat format,
+                                const ThrustScale& scale, CrtpPacket& out) noexcept {
+  for (int i = 0; i < kControlDim; ++i)
+    if (!std::isfinite(u[i])) return Status::kNonFinite;
+  if (format != RateSetpointFormat::kManual) return Status::kInvalidArgument;
+  ManualFields f = manual_from_control(u, scale);
+  f.rate = 0;
+  out = pack_manual(f);
+  return Status::kOk;
+}
+
 Status decode_rate_setpoint(const CrtpPacket& p, RateSetpointFormat format,
                             const ThrustScale& scale, Control& out) noexcept {
   if (format == RateSetpointFormat::kManual) {

@@ -136,6 +136,12 @@ enum class RateSetpointFormat : std::uint8_t {
 // The rate setpoint for u. kNonFinite (out untouched) when any entry of u is NaN or infinite.
 Status encode_rate_setpoint(const Control& u, RateSetpointFormat format, const ThrustScale& scale,
                             CrtpPacket& out) noexcept;
+// The angle-mode setpoint for u = roll, pitch (rad), yaw rate (rad/s), thrust (N): type 11 with
+// rate = 0 (§5.2), the same signs and thrust units as its rate form. kNonFinite for a NaN or
+// infinite entry; kInvalidArgument for kRpyt, whose roll/pitch mode is a parameter set before the
+// flight (flightmode.stabModeRoll/Pitch, §5.1), not a field of the packet.
+Status encode_attitude_setpoint(const Control& u, RateSetpointFormat format,
+                                const ThrustScale& scale, CrtpPacket& out) noexcept;
 // The inverse, station side: kInvalidArgument when p is not a rate setpoint of that format (for
 // manual: rate flag != 1, which the firmware would fly as angles).
 Status decode_rate_setpoint(const CrtpPacket& p, RateSetpointFormat format,

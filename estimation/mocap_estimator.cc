@@ -119,6 +119,7 @@ std::string MocapEstimatorConfig::validate() const {
   check(in_range("freeze_frames", freeze_frames, 1, 100, "frames"));
   // chi^2(1) 99.9 % is 10.8; below 9 (3 sigma) healthy flights trip it, above 1e6 nothing does.
   check(in_range("innovation_gate", innovation_gate, 9.0, 1e6, ""));
+  check(in_range("max_gated_run", max_gated_run, 0, 100, ""));
   check(in_range("divergence_frames", divergence_frames, 1, MocapEstimator::kDivergenceWindow,
                  "frames (of the last 10)"));
   return e;
@@ -142,7 +143,8 @@ void MocapEstimator::reset() noexcept {
   cmd_head_ = 0;
   cmd_count_ = 0;
   frames_used_ = frames_occluded_ = frames_rejected_ = restarts_ = commands_rejected_ = 0;
-  frames_frozen_ = frames_outlier_ = 0;
+  frames_frozen_ = frames_outlier_ = frames_gated_ = 0;
+  gated_run_ = 0;
   repeats_ = 0;
   outlier_bits_ = 0;
   last_nis_ = 0.0;
@@ -159,6 +161,7 @@ void MocapEstimator::start(const MocapFrame& f) noexcept {
   last_ns_ = f.measured_ns;
   frames_since_start_ = 1;
   outlier_bits_ = 0;
+  gated_run_ = 0;
 }
 
 void MocapEstimator::on_frame(const MocapFrame& f) noexcept {
@@ -183,9 +186,9 @@ void MocapEstimator::on_frame(const MocapFrame& f) noexcept {
     repeats_ = 0;
     std::copy(pose, pose + 6, last_pose_);
   }
-  ++frames_used_;
   const double gap_ms = static_cast<double>(f.measured_ns - last_ns_) * 1e-6;
   if (!running_ || gap_ms > cfg_.restart_gap_ms) {
+    ++frames_used_;
     if (running_) ++restarts_;
     start(f);
     return;
@@ -193,13 +196,31 @@ void MocapEstimator::on_frame(const MocapFrame& f) noexcept {
   const double dt = gap_ms * 1e-3;
   const double r_p = cfg_.position_noise_m * cfg_.position_noise_m;
   const double r_a = cfg_.attitude_noise_rad * cfg_.attitude_noise_rad;
-  bool ok = true;
+  // The gate: the position NIS against the prediction, before anything is changed.
+  Axis pred[3];
   double nis = 0.0;
   for (int i = 0; i < 3; ++i) {
-    predict_axis(pos_[i], dt, cfg_.position_jerk_psd);
-    const double ip = f.position_m[i] - pos_[i].x[0];
-    nis = std::max(nis, ip * ip / (pos_[i].p[0][0] + r_p));
-    update_axis(pos_[i], ip, r_p);
+    pred[i] = pos_[i];
+    predict_axis(pred[i], dt, cfg_.position_jerk_psd);
+    const double ip = f.position_m[i] - pred[i].x[0];
+    nis = std::max(nis, ip * ip / (pred[i].p[0][0] + r_p));
+  }
+  last_nis_ = nis;
+  const bool outlier = nis > cfg_.innovation_gate;
+  if (outlier) ++frames_outlier_;
+  outlier_bits_ = static_cast<std::uint16_t>(((outlier_bits_ << 1) | (outlier ? 1u : 0u)) &
+                                             ((1u << kDivergenceWindow) - 1u));
+  if (outlier && gated_run_ < cfg_.max_gated_run) {
+    ++gated_run_;
+    ++frames_gated_;
+    return;  // not fused: the filter stays at the last measurement
+  }
+  gated_run_ = 0;
+  ++frames_used_;
+  bool ok = true;
+  for (int i = 0; i < 3; ++i) {
+    pos_[i] = pred[i];
+    update_axis(pos_[i], f.position_m[i] - pos_[i].x[0], r_p);
     predict_axis(att_[i], dt, cfg_.attitude_jerk_psd);
     update_axis(att_[i], wrap_pi(f.attitude_rad[i] - att_[i].x[0]), r_a);
     att_[i].x[0] = wrap_pi(att_[i].x[0]);
@@ -210,11 +231,6 @@ void MocapEstimator::on_frame(const MocapFrame& f) noexcept {
     start(f);
     return;
   }
-  last_nis_ = nis;
-  const bool outlier = nis > cfg_.innovation_gate;
-  if (outlier) ++frames_outlier_;
-  outlier_bits_ = static_cast<std::uint16_t>(((outlier_bits_ << 1) | (outlier ? 1u : 0u)) &
-                                             ((1u << kDivergenceWindow) - 1u));
   last_ns_ = f.measured_ns;
   ++frames_since_start_;
 }

@@ -28,8 +28,10 @@
 //              flights the position NIS has a median of 2.4 and never exceeds 45 (a 3 cm noise
 //              burst gives ~10^3); the attitude filters are left out because fast rotations put
 //              their NIS above 10^3 in healthy flight (the constant-acceleration model lags an
-//              angular jerk). Frames are still fused: a gate that rejected them would never let
-//              the filter back onto a vehicle that really moved.
+//              angular jerk). Frames over the gate are not fused, up to max_gated_run in a
+//              row (an isolated late or corrupt frame); the next one over it is fused again, so
+//              that the filter gets back onto a vehicle that really moved. Gated frames count
+//              towards diverged() like fused outliers.
 //
 // Output frame and units: State of core/types.h; yaw wrapped to (-pi, pi].
 // Real-time: on_frame(), on_command(), estimate() and valid() are noexcept, bounded and never
@@ -65,6 +67,12 @@ struct MocapEstimatorConfig {
   // (above).
   double innovation_gate = 100.0;
   int divergence_frames = 5;  // of the last 10 frames over the gate: diverged()
+  // Up to this many frames in a row over the gate are not fused (frames_gated()): a single late or
+  // corrupt frame (a 15 ms scheduling hiccup of the sender at 4 m/s is a 6 cm jump, seen on this
+  // project's VM in the real-time shell) does not pull the filter, and the good frames after it do
+  // not look like outliers against a pulled filter. A longer run is fused again, so the filter
+  // follows a vehicle that really moved (and diverged() judges the run). 0: fuse every frame.
+  int max_gated_run = 2;
 
   std::string validate() const;
 };
@@ -103,11 +111,12 @@ class MocapEstimator {
   std::uint64_t commands_rejected() const { return commands_rejected_; }
   std::uint64_t frames_frozen() const { return frames_frozen_; }    // exact repeats
   std::uint64_t frames_outlier() const { return frames_outlier_; }  // NIS over the gate
+  std::uint64_t frames_gated() const { return frames_gated_; }  // ... and not fused for it
   bool frozen() const noexcept { return repeats_ >= cfg_.freeze_frames; }
   bool diverged() const noexcept {
     return std::popcount(static_cast<unsigned>(outlier_bits_)) >= cfg_.divergence_frames;
   }
-  double last_nis() const noexcept { return last_nis_; }  // largest NIS of the last fused frame
+  double last_nis() const noexcept { return last_nis_; }  // largest NIS of the last frame judged
 
  private:
   struct Axis {  // constant-acceleration Kalman filter: value, rate, acceleration
@@ -145,6 +154,8 @@ class MocapEstimator {
   std::uint64_t commands_rejected_ = 0;
   std::uint64_t frames_frozen_ = 0;
   std::uint64_t frames_outlier_ = 0;
+  std::uint64_t frames_gated_ = 0;
+  int gated_run_ = 0;  // frames in a row not fused for the gate
   int repeats_ = 0;
   std::uint16_t outlier_bits_ = 0;  // bit k: the frame k frames ago was over the gate
   double last_nis_ = 0.0;

@@ -27,9 +27,10 @@ if [[ $mode == stage ]]; then
   dest=$(realpath -m "${2:?stage needs a destination folder}")
   cd "$(dirname "$0")/.."
   cmake -S . -B build-gpu -G Ninja -DCMAKE_BUILD_TYPE=Release -DPI2RH_NATIVE=OFF >/dev/null
-  cmake --build build-gpu --target pi2rh gpu_optimizer_test gpu_parity_test -j2
+  cmake --build build-gpu --target pi2rh gpu_optimizer_test gpu_parity_test gpu_plain_sampled_test -j2
   mkdir -p "$dest/bin" "$dest/lib"
   cp build-gpu/apps/pi2rh build-gpu/tests/gpu/gpu_optimizer_test build-gpu/tests/gpu/gpu_parity_test \
+    build-gpu/tests/gpu/gpu_plain_sampled_test \
     "$dest/bin/"
   # Shared libraries the device image may lack (yaml-cpp and the C++ runtime's newer parts).
   for lib in $(ldd build-gpu/apps/pi2rh | awk '/yaml-cpp/ {print $3}'); do cp -L "$lib" "$dest/lib/"; done
@@ -74,12 +75,12 @@ run_tests() {
       grep -o "^[a-z_]*kernel\|REG:[0-9]*\|STACK:[0-9]*\|LOCAL:[0-9]*" | paste -sd' ' |
       sed 's/ \([a-z_]*kernel\)/\n\1/g' || true
   fi
-  for t in gpu_parity_test gpu_optimizer_test; do
+  for t in gpu_parity_test gpu_plain_sampled_test gpu_optimizer_test; do
     echo "== $t"
     rc=0
     "bin/$t" --success=false >"$out/$t.tmp" 2>&1 || rc=$?
     cat "$out/$t.tmp" >>"$log"
-    grep -E "worst|fields|test cases|assertions|ERROR|FAILED|mismatch" "$out/$t.tmp" | head -60 || true
+    grep -E "worst|fields|test cases|assertions|ERROR|FAILED|mismatch|host .*device" "$out/$t.tmp" | head -90 || true
     rm -f "$out/$t.tmp"
     [[ $rc -eq 0 ]] || { echo "$t exited $rc"; status=1; }
   done

@@ -26,15 +26,19 @@ preflight:
   arming_s: 0.5               # zero-thrust setpoints before the first plan command
   stop_s: 0.3
 policy:
-  hold_ms: 100                # no plan on time: hold the last command this long, then zero thrust
-  stop_after_ms: 100
+  hold_ms: 100                # the interim policy (tests): hold the last command this long
+  stop_after_ms: 100          # landed: zero thrust this long, then notify-setpoint-stop
 timing:
   commander_period_ms: 10     # 100 Hz setpoints (divides the 20 ms control period)
   expected_compute_ms: 5      # the plan's first command takes effect at tick + 5 ms + link latency
   link_latency_ms: 2
   receive_timeout_ms: 50
-  plan_compute_budget_ms: 40  # frame captured -> plan published
-  plan_max_age_ms: 100        # frame captured -> now, for the plan in use
+  # The supervisor's deadline (safety/commander.h): a plan not on time by these is replaced by the
+  # hover controller in that same command cycle. A plan is published ~8 ms (mocap latency + the
+  # tick 1 ms after its frame) plus plan() after its frame was captured, and the next one 20 ms
+  # later: a plan in use is normally at most ~35 ms old, so one missed period lapses it.
+  plan_compute_budget_ms: 30  # frame captured -> plan published
+  plan_max_age_ms: 50         # frame captured -> now, for the plan in use
   tick_after_frame_ms: 1      # optimizer ticks 1 ms after a mocap frame arrives (< 0: any phase)
 budgets:
   rx_ms: 1

@@ -1,6 +1,6 @@
 pi2rh_test(NAME apps_test SOURCES config_io_test.cc lockstep_test.cc lockstep_log_test.cc cli_test.cc
   lockstep_safety_test.cc config_io_safety_test.cc spawn_test.cc layout_generator_test.cc
-  flight_shell_test.cc LIBS pi2rh_app)
+  flight_shell_test.cc safety_policy_test.cc LIBS pi2rh_app)
 # The flight pipeline's threads with in-process fakes, and with the real drivers on loopback
 # sockets (no privileges). Label `tsan`: the ThreadSanitizer stage of tools/run_tests.sh builds
 # and runs it with rt_test.

@@ -85,6 +85,7 @@ else
   grep -q '"completed": 1' "$out/summary.json" || fail "short flight: summary.json does not say completed 1"
   grep -q '"overflows": {"total": 0' "$out/latency.json" || fail "short flight: ring overflows"
   [[ $rows -gt 20 ]] || fail "short flight: only $rows rows in trial_00.csv"
+  grep -q '"final_mode": "landed"' "$out/flight.json" || fail "short flight: did not land at the end"
   for f in mocap.csv estimates.csv plans.csv commands.csv radio.csv sim_vehicle.json flight.json config/short.yaml; do
     [[ -s $out/$f ]] || fail "short flight: $f missing or empty"
   done
@@ -93,7 +94,26 @@ else
   echo "ok: short flight completed ($rows rows)"
 fi
 
-# SIGINT mid-flight: exit 0, summary and complete log.
+# Periodic optimizer stalls (100 ms every second; the station's plan deadline lapses a plan 50 ms
+# after its frame): the supervisor hovers through each and hands back; the task completes. Every
+# stall engages hover (a loaded machine may add engagements of its own, so at least as many).
+out="$tmp/stalls"
+timeout 120 "$pi2rh" fly --no-plots --station "$station" --task "$tmp/short.yaml" --out "$out" \
+  --stall 1,100,1 >"$tmp/stalls.out" 2>"$tmp/stalls.err"
+rc=$?
+stalls=$(grep -o '"stalls_injected": [0-9]*' "$out/flight.json" 2>/dev/null | grep -o '[0-9]*$')
+hovers=$(grep -o '"hover_engagements": [0-9]*' "$out/flight.json" 2>/dev/null | grep -o '[0-9]*$')
+if [[ $rc -ne 0 ]]; then
+  fail "stalls: exited $rc"; tail -3 "$tmp/stalls.err"
+elif [[ -z $stalls || $stalls -lt 1 || $hovers -lt $stalls ]]; then
+  fail "stalls: $stalls stalls injected, $hovers hover engagements"
+elif ! grep -q "hover_hold,deadline" "$out/events.csv"; then
+  fail "stalls: no deadline -> hover-hold transition in events.csv"
+else
+  echo "ok: $stalls optimizer stalls, $hovers hover engagements, task completed and landed"
+fi
+
+# SIGINT mid-flight: the vehicle lands, exit 0, summary and complete log.
 out="$tmp/interrupted"
 "$pi2rh" fly --no-plots --station "$station" --out "$out" >"$tmp/int.out" 2>"$tmp/int.err" &
 pid=$!
@@ -109,6 +129,9 @@ if [[ $rc -ne 0 ]]; then
   fail "SIGINT: exited $rc, expected 0"; tail -3 "$tmp/int.err"
 else
   grep -q '"outcome": "stopped"' "$out/flight.json" || fail "SIGINT: flight.json does not say stopped"
+  grep -q '"final_mode": "landed"' "$out/flight.json" || fail "SIGINT: the vehicle did not land"
+  grep -q "landing,land_request" "$out/events.csv" || fail "SIGINT: no land request in events.csv"
+  grep -q "landed,touchdown" "$out/events.csv" || fail "SIGINT: no touchdown in events.csv"
   [[ $(wc -l <"$out/trial_00.csv") -gt 10 ]] || fail "SIGINT: trial_00.csv too short"
   [[ -s $out/sim_vehicle.json ]] || fail "SIGINT: the vehicle did not exit cleanly (no report)"
   grep -q "Table 3" "$tmp/int.out" || fail "SIGINT: no summary printed"

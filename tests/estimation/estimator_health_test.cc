@@ -89,6 +89,68 @@ TEST_CASE("divergence: divergence_frames of the last 10 frames beyond the NIS ga
   CHECK(clean <= 20);
 }
 
+// A vehicle at constant velocity 2 m/s along x, sampled at 100 Hz without noise: the filter's
+// prediction is exact once converged, so a frame's innovation is its own displacement.
+MocapFrame moving(int k, double displaced_m = 0.0) {
+  const TimeNs p = 10 * kNsPerMs;
+  return frame(k * p, 2.0 * 0.01 * k + displaced_m);
+}
+
+TEST_CASE("the innovation gate: an isolated bad frame is not fused and leaves the estimate as if it "
+          "never came") {
+  MocapEstimator with_bad = make(), without = make();
+  for (int k = 0; k < 100; ++k) {
+    with_bad.on_frame(moving(k));
+    without.on_frame(moving(k));
+  }
+  // A 6 cm jump: what a 30 ms late frame of a vehicle at 2 m/s looks like (the filter's std here
+  // is well under a millimetre: a NIS in the thousands).
+  with_bad.on_frame(moving(100, 0.06));
+  CHECK(with_bad.last_nis() > 1000.0);
+  CHECK(with_bad.frames_gated() == 1);
+  CHECK(with_bad.frames_outlier() == 1);
+  CHECK(with_bad.last_measured_ns() == 99 * 10 * kNsPerMs);  // not fused
+  for (int k = 101; k < 130; ++k) {
+    with_bad.on_frame(moving(k));
+    without.on_frame(moving(k));  // frame 100 never arrived here
+    CHECK(!with_bad.diverged());
+  }
+  State a, b;
+  REQUIRE(with_bad.estimate(130 * 10 * kNsPerMs, &a));
+  REQUIRE(without.estimate(130 * 10 * kNsPerMs, &b));
+  for (int i = 0; i < kStateDim; ++i) CHECK(a[i] == b[i]);  // bit for bit: the frame left no trace
+  CHECK(with_bad.frames_gated() == 1);
+  CHECK(with_bad.frames_used() == without.frames_used());
+}
+
+TEST_CASE("the innovation gate: a real jump is fused after max_gated_run frames, and followed") {
+  MocapEstimatorConfig c;
+  c.max_gated_run = 2;
+  MocapEstimator e = make(c);
+  for (int k = 0; k < 100; ++k) e.on_frame(moving(k));
+  // The vehicle really is 10 cm further from frame 100 on (a mocap re-acquisition, a knock).
+  e.on_frame(moving(100, 0.1));
+  e.on_frame(moving(101, 0.1));
+  CHECK(e.frames_gated() == 2);
+  CHECK(e.last_measured_ns() == 99 * 10 * kNsPerMs);
+  e.on_frame(moving(102, 0.1));  // the third in a row: fused
+  CHECK(e.frames_gated() == 2);
+  CHECK(e.last_measured_ns() == 102 * 10 * kNsPerMs);
+  for (int k = 103; k < 200; ++k) e.on_frame(moving(k, 0.1));
+  State s;
+  REQUIRE(e.estimate(199 * 10 * kNsPerMs, &s));
+  CHECK(s[kPx] == doctest::Approx(2.0 * 1.99 + 0.1).epsilon(1e-3));
+  CHECK(s[kVx] == doctest::Approx(2.0).epsilon(1e-2));
+  CHECK(!e.diverged());
+  // With max_gated_run 0 every frame is fused, as before the gate existed.
+  c.max_gated_run = 0;
+  MocapEstimator f = make(c);
+  for (int k = 0; k < 100; ++k) f.on_frame(moving(k));
+  f.on_frame(moving(100, 0.06));
+  CHECK(f.frames_gated() == 0);
+  CHECK(f.last_measured_ns() == 100 * 10 * kNsPerMs);
+}
+
 TEST_CASE("no false divergence or freeze on the excitation flights") {
   // The realistic truth simulator seen by the default mocap, flown by the excitation controller
   // (sim/excitation_flight.h) for 20 s per seed: the flights the filter was tuned on.
@@ -137,6 +199,9 @@ TEST_CASE("health config ranges") {
   c = MocapEstimatorConfig{};
   c.innovation_gate = 5.0;
   CHECK(c.validate().find("innovation_gate") != std::string::npos);
+  c = MocapEstimatorConfig{};
+  c.max_gated_run = -1;
+  CHECK(c.validate().find("max_gated_run") != std::string::npos);
 }
 
 }  // namespace

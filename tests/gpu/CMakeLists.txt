@@ -9,6 +9,14 @@ if(PI2RH_HAVE_CUDA AND NOT PI2RH_SANITIZE)
   add_test(NAME gpu_parity_test COMMAND gpu_parity_test)
   set_tests_properties(gpu_parity_test PROPERTIES LABELS gpu WORKING_DIRECTORY ${PROJECT_SOURCE_DIR})
 
+  # The plain kernel's sampled sub-rollouts, phase by phase, against their host evaluation.
+  add_executable(gpu_plain_sampled_test plain_sampled_test.cu ${PROJECT_SOURCE_DIR}/tests/doctest_main.cc)
+  target_link_libraries(gpu_plain_sampled_test PRIVATE pi2rh_models_lwpr pi2rh_control_device doctest::doctest)
+  set_target_properties(gpu_plain_sampled_test PROPERTIES CUDA_ARCHITECTURES 90)
+  target_compile_options(gpu_plain_sampled_test PRIVATE $<$<COMPILE_LANGUAGE:CUDA>:-std=c++20 --Werror=all-warnings --fmad=false>)
+  add_test(NAME gpu_plain_sampled_test COMMAND gpu_plain_sampled_test)
+  set_tests_properties(gpu_plain_sampled_test PROPERTIES LABELS gpu WORKING_DIRECTORY ${PROJECT_SOURCE_DIR})
+
   # The CUDA optimizer against the CPU backend, mean models and sub-rollouts (plain C++: the CUDA
   # side is behind gpu/).
   pi2rh_test(NAME gpu_optimizer_test SOURCES cuda_optimizer_test.cc cuda_subrollout_test.cc

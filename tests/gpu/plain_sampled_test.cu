@@ -1,0 +1,213 @@
+// The plain kernel's sampled sub-rollouts (gpu/cuda_kernels.cuh sampled_kernel) against the host
+// evaluation of the same per-thread functions (gpu/plain_rollout.h), one phase at a time: phase 1
+// (plain_sub_rollout, one thread per sub-rollout) in a kernel of its own, then the whole
+// sampled_kernel (phase 1, the block's barrier, plain_sub_finish). When the optimizer-level
+// comparison (tests/gpu/cuda_subrollout_test.cc) fails, this says which part of the kernel is at
+// fault. Runs on the GPU machine only (label "gpu").
+#include <cuda_runtime.h>
+
+#include <algorithm>
+#include <cmath>
+#include <memory>
+#include <random>
+#include <span>
+#include <vector>
+
+#include <doctest/doctest.h>
+
+#include "control/noise.h"
+#include "control/optimizer.h"
+#include "gpu/cuda_kernels.cuh"
+#include "learning/lwpr.h"
+#include "learning/lwpr_flat_export.h"
+#include "models/analytic_model.h"
+#include "models/lwpr_model.h"
+
+namespace pi2rh {
+namespace {
+
+#define CUDA_OK(x) REQUIRE((x) == cudaSuccess)
+
+__global__ void phase1_kernel(LwprModel4 model, NavigationCost cost, cuda::RolloutArgs a, int p,
+                              cuda::DevBlock* blk, float* eps, float* out, int n) {
+  const int g = blockIdx.x * blockDim.x + threadIdx.x;
+  if (g >= n) return;
+  cuda::plan_cost(&cost, blk);
+  out[g] = cuda::plain_sub_rollout(model, cost, a, p, blk, 0, g, eps, nullptr);
+}
+
+// The paper's inputs (phi, theta, psi, F), a small model of the analytic accelerations with noisy
+// targets (as tests/gpu/gpu_test_util.h train_flat).
+std::unique_ptr<LwprFlatQuad4> train() {
+  Lwpr lwpr;
+  LwprConfig cfg;
+  cfg.n_in = 4;
+  cfg.n_out = 3;
+  cfg.init_D_spherical = 8.0;
+  cfg.init_alpha = 50.0;
+  cfg.w_gen = 0.2;
+  cfg.norm_in = {1.0, 1.0, 1.0, 0.2};
+  REQUIRE(lwpr.configure(cfg) == Status::kOk);
+  AnalyticModel model;
+  std::mt19937_64 rng(5);
+  std::uniform_real_distribution<float> ang(-0.4f, 0.4f), thr(0.15f, 0.45f);
+  std::normal_distribution<float> noise(0.f, 0.2f);
+  for (int i = 0; i < 5000; ++i) {
+    float x[kStateDim] = {}, u[kControlDim] = {}, xd[kStateDim];
+    x[kRoll] = ang(rng);
+    x[kPitch] = ang(rng);
+    x[kYaw] = ang(rng);
+    u[kThrust] = thr(rng);
+    model.derivative(x, u, xd);
+    const double in[4] = {x[kRoll], x[kPitch], x[kYaw], u[kThrust]};
+    const double y[3] = {xd[kVx] + noise(rng), xd[kVy] + noise(rng), xd[kVz] + noise(rng)};
+    REQUIRE(lwpr.update(std::span<const double>(in, 4), y) == Status::kOk);
+  }
+  auto flat = std::make_unique<LwprFlatQuad4>();
+  REQUIRE(export_lwpr_flat(lwpr, *flat) == Status::kOk);
+  return flat;
+}
+
+struct Diff {
+  double worst = 0;
+  int mismatches = 0;  // beyond 1e-4 relative
+};
+
+Diff compare(const char* what, const std::vector<float>& host, const std::vector<float>& dev,
+             int stride_print) {
+  Diff d;
+  int printed = 0;
+  for (size_t i = 0; i < host.size(); ++i) {
+    const double h = host[i], g = dev[i];
+    const double e = std::abs(h - g) / std::max(1e-30, std::abs(h));
+    d.worst = std::max(d.worst, std::isfinite(e) ? e : 1e30);
+    if (!(e <= 1e-4)) {
+      ++d.mismatches;
+      if (printed++ < 6)
+        MESSAGE(what << " [" << i << "] (rollout " << i / static_cast<size_t>(stride_print)
+                     << ", lane " << i % static_cast<size_t>(stride_print) << "): host " << h
+                     << ", device " << g);
+    }
+  }
+  MESSAGE(what << ": worst relative difference " << d.worst << ", beyond 1e-4: " << d.mismatches
+               << " of " << host.size());
+  return d;
+}
+
+void check_plain_sampled(const LwprFlatQuad4& flat, const LwprFlatQuad4* d_flat, int m,
+                         LwprVariance variance) {
+  CAPTURE(m);
+  const int k_n = 1000, t_n = 50;
+  int p = 1;
+  while (p < m) p *= 2;  // the lanes per rollout, as the optimizer sizes them
+  OptimizerConfig cfg;
+  cfg.rollouts = k_n;
+  cfg.horizon = t_n;
+  cfg.subrollouts = m;
+  LwprModel4 model;
+  model.flat = &flat;
+  model.variance = variance;
+  Arena arena;
+  arena.n_obstacles = 3;
+  const float ox[3] = {0.36f, 0.36f, 1.61f}, oy[3] = {-1.92f, -0.48f, 0.23f};
+  for (int i = 0; i < 3; ++i) {
+    arena.obs_x_m[i] = ox[i];
+    arena.obs_y_m[i] = oy[i];
+    arena.obs_radius_m[i] = 0.1f;
+  }
+  CostParams cp;
+  cp.control_cost_scale = 0.5f;
+  const NavigationCost cost{cp, arena, Goal{}};
+
+  cuda::DevBlock blk{};
+  blk.x0[kPx] = -1.f;
+  blk.x0[kPy] = -1.f;
+  blk.x0[kPz] = 1.f;
+  blk.x0[kVx] = 0.5f;
+  blk.x0[kVy] = 0.3f;
+  blk.x0[kRoll] = 0.05f;
+  blk.x0[kPitch] = -0.04f;
+  blk.x0[kRateP] = 0.2f;
+  const float goal[3] = {1.5f, 1.0f, 1.2f};
+  for (int i = 0; i < 3; ++i) blk.goal[i] = goal[i];
+  stall_exploration(cfg, model.params(), false, blk.sd, blk.inv_var, &blk.terminal_scale);
+  blk.stream[0] = noise_stream(21, 0);
+  for (int t = 0; t < kMaxHorizon; ++t) blk.nominal[t][kThrust] = model.params().hover_thrust_n();
+  cuda::RolloutArgs a{};
+  a.k = k_n;
+  a.t_n = t_n;
+  a.hold = cfg.noise_hold_steps;
+  a.m_n = m;
+  a.dt = cfg.dt_s;
+  a.hover[kThrust] = model.params().hover_thrust_n();
+  a.lam_ctrl = cfg.lambda * cost.control_cost_scale();
+
+  // Host: phase 1 per sub-rollout, then each block's phase 2 over its threads.
+  const int n = k_n * p, bd = cuda::kRolloutBlock, blocks = (n + bd - 1) / bd;
+  const size_t eps_n = static_cast<size_t>(t_n) * kControlDim * static_cast<size_t>(k_n);
+  std::vector<float> eps_h(eps_n), sub_h(static_cast<size_t>(n)), cost_h(static_cast<size_t>(k_n));
+  NavigationCost hc = cost;
+  cuda::plan_cost(&hc, &blk);
+  for (int g = 0; g < n; ++g)
+    sub_h[static_cast<size_t>(g)] =
+        cuda::plain_sub_rollout(model, hc, a, p, &blk, 0, g, eps_h.data(), nullptr);
+  for (int b = 0; b < blocks; ++b)
+    for (int tid = 0; tid < bd; ++tid) {
+      if (b * bd + tid >= n) break;
+      cuda::plain_sub_finish(a, p, b, bd, tid, &sub_h[static_cast<size_t>(b * bd)], nullptr,
+                             cost_h.data(), nullptr);
+    }
+
+  // Device.
+  model.flat = d_flat;
+  cuda::DevBlock* d_blk = nullptr;
+  float *d_eps = nullptr, *d_sub = nullptr, *d_cost = nullptr;
+  CUDA_OK(cudaMalloc(&d_blk, sizeof(blk)));
+  CUDA_OK(cudaMalloc(&d_eps, eps_n * sizeof(float)));
+  CUDA_OK(cudaMalloc(&d_sub, static_cast<size_t>(n) * sizeof(float)));
+  CUDA_OK(cudaMalloc(&d_cost, static_cast<size_t>(k_n) * sizeof(float)));
+  CUDA_OK(cudaMemcpy(d_blk, &blk, sizeof(blk), cudaMemcpyHostToDevice));
+  phase1_kernel<<<blocks, bd>>>(model, cost, a, p, d_blk, d_eps, d_sub, n);
+  CUDA_OK(cudaGetLastError());
+  CUDA_OK(cudaDeviceSynchronize());
+  std::vector<float> sub_d(sub_h.size()), eps_d(eps_n), cost_d(cost_h.size());
+  CUDA_OK(cudaMemcpy(sub_d.data(), d_sub, sub_d.size() * sizeof(float), cudaMemcpyDeviceToHost));
+  CUDA_OK(cudaMemcpy(eps_d.data(), d_eps, eps_n * sizeof(float), cudaMemcpyDeviceToHost));
+  CUDA_OK(cudaMemset(d_eps, 0, eps_n * sizeof(float)));
+  cuda::sampled_kernel<LwprModel4><<<blocks, bd>>>(model, cost, a, p, 0, d_blk, d_eps, d_cost,
+                                                   nullptr, nullptr);
+  CUDA_OK(cudaGetLastError());
+  CUDA_OK(cudaDeviceSynchronize());
+  CUDA_OK(cudaMemcpy(cost_d.data(), d_cost, cost_d.size() * sizeof(float), cudaMemcpyDeviceToHost));
+  std::vector<float> eps_d2(eps_n);
+  CUDA_OK(cudaMemcpy(eps_d2.data(), d_eps, eps_n * sizeof(float), cudaMemcpyDeviceToHost));
+  cudaFree(d_blk);
+  cudaFree(d_eps);
+  cudaFree(d_sub);
+  cudaFree(d_cost);
+
+  const Diff eps1 = compare("phase 1 perturbations", eps_h, eps_d, k_n);
+  const Diff sub = compare("phase 1 sub-rollout costs", sub_h, sub_d, p);
+  const Diff full = compare("sampled_kernel rollout costs", cost_h, cost_d, 1);
+  const Diff eps2 = compare("sampled_kernel perturbations", eps_h, eps_d2, k_n);
+  CHECK(eps1.mismatches == 0);
+  CHECK(sub.mismatches == 0);
+  CHECK(full.mismatches == 0);
+  CHECK(eps2.mismatches == 0);
+}
+
+TEST_CASE("the plain sampled kernel's phases on the device equal their host evaluation") {
+  int devices = 0;
+  REQUIRE_MESSAGE(cudaGetDeviceCount(&devices) == cudaSuccess, "no CUDA device");
+  REQUIRE(devices > 0);
+  const auto flat = train();
+  LwprFlatQuad4* d_flat = nullptr;
+  CUDA_OK(cudaMalloc(&d_flat, sizeof(LwprFlatQuad4)));
+  CUDA_OK(cudaMemcpy(d_flat, flat.get(), sizeof(LwprFlatQuad4), cudaMemcpyHostToDevice));
+  for (int m : {1, 4, 5, 32}) check_plain_sampled(*flat, d_flat, m, LwprVariance::kMixture);
+  check_plain_sampled(*flat, d_flat, 4, LwprVariance::kConfidence);
+  cudaFree(d_flat);
+}
+
+}  // namespace
+}  // namespace pi2rh
