@@ -709,13 +709,7 @@ int FlyCommand::run() const {
   r.final_mode = policy.mode();
   r.landed = r.final_mode == Mode::kLanded && r.contact == Contact::kNone;
   r.stalls = static_cast<long>(report.stalls_injected);
-  r.hover_engagements = static_cast<long>(cs.hover_engagements);
-  for (int i = 0; i < kNumCauses; ++i)
-    r.switches[static_cast<size_t>(i)] = static_cast<long>(cs.switches_by_cause[i]);
-  r.link_losses = static_cast<long>(cs.link_losses);
-  r.plans_late = static_cast<long>(cs.plans_late);
-  r.plans_rejected = static_cast<long>(cs.plans_rejected);
-  r.blind_steps = static_cast<long>(cs.blind_steps);
+  add_commander_stats(cs, &r);
   r.fallback_used = report.fallback_used;
   r.trapped = !r.completed && cs.trapped_reports > 0;  // reported; the flight went on
   std::cout << "\nflight: " << outcome_text(r) << " (" << stop_reason << ")\n";

@@ -41,6 +41,16 @@ std::string LockstepConfig::validate() const {
   return s;
 }
 
+void add_commander_stats(const CommanderStats& cs, TrialResult* r) {
+  r->hover_engagements = static_cast<long>(cs.hover_engagements);
+  for (int i = 0; i < kNumCauses; ++i)
+    r->switches[static_cast<size_t>(i)] = static_cast<long>(cs.switches_by_cause[i]);
+  r->link_losses = static_cast<long>(cs.link_losses);
+  r->plans_late = static_cast<long>(cs.plans_late);
+  r->plans_rejected = static_cast<long>(cs.plans_rejected);
+  r->blind_steps = static_cast<long>(cs.blind_steps);
+}
+
 Task planning_task(const LockstepConfig& cfg) { return planning_task(cfg.task, cfg.safety.fence); }
 
 Task planning_task(const Task& task, const GeofenceConfig& f) {
@@ -372,14 +382,7 @@ TrialResult run_trial(const LockstepConfig& cfg, Optimizer& optimizer, int trial
     r.plan_ms_median = plan_ms[plan_ms.size() / 2];
     r.plan_ms_p99 = plan_ms[std::min(plan_ms.size() - 1, plan_ms.size() * 99 / 100)];
   }
-  const CommanderStats& cs = commander.stats();
-  r.hover_engagements = static_cast<long>(cs.hover_engagements);
-  for (int i = 0; i < kNumCauses; ++i)
-    r.switches[static_cast<size_t>(i)] = static_cast<long>(cs.switches_by_cause[i]);
-  r.link_losses = static_cast<long>(cs.link_losses);
-  r.plans_late = static_cast<long>(cs.plans_late);
-  r.plans_rejected = static_cast<long>(cs.plans_rejected);
-  r.blind_steps = static_cast<long>(cs.blind_steps);
+  add_commander_stats(commander.stats(), &r);
   r.level_outs = static_cast<long>(firmware.level_outs());
   r.vehicle_locked = firmware.locked();
   return r;

@@ -126,6 +126,8 @@ TrialResult run_trial(const LockstepConfig& cfg, Optimizer& optimizer, int trial
 // paths a hold could not stop inside the fence from (safety/geofence.h, stop_distance) and has
 // them refused. Build the optimizer with this task; the truth simulator keeps the real arena.
 Task planning_task(const LockstepConfig& cfg);
+// The commander's counters into a trial's row (both shells).
+void add_commander_stats(const CommanderStats& cs, TrialResult* r);
 Task planning_task(const Task& task, const GeofenceConfig& fence);  // both shells'
 
 }  // namespace pi2rh

@@ -15,6 +15,7 @@
 #include "learning/lwpr_flat_export.h"
 #include "models/analytic_model.h"
 #include "models/lwpr_model.h"
+#include "tests/gpu/small_lwpr.h"
 
 namespace pi2rh {
 namespace {
@@ -70,34 +71,13 @@ TEST_CASE("GPU and CPU agree on model step, cost and LWPR prediction") {
   REQUIRE_MESSAGE(cudaGetDeviceCount(&devices) == cudaSuccess, "no CUDA device");
   REQUIRE(devices > 0);
 
-  // A small learned model of the analytic accelerations.
-  Lwpr lwpr;
-  LwprConfig cfg;
-  cfg.n_in = 4;
-  cfg.n_out = 3;
-  cfg.init_D_spherical = 8.0;
-  cfg.init_alpha = 50.0;
-  cfg.w_gen = 0.2;
-  cfg.norm_in = {1.0, 1.0, 1.0, 0.2};
-  REQUIRE(lwpr.configure(cfg) == Status::kOk);
+  // A small learned model of the analytic accelerations (exact targets).
+  auto flat = gpu_test::train_small_flat(0.2f, 0.4f, 0.f);
   AnalyticModel model;
   std::mt19937_64 rng(5);
+  rng.discard(5000 * 4);  // the draws of the training: the samples below as they always were
   std::uniform_real_distribution<float> ang(-0.4f, 0.4f), thr(0.2f, 0.4f), pos(-2.f, 2.f),
       vel(-1.5f, 1.5f);
-  for (int i = 0; i < 5000; ++i) {
-    float x[kStateDim] = {}, u[kControlDim] = {}, xd[kStateDim];
-    x[kRoll] = ang(rng);
-    x[kPitch] = ang(rng);
-    x[kYaw] = ang(rng);
-    u[kThrust] = thr(rng);
-    model.derivative(x, u, xd);
-    const double in[4] = {x[kRoll], x[kPitch], x[kYaw], u[kThrust]};
-    const double y[3] = {xd[kVx], xd[kVy], xd[kVz]};
-    REQUIRE(lwpr.update(in, y) == Status::kOk);
-  }
-  auto flat = std::make_unique<LwprFlatQuad4>();
-  REQUIRE(export_lwpr_flat(lwpr, *flat) == Status::kOk);
-
   Arena arena;
   arena.n_obstacles = 3;
   const float ox[3] = {0.36f, 0.36f, 1.61f}, oy[3] = {-1.92f, -0.48f, 0.23f};

@@ -9,8 +9,6 @@
 #include <algorithm>
 #include <cmath>
 #include <memory>
-#include <random>
-#include <span>
 #include <vector>
 
 #include <doctest/doctest.h>
@@ -18,10 +16,8 @@
 #include "control/noise.h"
 #include "control/optimizer.h"
 #include "gpu/cuda_kernels.cuh"
-#include "learning/lwpr.h"
-#include "learning/lwpr_flat_export.h"
-#include "models/analytic_model.h"
 #include "models/lwpr_model.h"
+#include "tests/gpu/small_lwpr.h"
 
 namespace pi2rh {
 namespace {
@@ -34,38 +30,6 @@ __global__ void phase1_kernel(LwprModel4 model, NavigationCost cost, cuda::Rollo
   if (g >= n) return;
   cuda::plan_cost(&cost, blk);
   out[g] = cuda::plain_sub_rollout(model, cost, a, p, blk, 0, g, eps, nullptr);
-}
-
-// The paper's inputs (phi, theta, psi, F), a small model of the analytic accelerations with noisy
-// targets (as tests/gpu/gpu_test_util.h train_flat).
-std::unique_ptr<LwprFlatQuad4> train() {
-  Lwpr lwpr;
-  LwprConfig cfg;
-  cfg.n_in = 4;
-  cfg.n_out = 3;
-  cfg.init_D_spherical = 8.0;
-  cfg.init_alpha = 50.0;
-  cfg.w_gen = 0.2;
-  cfg.norm_in = {1.0, 1.0, 1.0, 0.2};
-  REQUIRE(lwpr.configure(cfg) == Status::kOk);
-  AnalyticModel model;
-  std::mt19937_64 rng(5);
-  std::uniform_real_distribution<float> ang(-0.4f, 0.4f), thr(0.15f, 0.45f);
-  std::normal_distribution<float> noise(0.f, 0.2f);
-  for (int i = 0; i < 5000; ++i) {
-    float x[kStateDim] = {}, u[kControlDim] = {}, xd[kStateDim];
-    x[kRoll] = ang(rng);
-    x[kPitch] = ang(rng);
-    x[kYaw] = ang(rng);
-    u[kThrust] = thr(rng);
-    model.derivative(x, u, xd);
-    const double in[4] = {x[kRoll], x[kPitch], x[kYaw], u[kThrust]};
-    const double y[3] = {xd[kVx] + noise(rng), xd[kVy] + noise(rng), xd[kVz] + noise(rng)};
-    REQUIRE(lwpr.update(std::span<const double>(in, 4), y) == Status::kOk);
-  }
-  auto flat = std::make_unique<LwprFlatQuad4>();
-  REQUIRE(export_lwpr_flat(lwpr, *flat) == Status::kOk);
-  return flat;
 }
 
 struct Diff {
@@ -200,7 +164,8 @@ TEST_CASE("the plain sampled kernel's phases on the device equal their host eval
   int devices = 0;
   REQUIRE_MESSAGE(cudaGetDeviceCount(&devices) == cudaSuccess, "no CUDA device");
   REQUIRE(devices > 0);
-  const auto flat = train();
+  // Noisy targets, so that the receptive fields carry a predictive variance to sample.
+  const auto flat = gpu_test::train_small_flat(0.15f, 0.45f, 0.2f);
   LwprFlatQuad4* d_flat = nullptr;
   CUDA_OK(cudaMalloc(&d_flat, sizeof(LwprFlatQuad4)));
   CUDA_OK(cudaMemcpy(d_flat, flat.get(), sizeof(LwprFlatQuad4), cudaMemcpyHostToDevice));
