@@ -571,11 +571,13 @@ int FlyCommand::run() const {
   events_csv.precision(9);
   std::uint64_t n_events = 0;
   Cause last_cause = Cause::kNone;  // of the newest mode switch
+  std::vector<CommanderEvent> all_events;  // for the trial's row (the shell's thread)
   auto drain_events = [&](bool print) {
     CommanderEvent ev;
     const TimeNs t0 = pipeline.progress().flight_start_ns;
     while (policy.pop_event(&ev)) {
       ++n_events;
+      all_events.push_back(ev);
       if (ev.kind == EventKind::kTransition) last_cause = ev.cause;
       const double t = ns_to_s(ev.t_ns - t0);
       events_csv << t << ',' << to_string(ev.kind) << ',' << to_string(ev.from) << ','
@@ -711,6 +713,7 @@ int FlyCommand::run() const {
   r.stalls = static_cast<long>(report.stalls_injected);
   add_commander_stats(cs, &r);
   r.fallback_used = report.fallback_used;
+  r.events = all_events;
   r.trapped = !r.completed && cs.trapped_reports > 0;  // reported; the flight went on
   std::cout << "\nflight: " << outcome_text(r) << " (" << stop_reason << ")\n";
   const std::string table = format_results({r}, o.model, std::cout);

@@ -78,8 +78,12 @@ std::string build_waypoint_fields(const Task& task, float grid_m, float clearanc
                                   std::vector<DistanceField>* fields) {
   fields->assign(static_cast<size_t>(task.n_waypoints), DistanceField{});
   for (int i = 0; i < task.n_waypoints; ++i) {
+    // A waypoint beyond the arena (the planner's arena is the fence, planning_task(): a task's
+    // waypoint may lie between fence and wall) pulls towards the nearest point inside it.
     const float* w = task.waypoints_m[i];
-    if (std::string e = (*fields)[static_cast<size_t>(i)].build(task.arena, w[0], w[1], grid_m,
+    const float gx = std::clamp(w[0], task.arena.x_min_m, task.arena.x_max_m);
+    const float gy = std::clamp(w[1], task.arena.y_min_m, task.arena.y_max_m);
+    if (std::string e = (*fields)[static_cast<size_t>(i)].build(task.arena, gx, gy, grid_m,
                                                                 clearance_m);
         !e.empty())
       return "waypoint " + std::to_string(i) + ": " + e;

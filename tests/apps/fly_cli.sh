@@ -113,6 +113,45 @@ else
   echo "ok: $stalls optimizer stalls, $hovers hover engagements, task completed and landed"
 fi
 
+# The fence (arena 2.5 m, fence 0.5 m inside it): a gust towards the +y fence (0.25 N for 0.3 s,
+# 2.6 m/s of push) is caught by hover-hold, which recovers, and the task completes (the push reached
+# y = 2.02-2.14 m, outside the fence, in three runs here; real-time runs differ, so the test asks
+# for y > 1.9 and less than the 0.3 m "far outside" that would land it); a waypoint beyond the fence is never reached
+# (the flight times out, exit 1) and the vehicle never leaves the fence.
+printf 'laps: 2\nmax_time_s: 20\narena: {x_m: [-2.5, 2.5], y_m: [-2.5, 2.5], z_max_m: 2.5}\nwaypoints_m: [[-1.0, 1.5, 1], [1.0, 1.5, 1]]\n' >"$tmp/along_fence.yaml"
+printf 'faults:\n  gust: {start_s: 1.0, duration_s: 0.3, force_n: [0.0, 0.25, 0.0]}\n' >"$tmp/gust.yaml"
+out="$tmp/gust"
+timeout 90 "$pi2rh" fly --no-plots --station "$station" --task "$tmp/along_fence.yaml" \
+  --controller configs/controllers/default.yaml --sim "$tmp/gust.yaml" --out "$out" \
+  >"$tmp/gust.out" 2>"$tmp/gust.err"
+rc=$?
+max_y=$(awk -F, 'NR > 1 && $3 > m {m = $3} END {print m + 0}' "$out/trial_00.csv" 2>/dev/null)
+if [[ $rc -ne 0 ]]; then
+  fail "gust: exited $rc"; tail -3 "$tmp/gust.err"
+elif ! awk -v y="$max_y" 'BEGIN {exit !(y > 1.9 && y < 2.3)}'; then
+  fail "gust: the vehicle's largest y was $max_y (expected at the fence, 2.0, short of 2.3)"
+elif ! grep -q "flying,hover_hold,geofence" "$out/events.csv" ||
+  ! grep -q "hover_hold,flying,recovered" "$out/events.csv"; then
+  fail "gust: no recovery from hover-hold in events.csv"
+else
+  echo "ok: gust pushed the vehicle to y = $max_y, hover-hold recovered, task completed"
+fi
+sed 's/^max_time_s: .*/max_time_s: 6/' configs/tasks/outside_fence.yaml >"$tmp/outside_fence.yaml"
+out="$tmp/outside_fence"
+timeout 90 "$pi2rh" fly --no-plots --station "$station" --task "$tmp/outside_fence.yaml" \
+  --controller configs/controllers/default.yaml --out "$out" >"$tmp/of.out" 2>"$tmp/of.err"
+rc=$?
+max_x=$(awk -F, 'NR > 1 && $2 > m {m = $2} END {print m + 0}' "$out/trial_00.csv" 2>/dev/null)
+if [[ $rc -ne 1 ]]; then
+  fail "waypoint outside the fence: exited $rc, expected 1 (timed out)"; tail -3 "$tmp/of.err"
+elif ! awk -v x="$max_x" 'BEGIN {exit !(x > 1.5 && x <= 2.0)}'; then
+  fail "waypoint outside the fence: the vehicle's largest x was $max_x (fence at 2.0)"
+elif ! grep -q '"final_mode": "landed"' "$out/flight.json"; then
+  fail "waypoint outside the fence: did not land after the time-out"
+else
+  echo "ok: waypoint outside the fence: largest x $max_x inside the fence, timed out, landed"
+fi
+
 # SIGINT mid-flight: the vehicle lands, exit 0, summary and complete log.
 out="$tmp/interrupted"
 "$pi2rh" fly --no-plots --station "$station" --out "$out" >"$tmp/int.out" 2>"$tmp/int.err" &

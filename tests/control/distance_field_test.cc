@@ -236,6 +236,21 @@ TEST_CASE("NavigationCost::terminal: weight x the active waypoint's field, none 
   CHECK(cost.terminal(x) == 0.f);
 }
 
+TEST_CASE("a waypoint outside the arena: its field pulls towards the nearest point inside") {
+  Task task = three_point_task();
+  task.arena.x_min_m = task.arena.y_min_m = -2.f;
+  task.arena.x_max_m = task.arena.y_max_m = 2.f;
+  task.waypoints_m[1][0] = 2.3f;  // 0.3 m beyond the wall at x = 2 (behind the fence)
+  task.waypoints_m[1][1] = 0.5f;
+  std::vector<DistanceField> fields;
+  REQUIRE(build_waypoint_fields(task, 0.05f, 0.05f, &fields).empty());
+  const DistanceFieldView v = fields[1].view();
+  CHECK(field_lookup(v, 2.f, 0.5f) == 0.f);  // the clamped goal (2, 0.5) is a node
+  // In sight of the clamped goal: the straight-line distance to (2, 0.5), not to (2.3, 0.5).
+  CHECK(field_lookup(v, 1.f, 0.5f) == doctest::Approx(1.0).epsilon(1e-6));
+  CHECK(field_lookup(v, 2.f, 1.5f) == doctest::Approx(1.0).epsilon(1e-6));
+}
+
 TEST_CASE("the rollouts add the terminal cost of the last state: rollout 0 by hand") {
   const Task task = three_point_task();
   std::vector<DistanceField> fields;

@@ -32,9 +32,17 @@ __global__ void phase1_kernel(LwprModel4 model, NavigationCost cost, cuda::Rollo
   out[g] = cuda::plain_sub_rollout(model, cost, a, p, blk, 0, g, eps, nullptr);
 }
 
+__global__ void normals_kernel(std::uint32_t sub, int k_n, int m_n, int t_n, float* out) {
+  const int i = blockIdx.x * blockDim.x + threadIdx.x;  // (k m_n + m) t_n + t
+  if (i >= k_n * m_n * t_n) return;
+  const int t = i % t_n, m = (i / t_n) % m_n, k = i / (t_n * m_n);
+  subrollout_normals(sub, k, m, t, m_n, t_n, &out[static_cast<size_t>(i) * 3]);
+}
+
 struct Diff {
   double worst = 0;
   int mismatches = 0;  // beyond 1e-4 relative
+  int inexact = 0;     // not bit-identical
 };
 
 Diff compare(const char* what, const std::vector<float>& host, const std::vector<float>& dev,
@@ -43,6 +51,7 @@ Diff compare(const char* what, const std::vector<float>& host, const std::vector
   int printed = 0;
   for (size_t i = 0; i < host.size(); ++i) {
     const double h = host[i], g = dev[i];
+    d.inexact += host[i] != dev[i];
     const double e = std::abs(h - g) / std::max(1e-30, std::abs(h));
     d.worst = std::max(d.worst, std::isfinite(e) ? e : 1e30);
     if (!(e <= 1e-4)) {
@@ -54,7 +63,7 @@ Diff compare(const char* what, const std::vector<float>& host, const std::vector
     }
   }
   MESSAGE(what << ": worst relative difference " << d.worst << ", beyond 1e-4: " << d.mismatches
-               << " of " << host.size());
+               << ", not bit-identical: " << d.inexact << " of " << host.size());
   return d;
 }
 
@@ -158,6 +167,29 @@ void check_plain_sampled(const LwprFlatQuad4& flat, const LwprFlatQuad4* d_flat,
   CHECK(sub.mismatches == 0);
   CHECK(full.mismatches == 0);
   CHECK(eps2.mismatches == 0);
+}
+
+TEST_CASE("sub-rollout normals: the device draws the host's, bit for bit") {
+  int devices = 0;
+  REQUIRE_MESSAGE(cudaGetDeviceCount(&devices) == cudaSuccess, "no CUDA device");
+  const int k_n = 64, m_n = 5, t_n = 50, n = k_n * m_n * t_n;
+  const std::uint32_t sub = subrollout_stream(noise_stream(21, 3));
+  std::vector<float> host(static_cast<size_t>(n) * 3), dev(host.size());
+  for (int k = 0; k < k_n; ++k)
+    for (int m = 0; m < m_n; ++m)
+      for (int t = 0; t < t_n; ++t)
+        subrollout_normals(sub, k, m, t, m_n, t_n,
+                           &host[static_cast<size_t>((k * m_n + m) * t_n + t) * 3]);
+  float* d = nullptr;
+  CUDA_OK(cudaMalloc(&d, host.size() * sizeof(float)));
+  normals_kernel<<<(n + 127) / 128, 128>>>(sub, k_n, m_n, t_n, d);
+  CUDA_OK(cudaGetLastError());
+  CUDA_OK(cudaMemcpy(dev.data(), d, dev.size() * sizeof(float), cudaMemcpyDeviceToHost));
+  cudaFree(d);
+  int differ = 0;
+  for (size_t i = 0; i < host.size(); ++i) differ += host[i] != dev[i];
+  MESSAGE("normals differing: " << differ << " of " << host.size());
+  CHECK(differ == 0);
 }
 
 TEST_CASE("the plain sampled kernel's phases on the device equal their host evaluation") {
