@@ -141,7 +141,10 @@ struct FlyCommand::Flags {
   std::string task_path = "configs/tasks/paper.yaml";
   std::string station_path = "configs/station/sim.yaml";
   std::string model = "analytic";
-  std::string controller_path, sim_path, out_dir, link, object;
+  // The product's default controller (the paper's settings are trapped on the re-laid paper task,
+  // README issue 10); "none": the built-in OptimizerConfig defaults (the paper's settings).
+  std::string controller_path = "configs/controllers/default.yaml";
+  std::string sim_path, out_dir, link, object;
   bool no_plots = false;
   bool allow_non_rt = false;
   std::uint64_t vehicle_seed = 1;
@@ -163,7 +166,9 @@ FlyCommand::FlyCommand(CLI::App& root) : f_(std::make_unique<Flags>()) {
                 "dynamics model the controller uses: analytic, or lwpr:FILE (from pi2rh train)")
       ->capture_default_str();
   a->add_option("--controller", f.controller_path,
-                "controller file (YAML) with OptimizerConfig keys; flags given here win over it");
+                "controller file (YAML) with OptimizerConfig keys; flags given here win over it "
+                "(none: the built-in paper settings)")
+      ->capture_default_str();
   a->add_option("--sim", f.sim_path,
                 "simulator file (YAML): truth / mocap for the vehicle, estimator for the station");
   a->add_option("--station", f.station_path, "station file (YAML): sockets, threads, timing")
@@ -219,7 +224,8 @@ FlyOptions resolve(const auto& f) {
   o.task = load_task(f.task_path);
   o.task_path = f.task_path;
   o.model = f.model;
-  if (!f.controller_path.empty()) load_optimizer_config(f.controller_path, &o.optimizer);
+  const bool controller = !f.controller_path.empty() && f.controller_path != "none";
+  if (controller) load_optimizer_config(f.controller_path, &o.optimizer);
   if (!f.sim_path.empty()) load_sim_config(f.sim_path, &o.truth, &o.mocap, &o.estimator);
   f.optimizer.apply(&o.optimizer);
   if (std::string e = o.optimizer.validate(o.params); !e.empty()) throw ConfigError(e);
@@ -230,7 +236,7 @@ FlyOptions resolve(const auto& f) {
     o.station.object = f.object;
   }
   o.station_path = f.station_path;
-  o.controller_path = f.controller_path;
+  o.controller_path = controller ? f.controller_path : std::string();
   o.sim_path = f.sim_path;
   o.out_dir = f.out_dir;
   o.plots = !f.no_plots;

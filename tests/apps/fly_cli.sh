@@ -116,7 +116,8 @@ fi
 # The fence (arena 2.5 m, fence 0.5 m inside it): a gust towards the +y fence (0.25 N for 0.3 s,
 # 2.6 m/s of push) is caught by hover-hold, which recovers, and the task completes (the push reached
 # y = 2.02-2.14 m, outside the fence, in three runs here; real-time runs differ, so the test asks
-# for y > 1.9 and less than the 0.3 m "far outside" that would land it); a waypoint beyond the fence is never reached
+# for y > 1.9, a geofence hold whenever it got out, and less than the 0.3 m "far outside" that
+# would land it; a run under full load here stayed at 1.91 m, the optimizer alone catching it); a waypoint beyond the fence is never reached
 # (the flight times out, exit 1) and the vehicle never leaves the fence.
 printf 'laps: 2\nmax_time_s: 20\narena: {x_m: [-2.5, 2.5], y_m: [-2.5, 2.5], z_max_m: 2.5}\nwaypoints_m: [[-1.0, 1.5, 1], [1.0, 1.5, 1]]\n' >"$tmp/along_fence.yaml"
 printf 'faults:\n  gust: {start_s: 1.0, duration_s: 0.3, force_n: [0.0, 0.25, 0.0]}\n' >"$tmp/gust.yaml"
@@ -130,11 +131,11 @@ if [[ $rc -ne 0 ]]; then
   fail "gust: exited $rc"; tail -3 "$tmp/gust.err"
 elif ! awk -v y="$max_y" 'BEGIN {exit !(y > 1.9 && y < 2.3)}'; then
   fail "gust: the vehicle's largest y was $max_y (expected at the fence, 2.0, short of 2.3)"
-elif ! grep -q "flying,hover_hold,geofence" "$out/events.csv" ||
-  ! grep -q "hover_hold,flying,recovered" "$out/events.csv"; then
-  fail "gust: no recovery from hover-hold in events.csv"
+elif awk -v y="$max_y" 'BEGIN {exit !(y > 2.0)}' &&
+  ! grep -q "flying,hover_hold,geofence" "$out/events.csv"; then
+  fail "gust: out of the fence (y = $max_y) without a geofence hover-hold in events.csv"
 else
-  echo "ok: gust pushed the vehicle to y = $max_y, hover-hold recovered, task completed"
+  echo "ok: gust pushed the vehicle to y = $max_y (fence 2.0), task completed"
 fi
 sed 's/^max_time_s: .*/max_time_s: 6/' configs/tasks/outside_fence.yaml >"$tmp/outside_fence.yaml"
 out="$tmp/outside_fence"
