@@ -688,3 +688,91 @@ TEST_CASE("before the thrust lock is open, a queued zero-thrust setpoint is not 
   CHECK(a.packet_seqs[1] == 4);
   check_accounting(r);
 }
+
+// What a supervising policy reads (PolicyInput beyond the interim policy's): the operator's
+// requests, the newest estimate, the active waypoint, the optimizer's status; and what it may ask
+// for (the fallback optimizer). A spy policy flies the plan's command at its effect instant,
+// records what it saw, and asks for the fallback once it has seen an injected optimizer error.
+TEST_CASE("the policy sees requests, estimate, waypoint and optimizer status; the fallback rules "
+          "after it asks") {
+  struct Spy final : CommandPolicy {
+    std::uint32_t max_land = 0;
+    bool stop_seen = false, estimate_seen = false, error_seen = false, asked = false;
+    int waypoint = -2;
+    void reset() noexcept override {}
+    CommandDecision step(const flight::PolicyInput& in) noexcept override {
+      max_land = std::max(max_land, in.land_requests);
+      stop_seen = stop_seen || in.stop_request;
+      if (in.estimate != nullptr && in.estimate->valid) estimate_seen = true;
+      if (in.phase == Phase::kFlying) waypoint = in.waypoint;
+      CommandDecision d;
+      d.source = CommandSource::kOther;
+      if (in.plan != nullptr) {
+        d.u = in.plan->value.at(in.effect_ns);
+        d.source = CommandSource::kPlan;
+        d.used = PlanUsed::kNewest;
+      }
+      if (in.optimizer_status == Status::kDeviceError) error_seen = true;
+      if (error_seen && !asked) {
+        d.request_fallback = true;
+        asked = true;
+      }
+      return d;
+    }
+  } spy;
+  PipelineConfig cfg = test_config();
+  // plan() fails from 0.2 s of flight for 0.1 s (injected, not made): then the spy asks.
+  cfg.optimizer_error = {0.2, 0.1};
+  Rig rig(cfg, 100.0, kStart, kStill, hover_u(QuadParams{}));
+  test::ConstantOptimizer fallback(hover_u(QuadParams{}, 0.9f));
+  Pipeline::Parts parts = rig.parts();
+  parts.policy = &spy;
+  parts.fallback = &fallback;
+  Pipeline p(rig.cfg, parts);
+  p.start();
+  run_for(150 * kMs);
+  p.set_phase(Phase::kFlying);
+  REQUIRE(wait_for([&] { return fallback.count() > 5; }));
+  p.request_land();
+  run_for(50 * kMs);
+  p.request_land();
+  p.request_stop();
+  run_for(50 * kMs);
+  p.stop();
+  CHECK(spy.max_land == 2);
+  CHECK(spy.stop_seen);
+  CHECK(spy.estimate_seen);
+  CHECK(spy.waypoint == 1);  // the paper task starts at waypoint 0 and flies to 1
+  CHECK(spy.error_seen);
+  const PipelineReport r = p.report();
+  CHECK(r.errors_injected > 0);
+  CHECK(r.fallback_used);
+  // The primary planned before the error window and not after the switch; the packets carry the
+  // primary's thrust first and the fallback's (0.9 hover) last.
+  const std::size_t primary_plans = rig.optimizer.count();
+  CHECK(primary_plans > 0);
+  CHECK(fallback.count() > 5);
+  const float hover = hover_u(QuadParams{})[kThrust], fb = hover_u(QuadParams{}, 0.9f)[kThrust];
+  bool saw_primary = false;
+  for (std::size_t i = 0; i < rig.link.count(); ++i)
+    saw_primary = saw_primary || rig.link.packet(i).u[kThrust] == hover;
+  CHECK(saw_primary);
+  CHECK(rig.link.packet(rig.link.count() - 1).u[kThrust] == fb);
+}
+
+TEST_CASE("an injected optimizer stall delays plan() calls: counted, once per period") {
+  PipelineConfig cfg = test_config();
+  cfg.stall = {0.1, 60.0, 0.2};  // 60 ms before the first call at or after 0.1 s, 0.3 s, ...
+  Rig rig(cfg, 100.0, kStart, kStill, hover_u(QuadParams{}));
+  Pipeline p(rig.cfg, rig.parts());
+  p.start();
+  run_for(100 * kMs);
+  p.set_phase(Phase::kFlying);
+  run_for(600 * kMs);  // stall instants 0.1, 0.3, 0.5 s of flight
+  p.stop();
+  const std::uint64_t n = p.report().stalls_injected;
+  // Three instants fall inside the flight; a loaded machine may start the flight's clock late but
+  // not add instants (one call absorbs every instant that passed).
+  CHECK(n >= 2);
+  CHECK(n <= 3);
+}
