@@ -320,7 +320,8 @@ FlyOptions resolve(const auto& f) {
   pc.mocap_latency_ms = o.station.mocap_latency_ms;
   if (f.latency_ms >= 0.0) pc.expected_compute_ms = f.latency_ms;
   if (std::string e = pc.validate(); !e.empty())
-    throw ConfigError("pipeline (" + f.station_path + ", --latency-ms): " + e);
+    throw ConfigError("pipeline (" + f.station_path +
+                      ", --latency-ms, --stall, --optimizer-error): " + e);
   const double horizon_ms = o.optimizer.horizon * o.optimizer.dt_s * 1e3;
   if (horizon_ms <= pc.control_period_ms + pc.expected_compute_ms + pc.link_latency_ms)
     throw ConfigError("the horizon (" + std::to_string(horizon_ms) +

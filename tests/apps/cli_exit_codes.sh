@@ -105,6 +105,12 @@ printf 'subrollouts: 4\nweighting: per_step\nterminal_weight: 30\nstall_time_s: 
 expect_msg 2 "analytic model is deterministic" experiment --controller "$tmp/sampled.yaml" \
   --trials 1 --no-plots --out "$tmp/sampled_run"
 expect_msg 2 "analytic model is deterministic" fly --controller "$tmp/sampled.yaml" --out "$tmp/sampled_fly"
+# fly's fault and safety flags: refused before anything starts.
+expect 2 fly --stall 1 --out "$tmp/fly_bad"
+expect_msg 2 "stall.duration_ms" fly --stall 1,-100 --out "$tmp/fly_bad"
+expect 2 fly --optimizer-error 1 --out "$tmp/fly_bad"
+expect 2 fly --fallback bogus --out "$tmp/fly_bad"
+expect_msg 2 "file not found" fly --safety "$tmp/missing.yaml" --out "$tmp/fly_bad"
 printf 'backend: gpu\n' >"$tmp/badbackend.yaml"
 expect_msg 2 "key 'backend' must be cpu or cuda" experiment --controller "$tmp/badbackend.yaml"
 # A trial that does not complete (0.4 s is too short for the leg) is a runtime failure.
