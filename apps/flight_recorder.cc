@@ -135,9 +135,9 @@ void FlightRecorder::on_command(const CommandRecord& r) {
             << (m.kind == CommandKind::kStop       ? "stop"
                 : m.kind == CommandKind::kAttitude ? "attitude"
                                                    : "setpoint")
-            << ','
-            << rt::to_string(r.timeliness) << ',' << m.first_of_plan << ',' << m.deadline_ns << ','
-            << m.woke_ns << ',' << m.pushed_ns << ',' << m.effect_ns << ',' << m.chain.plan_seq;
+            << ',' << rt::to_string(r.timeliness) << ',' << m.first_of_plan << ',' << m.deadline_ns
+            << ',' << m.woke_ns << ',' << m.pushed_ns << ',' << m.effect_ns << ','
+            << m.chain.plan_seq;
   for (int i = 0; i < kControlDim; ++i) commands_ << ',' << m.u[i];
   commands_ << ',' << r.pushed << '\n';
 }

@@ -299,8 +299,8 @@ FlyOptions resolve(const auto& f) {
   o.safety.stale_ms = o.estimator.stale_timeout_ms;
   o.safety.stop_after_ms = o.station.policy.stop_after_ms;
   if (std::string e = o.safety.validate(); !e.empty())
-    throw ConfigError("safety" + (f.safety_path.empty() ? std::string() : " (" + f.safety_path + ")") +
-                      ": " + e);
+    throw ConfigError(
+        "safety" + (f.safety_path.empty() ? std::string() : " (" + f.safety_path + ")") + ": " + e);
 
   PipelineConfig& pc = o.pipeline;
   pc = o.station.pipeline;
@@ -577,7 +577,7 @@ int FlyCommand::run() const {
   events_csv << "t_s,kind,from,to,cause\n";
   events_csv.precision(9);
   std::uint64_t n_events = 0;
-  Cause last_cause = Cause::kNone;  // of the newest mode switch
+  Cause last_cause = Cause::kNone;         // of the newest mode switch
   std::vector<CommanderEvent> all_events;  // for the trial's row (the shell's thread)
   auto drain_events = [&](bool print) {
     CommanderEvent ev;
@@ -592,8 +592,8 @@ int FlyCommand::run() const {
       if (!print) continue;
       std::cerr << "\n  t " << std::fixed << std::setprecision(2) << t << " s  ";
       if (ev.kind == EventKind::kTransition)
-        std::cerr << to_string(ev.from) << " -> " << to_string(ev.to) << " ("
-                  << to_string(ev.cause) << ")";
+        std::cerr << to_string(ev.from) << " -> " << to_string(ev.to) << " (" << to_string(ev.cause)
+                  << ")";
       else
         std::cerr << to_string(ev.kind);
       std::cerr << std::defaultfloat;
@@ -736,16 +736,16 @@ int FlyCommand::run() const {
     if (cs.switches_by_cause[c] == 0) continue;
     causes << (causes.tellp() > 0 ? ", " : "") << to_string(static_cast<Cause>(c)) << " "
            << cs.switches_by_cause[c];
-    causes_json << (causes_json.tellp() > 0 ? ", " : "") << "\""
-                << to_string(static_cast<Cause>(c)) << "\": " << cs.switches_by_cause[c];
+    causes_json << (causes_json.tellp() > 0 ? ", " : "") << "\"" << to_string(static_cast<Cause>(c))
+                << "\": " << cs.switches_by_cause[c];
   }
   const Mode final_mode = policy.mode();
-  std::cout << "supervisor: final mode " << to_string(final_mode) << "; "
-            << cs.hover_engagements << " hover engagements; stalls injected "
-            << report.stalls_injected << ", optimizer errors injected " << report.errors_injected
-            << "; plans late " << cs.plans_late << ", rejected " << cs.plans_rejected << " of "
-            << cs.plans_seen << "; link losses " << cs.link_losses << "; trapped reports "
-            << cs.trapped_reports << "; blind steps " << cs.blind_steps
+  std::cout << "supervisor: final mode " << to_string(final_mode) << "; " << cs.hover_engagements
+            << " hover engagements; stalls injected " << report.stalls_injected
+            << ", optimizer errors injected " << report.errors_injected << "; plans late "
+            << cs.plans_late << ", rejected " << cs.plans_rejected << " of " << cs.plans_seen
+            << "; link losses " << cs.link_losses << "; trapped reports " << cs.trapped_reports
+            << "; blind steps " << cs.blind_steps
             << (report.fallback_used ? "; planned with the fallback (CPU) backend" : "")
             << "\n  mode switches by cause: " << (causes.tellp() > 0 ? causes.str() : "none")
             << " (" << n_events << " events in events.csv)\n";
@@ -769,14 +769,14 @@ int FlyCommand::run() const {
        << ", \"errors_injected\": " << report.errors_injected
        << ", \"plans_seen\": " << cs.plans_seen << ", \"plans_late\": " << cs.plans_late
        << ", \"plans_rejected\": " << cs.plans_rejected << ", \"link_losses\": " << cs.link_losses
-       << ", \"trapped_reports\": " << cs.trapped_reports
-       << ", \"blind_steps\": " << cs.blind_steps
+       << ", \"trapped_reports\": " << cs.trapped_reports << ", \"blind_steps\": " << cs.blind_steps
        << ", \"fallback_used\": " << (report.fallback_used ? "true" : "false")
        << ", \"events\": " << n_events << ", \"switches_by_cause\": {" << causes_json.str()
        << "}}}\n";
   }
   std::cout << "  wrote " << dir << "/{trial_00.csv, summary.json, latency.json, flight.json, "
-            << "events.csv, mocap.csv, estimates.csv, plans.csv, commands.csv, radio.csv, sim_vehicle.json}\n";
+            << "events.csv, mocap.csv, estimates.csv, plans.csv, commands.csv, radio.csv, "
+               "sim_vehicle.json}\n";
   if (o.plots) {
     std::string perr;
     const int p1 =

@@ -151,8 +151,8 @@ void Pipeline::Impl::optimizer_loop() {
         } else {
           const Stamped<State> s{e.predicted, e.target_ns, e.chain.estimate_published_ns};
           rec.chain.plan_woke_ns = w.woke_ns;
-          const bool fallback = parts.fallback != nullptr &&
-                                use_fallback.load(std::memory_order_acquire);
+          const bool fallback =
+              parts.fallback != nullptr && use_fallback.load(std::memory_order_acquire);
           Optimizer* opt = fallback ? parts.fallback : parts.optimizer;
           const TimeNs flight_t = w.deadline_ns - flight_start.load(std::memory_order_relaxed);
           // Fault injection: the stall is part of this plan() call's time, as a slow one's.
@@ -287,8 +287,8 @@ void Pipeline::Impl::commander_loop() {
 // ---- radio ----
 
 bool radio_skips(const CommandMsg& cmd, const CommandMsg& behind, bool thrust_lock_open) noexcept {
-  if (!is_setpoint(cmd.kind)) return false;  // events are always sent
-  if (behind.kind == CommandKind::kStop) return false;   // the setpoint a stop leaves in force
+  if (!is_setpoint(cmd.kind)) return false;             // events are always sent
+  if (behind.kind == CommandKind::kStop) return false;  // the setpoint a stop leaves in force
   if (!thrust_lock_open && cmd.u[kThrust] == 0.0f) return false;  // opens the thrust lock
   return true;
 }
@@ -430,6 +430,5 @@ void Pipeline::Impl::logger_loop() {
     sleep_ns(logger_period);
   }
 }
-
 
 }  // namespace pi2rh::flight

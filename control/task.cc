@@ -83,8 +83,8 @@ std::string build_waypoint_fields(const Task& task, float grid_m, float clearanc
     const float* w = task.waypoints_m[i];
     const float gx = std::clamp(w[0], task.arena.x_min_m, task.arena.x_max_m);
     const float gy = std::clamp(w[1], task.arena.y_min_m, task.arena.y_max_m);
-    if (std::string e = (*fields)[static_cast<size_t>(i)].build(task.arena, gx, gy, grid_m,
-                                                                clearance_m);
+    if (std::string e =
+            (*fields)[static_cast<size_t>(i)].build(task.arena, gx, gy, grid_m, clearance_m);
         !e.empty())
       return "waypoint " + std::to_string(i) + ": " + e;
   }

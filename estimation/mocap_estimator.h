@@ -111,7 +111,7 @@ class MocapEstimator {
   std::uint64_t commands_rejected() const { return commands_rejected_; }
   std::uint64_t frames_frozen() const { return frames_frozen_; }    // exact repeats
   std::uint64_t frames_outlier() const { return frames_outlier_; }  // NIS over the gate
-  std::uint64_t frames_gated() const { return frames_gated_; }  // ... and not fused for it
+  std::uint64_t frames_gated() const { return frames_gated_; }      // ... and not fused for it
   bool frozen() const noexcept { return repeats_ >= cfg_.freeze_frames; }
   bool diverged() const noexcept {
     return std::popcount(static_cast<unsigned>(outlier_bits_)) >= cfg_.divergence_frames;

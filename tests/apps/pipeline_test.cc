@@ -693,8 +693,9 @@ TEST_CASE("before the thrust lock is open, a queued zero-thrust setpoint is not 
 // requests, the newest estimate, the active waypoint, the optimizer's status; and what it may ask
 // for (the fallback optimizer). A spy policy flies the plan's command at its effect instant,
 // records what it saw, and asks for the fallback once it has seen an injected optimizer error.
-TEST_CASE("the policy sees requests, estimate, waypoint and optimizer status; the fallback rules "
-          "after it asks") {
+TEST_CASE(
+    "the policy sees requests, estimate, waypoint and optimizer status; the fallback rules "
+    "after it asks") {
   struct Spy final : CommandPolicy {
     std::uint32_t max_land = 0;
     bool stop_seen = false, estimate_seen = false, error_seen = false, asked = false;

@@ -3,12 +3,13 @@
 // plan, the blind (attitude) hold on a stale estimate, the stop request, and notify-setpoint-stop
 // once down in the stopping phase. The commander's own rules are tested in tests/safety; these
 // check the mapping between the two layers. Also the attitude setpoint's wire form.
+#include "apps/safety_policy.h"
+
 #include <cmath>
 
 #include <doctest/doctest.h>
 
 #include "apps/crtp_encoder.h"
-#include "apps/safety_policy.h"
 #include "drivers/crtp.h"
 
 using namespace pi2rh;
@@ -102,8 +103,9 @@ TEST_CASE("safety policy: arming and flying without an estimate send zero thrust
   CHECK(r.policy.down());
 }
 
-TEST_CASE("safety policy: starts in hover-hold, hands back to the plan, hovers in the cycle a plan "
-          "is late") {
+TEST_CASE(
+    "safety policy: starts in hover-hold, hands back to the plan, hovers in the cycle a plan "
+    "is late") {
   Rig r;
   TimeNs t = 1000 * kMs;
   std::vector<Stamped<Plan>> plans;
@@ -141,8 +143,7 @@ TEST_CASE("safety policy: starts in hover-hold, hands back to the plan, hovers i
   // A later step of the same plan: its command for the later instant (two steps further).
   {
     const EstimateMsg e = estimate_at(t + 20 * kMs, 8 * kMs);
-    const CommandDecision d =
-        r.policy.step(input(t + 20 * kMs, Phase::kFlying, &e, &plans.back()));
+    const CommandDecision d = r.policy.step(input(t + 20 * kMs, Phase::kFlying, &e, &plans.back()));
     CHECK(d.source == CommandSource::kPlan);
     CHECK(d.u[kCmdP] == plans.back().value.at(t + 20 * kMs + kLink)[kCmdP]);
     CHECK(d.u[kCmdP] == 0.003f);  // (t + 22 ms) - (t - 39 ms) = 61 ms: step 3
@@ -158,8 +159,9 @@ TEST_CASE("safety policy: starts in hover-hold, hands back to the plan, hovers i
   CHECK((ev.from == Mode::kFlying && ev.to == Mode::kHoverHold && ev.cause == Cause::kDeadline));
 }
 
-TEST_CASE("safety policy: a stale estimate flies the blind attitude hold; a stop request cuts the "
-          "motors; down in the stopping phase, notify-setpoint-stop after stop_after_ms") {
+TEST_CASE(
+    "safety policy: a stale estimate flies the blind attitude hold; a stop request cuts the "
+    "motors; down in the stopping phase, notify-setpoint-stop after stop_after_ms") {
   Rig r;
   TimeNs t = 1000 * kMs;
   const EstimateMsg fresh = estimate_at(t, 8 * kMs);
@@ -214,7 +216,8 @@ TEST_CASE("safety policy config: ranges") {
   CHECK(!c.validate().empty());
 }
 
-TEST_CASE("the attitude setpoint on the wire: type 11 with rate 0, angles in degrees; RPYT refuses") {
+TEST_CASE(
+    "the attitude setpoint on the wire: type 11 with rate 0, angles in degrees; RPYT refuses") {
   Control u;
   u[kCmdP] = 0.1f;     // roll, rad
   u[kCmdQ] = -0.2f;    // pitch, rad (sent negated, as the rate form)

@@ -96,8 +96,9 @@ MocapFrame moving(int k, double displaced_m = 0.0) {
   return frame(k * p, 2.0 * 0.01 * k + displaced_m);
 }
 
-TEST_CASE("the innovation gate: an isolated bad frame is not fused and leaves the estimate as if it "
-          "never came") {
+TEST_CASE(
+    "the innovation gate: an isolated bad frame is not fused and leaves the estimate as if it "
+    "never came") {
   MocapEstimator with_bad = make(), without = make();
   for (int k = 0; k < 100; ++k) {
     with_bad.on_frame(moving(k));
