@@ -118,7 +118,7 @@ fi
 # y = 2.02-2.14 m, outside the fence, in three runs here; real-time runs differ, so the test asks
 # for y > 1.9, a geofence hold whenever it got out, and less than the 0.3 m "far outside" that
 # would land it; a run under full load here stayed at 1.91 m, the optimizer alone catching it); a waypoint beyond the fence is never reached
-# (the flight times out, exit 1) and the vehicle never leaves the fence.
+# (the flight times out, exit 1) and the vehicle stays inside the fence (to within 5 cm, below).
 printf 'laps: 2\nmax_time_s: 20\narena: {x_m: [-2.5, 2.5], y_m: [-2.5, 2.5], z_max_m: 2.5}\nwaypoints_m: [[-1.0, 1.5, 1], [1.0, 1.5, 1]]\n' >"$tmp/along_fence.yaml"
 printf 'faults:\n  gust: {start_s: 1.0, duration_s: 0.3, force_n: [0.0, 0.25, 0.0]}\n' >"$tmp/gust.yaml"
 out="$tmp/gust"
@@ -145,7 +145,10 @@ rc=$?
 max_x=$(awk -F, 'NR > 1 && $2 > m {m = $2} END {print m + 0}' "$out/trial_00.csv" 2>/dev/null)
 if [[ $rc -ne 1 ]]; then
   fail "waypoint outside the fence: exited $rc, expected 1 (timed out)"; tail -3 "$tmp/of.err"
-elif ! awk -v x="$max_x" 'BEGIN {exit !(x > 1.5 && x <= 2.0)}'; then
+elif ! awk -v x="$max_x" 'BEGIN {exit !(x > 1.5 && x <= 2.05)}'; then
+  # Lockstep holds it inside exactly (tests/apps/lockstep_safety_test.cc); in real time a hold
+  # engaged at 0.4 m/s 5 cm short of the fence overshot it by 1.5 cm in 1 of 5 runs here (the
+  # mocap and pipeline latency the hover controller acts behind), so 5 cm: the vehicle's radius.
   fail "waypoint outside the fence: the vehicle's largest x was $max_x (fence at 2.0)"
 elif ! grep -q '"final_mode": "landed"' "$out/flight.json"; then
   fail "waypoint outside the fence: did not land after the time-out"
