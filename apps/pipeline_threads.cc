@@ -378,44 +378,26 @@ void Pipeline::Impl::radio_loop() {
 
 // ---- logger ----
 
-bool Pipeline::Impl::drain_logs() {
+// Pops every record of one log ring into the sink's handler for it (sink may be null).
+template <class Record, std::size_t N>
+static bool drain_ring(rt::SpscRing<Record, N>& ring, LogSink* sink,
+                       void (LogSink::*handler)(const Record&)) {
   bool any = false;
+  Record r;
+  while (ring.pop(r)) {
+    any = true;
+    if (sink) (sink->*handler)(r);
+  }
+  return any;
+}
+
+bool Pipeline::Impl::drain_logs() {
   LogSink* s = parts.sink;
-  {
-    RxRecord r;
-    while (log_rx.pop(r)) {
-      any = true;
-      if (s) s->on_rx(r);
-    }
-  }
-  {
-    EstimateRecord r;
-    while (log_estimate.pop(r)) {
-      any = true;
-      if (s) s->on_estimate(r);
-    }
-  }
-  {
-    PlanRecord r;
-    while (log_plan.pop(r)) {
-      any = true;
-      if (s) s->on_plan(r);
-    }
-  }
-  {
-    CommandRecord r;
-    while (log_command.pop(r)) {
-      any = true;
-      if (s) s->on_command(r);
-    }
-  }
-  {
-    RadioRecord r;
-    while (log_radio.pop(r)) {
-      any = true;
-      if (s) s->on_radio(r);
-    }
-  }
+  bool any = drain_ring(log_rx, s, &LogSink::on_rx);
+  any = drain_ring(log_estimate, s, &LogSink::on_estimate) || any;
+  any = drain_ring(log_plan, s, &LogSink::on_plan) || any;
+  any = drain_ring(log_command, s, &LogSink::on_command) || any;
+  any = drain_ring(log_radio, s, &LogSink::on_radio) || any;
   return any;
 }
 
