@@ -80,6 +80,14 @@ void print_deadlines(const PipelineReport& r, std::ostream& out) {
       << " skipped)\n";
   out << "radio: " << r.sends << " sent, " << r.radio_skipped
       << " skipped (setpoints with a newer command queued behind them)\n";
+  const MocapRxStats& m = r.rx;
+  out << "mocap: " << m.frames << " frames (" << m.gap_frames << " gap frames, " << m.occluded
+      << " occluded, " << m.duplicate + m.out_of_order << " duplicate or out of order, "
+      << m.truncated + m.oversized + m.garbage << " malformed, " << m.foreign_source
+      << " foreign); frame clock: largest delay removed " << std::fixed << std::setprecision(1)
+      << static_cast<double>(m.clock_max_delay_ns) * 1e-6 << std::defaultfloat << " ms, "
+      << m.clock_reanchors << " re-anchors"
+      << (m.clock_reanchors > 0 ? " (does mocap.rate_hz match the stream?)" : "") << "\n";
 }
 
 std::string report_json(const PipelineReport& r) {
@@ -107,6 +115,13 @@ std::string report_json(const PipelineReport& r) {
      << ", \"optimizer_skipped\": " << r.optimizer_skipped
      << ", \"commander_overruns\": " << r.commander_overruns
      << ", \"commander_skipped\": " << r.commander_skipped << "}";
+  const MocapRxStats& m = r.rx;
+  js << ", \"mocap\": {\"frames\": " << m.frames << ", \"gap_frames\": " << m.gap_frames
+     << ", \"occluded\": " << m.occluded << ", \"duplicate\": " << m.duplicate
+     << ", \"out_of_order\": " << m.out_of_order << ", \"malformed\": "
+     << m.truncated + m.oversized + m.garbage << ", \"foreign_source\": " << m.foreign_source
+     << ", \"clock_max_delay_ns\": " << m.clock_max_delay_ns
+     << ", \"clock_reanchors\": " << m.clock_reanchors << "}";
   js << ", \"counters\": {\"rx_ok\": " << r.rx_ok << ", \"rx_timeouts\": " << r.rx_timeouts
      << ", \"rx_errors\": " << r.rx_errors << ", \"estimates\": " << r.estimates
      << ", \"estimates_invalid\": " << r.estimates_invalid << ", \"plan_outcomes\": {";

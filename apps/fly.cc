@@ -387,6 +387,9 @@ int FlyCommand::run() const {
   vc.source_port = o.start_vehicle ? st.sim.mocap_source_port : 0;
   vc.object_name = st.object;
   vc.latency_ms = st.mocap_latency_ms;
+  // A simulated flight knows the rate its vehicle streams at; 0 in the station file stays off.
+  vc.clock.rate_hz =
+      st.mocap_rate_hz == 0.0 ? 0.0 : (o.start_vehicle ? o.mocap.rate_hz : st.mocap_rate_hz);
   try {
     mocap_rx.open(vc);
   } catch (const std::runtime_error& e) {

@@ -273,6 +273,7 @@ PipelineReport Pipeline::report() const {
   r.overflows.log_command = m.log_command.dropped();
   r.overflows.log_radio = m.log_radio.dropped();
   r.rx_ok = m.rx_ok.load();
+  r.rx = impl_->rx_stats.read();  // the reader side belongs to the calling (main) thread
   r.rx_timeouts = m.rx_timeouts.load();
   r.rx_errors = m.rx_errors.load();
   r.estimates = m.estimates.load();

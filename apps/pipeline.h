@@ -226,6 +226,7 @@ struct PipelineReport {
   std::uint64_t plan_deadline_plans = 0, plan_deadline_late = 0, plan_deadline_lapses = 0;
   RingOverflows overflows;
   std::uint64_t rx_ok = 0, rx_timeouts = 0, rx_errors = 0;
+  MocapRxStats rx;  // the mocap source's counters, as last published by the receiver thread
   std::uint64_t estimates = 0, estimates_invalid = 0;
   std::array<std::uint64_t, 5> plan_outcomes{};  // indexed by PlanOutcome
   std::array<std::uint64_t, kCommandSources> command_sources{};

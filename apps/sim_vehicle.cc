@@ -216,8 +216,19 @@ void Vehicle::sim_loop() {
       launch_ns_ = now;
     }
     applied = Control{};
+    // Mocap slots passed since the last step are captured at their own instants: a step that came
+    // late (the process descheduled, the timer skipping periods) would otherwise hand a slot's
+    // frame number the pose of a later instant, which no motion-capture system does.
+    TimeNs t = last;
+    for (TimeNs due = mocap_.next_due_ns(); due < now; due = mocap_.next_due_ns()) {
+      if (launched_ && due > t) {
+        truth_.step(u, ns_to_s(due - t));
+        t = due;
+      }
+      mocap_.observe(std::max(due, t), truth_.state());
+    }
     if (launched_) {
-      truth_.step(u, ns_to_s(now - last));
+      truth_.step(u, ns_to_s(now - t));
       applied = u;
       if (contact_ == Contact::kNone && truth_.contact() != Contact::kNone) {
         contact_ = truth_.contact();

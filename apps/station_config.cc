@@ -45,13 +45,14 @@ void read_station(const std::string& path, const YAML::Node& root, StationConfig
     if (sec[k]) *v = get<std::string>(path, sec[k], k);
   };
   if (const YAML::Node m = root["mocap"]) {
-    check_keys(path, m, {"bind_address", "port", "source_address", "object", "latency_ms"},
+    check_keys(path, m, {"bind_address", "port", "source_address", "object", "latency_ms", "rate_hz"},
                "mocap");
     str(m, "bind_address", &c->mocap_bind_address);
     if (m["port"]) c->mocap_port = port(path, m["port"], "mocap.port");
     str(m, "source_address", &c->mocap_source_address);
     str(m, "object", &c->object);
     num(m, "latency_ms", &c->mocap_latency_ms, 0, 200);
+    num(m, "rate_hz", &c->mocap_rate_hz, 0, 2000);
   }
   if (const YAML::Node l = root["link"]) {
     check_keys(path, l,
@@ -152,6 +153,9 @@ std::string StationConfig::validate() const {
   std::ostringstream e;
   if (object.empty() || object.size() > 24) e << "mocap.object must be 1..24 characters; ";
   if (!(mocap_latency_ms >= 0 && mocap_latency_ms <= 200)) e << "mocap.latency_ms in [0, 200]; ";
+  // Tracker streams at up to 2 kHz (mocap-udp.md §2.1); below 1 Hz nothing could fly on it.
+  if (!(mocap_rate_hz == 0 || (mocap_rate_hz >= 1 && mocap_rate_hz <= 2000)))
+    e << "mocap.rate_hz 0 (stamp at arrival) or in [1, 2000]; ";
   if (setpoint_format != "manual" && setpoint_format != "rpyt")
     e << "link.setpoint_format must be manual or rpyt (got '" << setpoint_format << "'); ";
   if (max_retries < 0 || max_retries > 15) e << "link.max_retries must be in [0, 15]; ";

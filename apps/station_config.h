@@ -39,9 +39,14 @@ struct StationConfig {
   std::uint16_t mocap_port = 51001;
   std::string mocap_source_address = "127.0.0.1";
   std::string object = "cf1";
-  // Capture -> arrival latency. The simulated vehicle's mocap model says 6 ms and it sends at the
-  // first simulation step after that (0..step_ms later): 7 ms on average with the 2 ms step.
-  double mocap_latency_ms = 7.0;
+  // Capture -> arrival latency of an undelayed frame. The simulated vehicle's mocap model says 6 ms
+  // and sends at the first simulation step after that, which is that step (6 ms is on its 2 ms
+  // grid) unless the vehicle process runs late; the frame clock removes the lateness.
+  double mocap_latency_ms = 6.0;
+  // The stream's frame rate (Tracker's requested frame rate): frame numbers give the capture
+  // instants free of arrival jitter (drivers/frame_clock.h). 0: stamp frames at arrival. A
+  // simulated flight takes the simulated vehicle's rate (the --sim file's mocap.rate_hz).
+  double mocap_rate_hz = 100.0;
   // Radio link (drivers/sim_link.h for udp://).
   std::string vehicle_host = "127.0.0.1";
   std::uint16_t vehicle_port = 19850;

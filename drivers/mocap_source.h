@@ -28,6 +28,8 @@ struct MocapRxStats {
   std::uint64_t restarts = 0;       // frame-number jumps taken as the stream restarting
   std::uint64_t continuations = 0;  // occluded frames completed by a later datagram (split frame)
   std::uint64_t clock_fallbacks = 0;  // arrival stamped by the read, not the kernel (no/bad stamp)
+  std::uint64_t clock_reanchors = 0;  // the frame clock disagreed with the stream and restarted
+  TimeNs clock_max_delay_ns = 0;      // largest arrival delay the frame clock removed
 };
 
 class MocapSource {

@@ -58,6 +58,7 @@ std::string ViconReceiverConfig::validate() const {
   if (!std::isfinite(latency_ms) || latency_ms < 0.0 || latency_ms > 1000.0) {
     return "latency_ms must be in [0, 1000]";
   }
+  if (std::string e = clock.validate(); !e.empty()) return "clock: " + e;
   return sequencer.validate();
 }
 
@@ -110,6 +111,9 @@ void ViconReceiver::open(const ViconReceiverConfig& config) {
   fd_ = fd;
   bound_port_ = ntohs(bound.sin_port);
   sequencer_ = FrameSequencer(config.sequencer);
+  clock_ = FrameClock(config.clock);
+  clock_index_ = 0;
+  clock_frame_ = 0;
   stats_ = {};
   measure_clock_offset();
 }
@@ -132,6 +136,8 @@ MocapRxStats ViconReceiver::stats() const noexcept {
   s.wraps = c.wraps;
   s.restarts = c.restarts;
   s.continuations = c.continuations;
+  s.clock_reanchors = clock_.reanchors();
+  s.clock_max_delay_ns = clock_.max_delay_ns();
   return s;
 }
 
@@ -231,9 +237,18 @@ Status ViconReceiver::receive(MocapFrame& frame, TimeNs timeout_ns) noexcept {
       const vicon::ViconObject* obj = parsed_.find(config_.object_name);
       const FrameSequencer::Step step = sequencer_.observe(parsed_.frame_number, obj != nullptr);
       if (step.deliver) {
+        using V = FrameSequencer::Verdict;
+        if (step.verdict == V::kFirst || step.verdict == V::kRestart) {
+          clock_.reset();
+          clock_index_ = 0;
+        } else {
+          // kNew: d >= 1 frames on (wraps included, modulo 2^32); a continuation: the same frame.
+          clock_index_ += static_cast<std::uint32_t>(parsed_.frame_number - clock_frame_);
+        }
+        clock_frame_ = parsed_.frame_number;
         frame = MocapFrame{};
         frame.arrival_ns = arrival_ns_;
-        frame.measured_ns = arrival_ns_ - latency_ns_;
+        frame.measured_ns = clock_.stamp(clock_index_, arrival_ns_) - latency_ns_;
         frame.frame_number = parsed_.frame_number;
         frame.occluded = step.occluded;
         if (obj != nullptr) {

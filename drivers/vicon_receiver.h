@@ -13,8 +13,9 @@
 // at open() and measured again after every read, so NTP slewing or a clock step since open() does
 // not shift arrival stamps. A stamp that still lands after the read (a step between the kernel's
 // stamp and the read), or a missing stamp, is replaced by the monotonic time of the read and
-// counted (clock_fallbacks). The stream carries no capture time (§2.2), so measured_ns =
-// arrival_ns - the configured latency_ms.
+// counted (clock_fallbacks). The stream carries no capture time (§2.2): with clock.rate_hz set,
+// measured_ns = the frame clock's stamp (drivers/frame_clock.h: the arrival the frame would have
+// had without delay, from its frame number) - latency_ms; with rate_hz 0, arrival_ns - latency_ms.
 //
 // Frames are handed out one per datagram in arrival order, never coalesced: the caller's thread
 // must drain the socket faster than the stream rate (§2.2: queueing is where latency grows).
@@ -33,6 +34,7 @@
 #include "core/mocap.h"
 #include "core/status.h"
 #include "core/time.h"
+#include "drivers/frame_clock.h"
 #include "drivers/frame_sequencer.h"
 #include "drivers/mocap_source.h"
 #include "drivers/vicon_codec.h"
@@ -47,10 +49,12 @@ struct ViconReceiverConfig {
   std::string source_address;              // IPv4 literal of the Tracker PC; required
   std::uint16_t source_port = 0;           // 0: any source port
   std::string object_name;                 // Tracker object name, 1..24 bytes (§1.2)
-  // Capture-to-arrival latency subtracted from arrival to get measured_ns. The stream carries no
-  // timestamp (§2.2); 6 ms is the same assumption as sim/mocap_sim.h. Measure it for a real rig.
+  // Capture-to-arrival latency of an undelayed frame, subtracted from its stamp to get measured_ns.
+  // The stream carries no timestamp (§2.2); 6 ms is the same assumption as sim/mocap_sim.h.
+  // Measure it for a real rig.
   double latency_ms = 6.0;
   FrameSequencerConfig sequencer;
+  FrameClockConfig clock;  // rate_hz 0: stamps are arrival times
 
   std::string validate() const;  // empty when valid
 };
@@ -108,6 +112,9 @@ class ViconReceiver final : public MocapSource {
   TimeNs latency_ns_ = 0;
   TimeNs realtime_minus_monotonic_ns_ = 0;
   FrameSequencer sequencer_;
+  FrameClock clock_;
+  std::int64_t clock_index_ = 0;      // frames since the stream's (re)start, gaps counted
+  std::uint32_t clock_frame_ = 0;     // the frame number clock_index_ belongs to
   MocapRxStats stats_;
   TimeNs arrival_ns_ = 0;
   int read_errno_ = 0;  // errno of the last failed recvmsg

@@ -79,13 +79,17 @@ void MocapSim::reset(std::uint64_t seed, TimeNs start_ns) {
   start_ns_ = start_ns;
   next_index_ = 0;
   last_arrival_ns_ = start_ns;
-  frame_number_ = 0;
   burst_left_ = 0;
   captured_ = dropped_ = overflowed_ = frozen_ = delayed_ = 0;
   have_last_ = false;
   rng_noise_.seed(seed, kStreamNoise);
   rng_events_.seed(seed, kStreamEvents);
   rng_fault_.seed(seed, kStreamFault);
+}
+
+TimeNs MocapSim::next_due_ns() const noexcept {
+  return start_ns_ + static_cast<TimeNs>(std::llround(static_cast<double>(next_index_) * 1e9 /
+                                                      cfg_.rate_hz));
 }
 
 void MocapSim::observe(TimeNs now_ns, const State& truth) noexcept {
@@ -97,10 +101,12 @@ void MocapSim::observe(TimeNs now_ns, const State& truth) noexcept {
   // Skip schedule slots that the caller stepped over (called slower than rate_hz).
   const auto slot =
       static_cast<std::int64_t>(std::floor(static_cast<double>(now_ns - start_ns_) / period_ns));
-  next_index_ = slot >= next_index_ ? slot + 1 : next_index_ + 1;
+  const std::int64_t taken = slot >= next_index_ ? slot : next_index_;
+  next_index_ = taken + 1;
 
   ++captured_;
-  const std::uint32_t number = frame_number_++;
+  // The frame number is the slot's, as the cameras count frames: a skipped slot is a gap.
+  const auto number = static_cast<std::uint32_t>(taken);
   // Event draws happen for every frame, so noise draws do not depend on the dropout settings.
   const double u_drop = rng_events_.uniform();
   const double u_occl = rng_events_.uniform();

@@ -79,8 +79,13 @@ class MocapSim {
   void reset(std::uint64_t seed, TimeNs start_ns = 0);
 
   // Call at the simulation rate (at least rate_hz) with the true state at now_ns. Captures a frame
-  // when one is due; a capture instant is the first call at or after its scheduled time.
+  // when one is due; a capture instant is the first call at or after its scheduled time. Its frame
+  // number is its slot on the schedule, so slots stepped over (a caller slower than rate_hz)
+  // leave gaps in the numbers, as lost frames do in a real stream.
   void observe(TimeNs now_ns, const State& truth) noexcept;
+  // The scheduled time of the next capture (a caller that can step its truth there captures
+  // exactly on the schedule).
+  TimeNs next_due_ns() const noexcept;
 
   // Oldest frame whose arrival_ns <= now_ns into *out; false when none has arrived.
   bool pop_arrived(TimeNs now_ns, MocapFrame* out) noexcept;
@@ -102,7 +107,6 @@ class MocapSim {
   TimeNs start_ns_ = 0;
   std::int64_t next_index_ = 0;
   TimeNs last_arrival_ns_ = 0;
-  std::uint32_t frame_number_ = 0;
   int burst_left_ = 0;
   std::uint64_t captured_ = 0;
   std::uint64_t dropped_ = 0;

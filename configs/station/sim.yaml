@@ -7,7 +7,8 @@ mocap:
   port: 51001                 # Vicon's default (mocap-udp.md §1.1)
   source_address: 127.0.0.1   # datagrams from elsewhere are counted and dropped
   object: cf1                 # the Tracker object name to fly
-  latency_ms: 7               # capture -> arrival: the sim's 6 ms + half its 2 ms step
+  latency_ms: 6               # capture -> arrival of an undelayed frame: the sim's 6 ms
+  rate_hz: 100                # frame numbers -> capture instants (drivers/frame_clock.h); 0: arrival
 link:
   vehicle_host: 127.0.0.1
   vehicle_port: 19850         # CrazySim / cflib udp:// convention (crazyflie-protocol.md §12.1)

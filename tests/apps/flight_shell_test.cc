@@ -149,20 +149,22 @@ TEST_CASE("policy: stopping is zero thrust for stop_after_ms, then notify-stop")
 TEST_CASE("station config: keys read, unknown keys and bad values refused with the file named") {
   StationConfig c;
   const std::string ok = write_file("pi2rh_station_ok.yaml",
-                                    "mocap: {port: 52001, object: body7}\n"
+                                    "mocap: {port: 52001, object: body7, rate_hz: 119.88}\n"
                                     "threads: {radio: {priority: 81, cpus: [0]}}\n"
                                     "timing: {commander_period_ms: 5}\n"
                                     "flight_space: {x_m: [-1.5, 1.5]}\n");
   load_station_config(ok, &c);
   CHECK(c.mocap_port == 52001);
   CHECK(c.object == "body7");
+  CHECK(c.mocap_rate_hz == 119.88);
+  CHECK(c.mocap_latency_ms == 6.0);  // untouched default
   CHECK(c.pipeline.radio_thread.fifo_priority == 81);
   CHECK(c.pipeline.radio_thread.cpus == std::vector<int>{0});
   CHECK(c.pipeline.commander_period_ms == 5.0);
   CHECK(c.flight_space.x_m[0] == -1.5f);
   CHECK(c.flight_space.y_m[1] == 3.0f);  // untouched default
   for (const char* bad :
-       {"mocap: {prot: 1}\n", "link: {setpoint_format: rpm}\n", "mocap: {port: 70000}\n",
+       {"mocap: {prot: 1}\n", "link: {setpoint_format: rpm}\n", "mocap: {port: 70000}\n", "mocap: {rate_hz: 5000}\n",
         "sim_vehicle: {priority: 95}\n", "threads: {gpu: {priority: 1}}\n"}) {
     CAPTURE(bad);
     StationConfig d;

@@ -66,7 +66,7 @@ struct Rig {
   ViconReceiver rx;
   ViconReceiverConfig config;
 
-  explicit Rig(double latency_ms = 6.0) {
+  explicit Rig(double latency_ms = 6.0, double clock_rate_hz = 0.0) {
     ViconSenderConfig sc;
     sc.destination_port = 9;  // placeholder until the receiver's port is known
     tracker.open(sc);
@@ -77,6 +77,7 @@ struct Rig {
     config.source_port = tracker_port;
     config.object_name = "cf1";
     config.latency_ms = latency_ms;
+    config.clock.rate_hz = clock_rate_hz;
     rx.open(config);
     // Rebind the Tracker's (just freed) port, now aimed at the receiver.
     sc.destination_port = rx.bound_port();
@@ -136,6 +137,37 @@ TEST_CASE("good frames arrive with the right values and stamps") {
   CHECK(s.frames == 2);
   CHECK(s.clock_fallbacks == 0);  // both stamps came from the kernel
   CHECK(s.gap_frames == 0);
+}
+
+TEST_CASE("with the stream's rate configured, a late frame is stamped by its frame number") {
+  // Frames 0 and 1 leave back to back, frame 2 after 40 ms. At 100 Hz frame 2 was captured one
+  // period after frame 1, and frame 1 (the earliest relative to the frame clock) sets the base, so
+  // measured(2) - measured(1) is 10 ms however long the sleep; stamped at arrival it would be
+  // >= 40 ms.
+  for (const double rate : {100.0, 0.0}) {
+    CAPTURE(rate);
+    Rig rig(6.0, rate);
+    rig.send(500, {kCf1});
+    rig.send(501, {kCf1});
+    std::this_thread::sleep_for(std::chrono::milliseconds(40));
+    rig.send(502, {kCf1});
+    MocapFrame f[3];
+    for (MocapFrame& x : f) REQUIRE(rig.rx.receive(x, kWait) == Status::kOk);
+    CHECK(f[2].frame_number == 502);
+    if (rate > 0.0) {
+      CHECK(f[0].measured_ns == f[0].arrival_ns - 6 * kNsPerMs);  // the first anchors
+      CHECK(f[1].measured_ns == f[1].arrival_ns - 6 * kNsPerMs);  // earlier than the clock said
+      // One period, plus the base's drift allowance over it (1000 ppm of 10 ms).
+      CHECK(f[2].measured_ns - f[1].measured_ns == 10 * kNsPerMs + 10'000);
+      CHECK(f[2].arrival_ns - f[2].measured_ns >= 6 * kNsPerMs + 30 * kNsPerMs);
+      const MocapRxStats s = rig.rx.stats();
+      CHECK(s.clock_reanchors == 0);
+      CHECK(s.clock_max_delay_ns == f[2].arrival_ns - f[2].measured_ns - 6 * kNsPerMs);
+    } else {
+      for (const MocapFrame& x : f) CHECK(x.measured_ns == x.arrival_ns - 6 * kNsPerMs);
+      CHECK(f[2].measured_ns - f[1].measured_ns >= 40 * kNsPerMs);
+    }
+  }
 }
 
 TEST_CASE("the encoder's datagrams through the sender carry the pose (our convention)") {

@@ -205,6 +205,27 @@ TEST_CASE("observe() called slower than the frame rate skips slots") {
   MocapSim m = make(c);
   const std::vector<MocapFrame> f = run(m, State{}, 1.0, 25 * kNsPerMs);
   CHECK(f.size() == 40);
+  // Each frame carries the number of the slot it was captured for (the latest one due): calls at
+  // 0, 25, 50, 75 ms take slots 0, 2, 5, 7: the numbers say how much time passed.
+  for (const MocapFrame& x : f) {
+    CHECK(static_cast<TimeNs>(x.frame_number) * 10 * kNsPerMs <= x.measured_ns);
+    CHECK(x.measured_ns < static_cast<TimeNs>(x.frame_number + 1) * 10 * kNsPerMs);
+  }
+  REQUIRE(f.size() > 4);
+  CHECK(f[1].frame_number == 2);
+  CHECK(f[3].frame_number == 7);
+}
+
+TEST_CASE("next_due_ns: stepping there captures exactly on the schedule") {
+  MocapSimConfig c;
+  c.rate_hz = 120.0;
+  MocapSim m = make(c);
+  for (int k = 0; k < 50; ++k) {
+    const TimeNs due = m.next_due_ns();
+    CHECK(due == static_cast<TimeNs>(std::llround(k * 1e9 / 120.0)));
+    m.observe(due, State{});
+  }
+  CHECK(m.frames_captured() == 50);
 }
 
 TEST_CASE("config validation") {
