@@ -101,7 +101,8 @@ Status Commander::configure(const CommanderConfig& config, const QuadParams& par
   cfg_ = config;
   params_ = params;
   ref_.configure(config.reference);
-  reckoner_.configure(params, config.onboard_attitude_gain_per_s);
+  reckoner_.configure(params, config.onboard_attitude_gain_per_s, config.hover.drag_linear_per_s,
+                      config.hover.drag_quadratic_per_m);
   gain_.configure(params, config.thrust_gain_time_constant_s, kGainPriorS, kGainMin, kGainMax,
                   config.motor_tau_up_s, config.motor_tau_down_s);
   progress_.configure(s_to_ns(config.trap_time_s), config.trap_progress_m);

@@ -21,9 +21,11 @@ void DeadReckoner::acceleration(const Setpoint& sp, double thrust_gain,
   const double thrust =
       sp.mode == SetpointMode::kStop ? 0.0 : thrust_gain * static_cast<double>(sp.u[kThrust]);
   const double a = thrust / params_.mass_kg;
-  out[0] = a * bz[0];
-  out[1] = a * bz[1];
-  out[2] = a * bz[2] - params_.gravity_m_s2;
+  const double speed = std::sqrt(x_[kVx] * x_[kVx] + x_[kVy] * x_[kVy] + x_[kVz] * x_[kVz]);
+  const double drag = drag_linear_ + drag_quadratic_ * speed;
+  out[0] = a * bz[0] - drag * x_[kVx];
+  out[1] = a * bz[1] - drag * x_[kVy];
+  out[2] = a * bz[2] - params_.gravity_m_s2 - drag * x_[kVz];
 }
 
 void DeadReckoner::step(double dt_s, const Setpoint& sp, double thrust_gain) noexcept {

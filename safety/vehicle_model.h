@@ -5,8 +5,11 @@
 // sent, explicit Euler per commander step. kRate: body rates follow the command at the model's
 // rate gain; kAttitude: roll and pitch follow the setpoint at the vehicle's onboard attitude gain
 // (the firmware's attitude kp 6, crazyflie-protocol.md §5.4), yaw at the commanded rate; kStop:
-// no thrust. Thrust is scaled by the learned gain. Open loop: it drifts with the model's error,
-// which is why blind flight is short and ends in a landing.
+// no thrust. Thrust is scaled by the learned gain. Drag as the hover controller models it: the
+// optimizer's model leaves it out, but it decides how far a blind stop from 3 m/s runs (1.5 m/s^2
+// of the ~5 m/s^2 a blind hold brakes with; without it 3 more of 24 lockstep flights blinded for
+// 3 s crashed instead of landing). Open loop: it drifts with the model's error and the vehicle's
+// unseen disturbances, which is why blind flight is short and ends in a landing.
 //
 // ThrustGainEstimator: the vertical force balance over the last few seconds, weighted least
 // squares with exponential forgetting (time constant tau, counted in weighted seconds):
@@ -36,20 +39,26 @@ namespace pi2rh {
 
 class DeadReckoner {
  public:
-  void configure(const QuadParams& params, double onboard_attitude_gain_per_s) noexcept {
+  // Drag as the hover controller's feed-forward models it (safety/hover_controller.h HoverGains):
+  // a = -(drag_linear_per_s + drag_quadratic_per_m |v|) v, isotropic.
+  void configure(const QuadParams& params, double onboard_attitude_gain_per_s,
+                 double drag_linear_per_s = 0.0, double drag_quadratic_per_m = 0.0) noexcept {
     params_ = params;
     k_att_ = onboard_attitude_gain_per_s;
+    drag_linear_ = drag_linear_per_s;
+    drag_quadratic_ = drag_quadratic_per_m;
   }
   void reset(const State& x) noexcept { x_ = x; }
   // Advances by dt_s under the setpoint in effect over that interval.
   void step(double dt_s, const Setpoint& sp, double thrust_gain) noexcept;
   const State& state() const noexcept { return x_; }
-  // The acceleration (world, m/s^2) the setpoint's thrust gives at the current attitude.
+  // The acceleration (world, m/s^2) the setpoint's thrust and the drag give at the current state.
   void acceleration(const Setpoint& sp, double thrust_gain, double out[3]) const noexcept;
 
  private:
   QuadParams params_;
   double k_att_ = 6.0;
+  double drag_linear_ = 0.0, drag_quadratic_ = 0.0;
   State x_;
 };
 

@@ -46,6 +46,29 @@ TEST_CASE("dead reckoning: level at the weight coasts; the attitude follows at t
   CHECK(d.state()[kPz] == doctest::Approx(1.0 - 0.5 * kP.gravity_m_s2 * 0.04).epsilon(1e-9));
 }
 
+TEST_CASE("dead reckoning with drag: a level coast slows as the drag law says") {
+  // Level at the weight, 3 m/s along x: only drag acts, dv/dt = -(k1 + k2 v) v. Separable:
+  // v(t) = k1 v0 / ((k1 + k2 v0) e^{k1 t} - k2 v0). Explicit Euler at 1 ms over 1 s is within
+  // ~1e-3 m/s of it; 3e-3 allows for that, and a drag law off by 10 % misses by > 0.02 m/s.
+  const double k1 = 0.30, k2 = 0.069, v0 = 3.0;
+  DeadReckoner d;
+  d.configure(kP, 6.0, k1, k2);
+  State x;
+  x[kPz] = 1.0;
+  x[kVx] = v0;
+  d.reset(x);
+  const Setpoint level = attitude(0, 0, 0, static_cast<double>(kP.hover_thrust_n()));
+  for (int k = 0; k < 1000; ++k) d.step(0.001, level, 1.0);
+  const double v1 = k1 * v0 / ((k1 + k2 * v0) * std::exp(k1 * 1.0) - k2 * v0);
+  CHECK(d.state()[kVx] == doctest::Approx(v1).epsilon(3e-3 / v1));
+  CHECK(d.state()[kVx] < 2.3);  // without drag it would still be 3
+  // No vertical drag without vertical speed (the float hover thrust leaves ~1e-7 m).
+  CHECK(d.state()[kPz] == doctest::Approx(1.0).epsilon(1e-6));
+  double a[3];
+  d.acceleration(level, 1.0, a);
+  CHECK(a[0] == doctest::Approx(-(k1 + k2 * v1) * v1).epsilon(1e-2));
+}
+
 // A vertical vehicle with gain g_true and the truth's asymmetric motor lag; the commanded thrust
 // jumps between two values every 20 ms like a plan. Returns the estimator's gain after 10 s.
 double estimate(double g_true, double tau_up, double tau_down, bool estimator_models_lag) {
