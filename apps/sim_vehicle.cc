@@ -70,6 +70,10 @@ struct Counters {
   std::uint64_t frames_delayed = 0, garbage_sent = 0, send_errors = 0, telemetry_sent = 0;
   std::uint64_t crtp_delivered = 0, crtp_ring_full = 0, firmware_rejected = 0;
   std::uint64_t pending_full = 0;
+  // The firmware supervisor's watchdog states (crazyflie-protocol.md §5.5), in flight time.
+  std::uint64_t level_outs = 0;       // entries into WarningLevelOut
+  double first_level_out_s = -1.0;    // < 0: none
+  double locked_s = -1.0;             // < 0: never locked
 };
 
 class Vehicle {
@@ -112,11 +116,26 @@ class Vehicle {
 
   void run();
   void write_report(const std::string& path) const;
+  // One line per watchdog event of the firmware's supervisor (none: nothing printed).
+  void print_watchdogs(std::ostream& out) const {
+    if (c_.level_outs > 0)
+      out << "pi2rh sim-vehicle: firmware levelled out " << c_.level_outs
+          << " time(s), first at " << c_.first_level_out_s
+          << " s (no setpoint for 500 ms: roll and pitch 0, thrust kept)\n";
+    if (c_.locked_s >= 0.0) {
+      out << "pi2rh sim-vehicle: firmware locked at " << c_.locked_s << " s ("
+          << (firmware_.lock_reason() == FwLockReason::kSetpointTimeout
+                  ? "no setpoint for 2 s"
+                  : "emergency stop")
+          << "): motors off, reboot required\n";
+    }
+  }
 
  private:
   void link_loop();
   void sim_loop();
   void send_frames(TimeNs now, double t_launch_s);
+  void track_supervisor(TimeNs now);
   void send_garbage();
   void send_telemetry(TimeNs now, const Control& applied, bool final_packet);
 
@@ -132,6 +151,7 @@ class Vehicle {
   std::atomic<bool> stop_link_{false};
   std::atomic<TimeNs> last_packet_ns_{0};
   Counters c_;
+  FwSupervisorState fw_state_ = FwSupervisorState::kLanded;
   std::uint64_t tel_seq_ = 0;
   bool launched_ = false;
   TimeNs launch_ns_ = 0;
@@ -207,6 +227,7 @@ void Vehicle::sim_loop() {
       if (firmware_.receive(at, rx.packet).status != Status::kOk) ++c_.firmware_rejected;
     }
     (void)firmware_.advance_to(std::max(now, firmware_.now_ns()));
+    track_supervisor(now);
     const FirmwareCommand cmd = firmware_.command();
     const State& xs = truth_.state();
     const double att[3] = {xs[kRoll], xs[kPitch], xs[kYaw]};
@@ -265,6 +286,18 @@ void Vehicle::sim_loop() {
     }
   }
   send_telemetry(rt::monotonic_now_ns(), applied, true);
+}
+
+void Vehicle::track_supervisor(TimeNs now) {
+  const FwSupervisorState st = firmware_.supervisor_state();
+  if (st == fw_state_) return;
+  const double t = launched_ ? ns_to_s(now - launch_ns_) : 0.0;
+  if (st == FwSupervisorState::kWarningLevelOut) {
+    ++c_.level_outs;
+    if (c_.first_level_out_s < 0.0) c_.first_level_out_s = t;
+  }
+  if (st == FwSupervisorState::kLocked) c_.locked_s = t;
+  fw_state_ = st;
 }
 
 void Vehicle::send_frames(TimeNs now, double t_launch_s) {
@@ -413,7 +446,9 @@ void Vehicle::write_report(const std::string& path) const {
      << ", \"ring_full\": " << c_.crtp_ring_full
      << "}, \"firmware\": {\"rejected\": " << c_.firmware_rejected
      << ", \"supervisor_state\": " << static_cast<int>(firmware_.supervisor_state())
-     << ", \"lock_reason\": " << static_cast<int>(firmware_.lock_reason()) << ", \"packets\": {";
+     << ", \"lock_reason\": " << static_cast<int>(firmware_.lock_reason())
+     << ", \"level_outs\": " << c_.level_outs << ", \"first_level_out_s\": "
+     << c_.first_level_out_s << ", \"locked_s\": " << c_.locked_s << ", \"packets\": {";
   const char* names[] = {"rpyt",
                          "stop",
                          "manual",
@@ -547,6 +582,7 @@ int SimVehicleCommand::run() const {
             << o.station.vehicle_host << ":" << o.station.vehicle_port << ", telemetry to port "
             << o.station.telemetry_port << "\n";
   v->run();
+  v->print_watchdogs(std::cerr);
   if (!o.report_path.empty()) v->write_report(o.report_path);
   return kExitOk;
 }

@@ -156,6 +156,45 @@ else
   echo "ok: waypoint outside the fence: largest x $max_x inside the fence, timed out, landed"
 fi
 
+# A 3 s mocap dropout: the supervisor holds on dead reckoning, then lands blind, and the flight
+# ends on that (exit 1, "mocap_lost"); events.csv has the sequence. Whether the blind landing
+# touches down softly is not asserted: 1 s into the flight the thrust gain is not yet learned,
+# and this VM's runs crashed into the floor (lockstep: 6 of 8 such flights landed).
+out="$tmp/dropout"
+timeout 90 "$pi2rh" fly --no-plots --station "$station" --task "$tmp/short.yaml" --out "$out" \
+  --mocap-dropout 1:3 >"$tmp/drop.out" 2>"$tmp/drop.err"
+rc=$?
+if [[ $rc -ne 1 ]]; then
+  fail "mocap dropout: exited $rc, expected 1 (the supervisor ended the flight)"; tail -3 "$tmp/drop.err"
+elif ! grep -q "flying,hover_hold,\(deadline\|mocap_stale\)" "$out/events.csv" ||
+  ! grep -q "hover_hold,landing,mocap_lost" "$out/events.csv"; then
+  fail "mocap dropout: events.csv lacks flying -> hover_hold -> landing (mocap_lost)"
+  sed 's/^/  /' "$out/events.csv"
+elif ! grep -q "mocap_lost" "$out/summary.json"; then
+  fail "mocap dropout: the summary does not name mocap_lost"
+else
+  echo "ok: mocap dropout: hold, then blind landing ($(grep -o '"outcome": "[^"]*"' "$out/summary.json" | head -1))"
+fi
+
+# Link down for 2.5 s from 1 s: the station reports the loss; the vehicle's firmware levels out
+# 500 ms after its last setpoint and locks at 2 s (crazyflie-protocol.md §5.5; the supervisor
+# ticks at 25 Hz, hence the 40 ms windows). The flight may crash in between (the last rate
+# setpoint is held for those 500 ms), so the exit code is not asserted.
+out="$tmp/link_down"
+timeout 90 "$pi2rh" fly --no-plots --station "$station" --task "$tmp/short.yaml" --out "$out" \
+  --link-down 1:2.5 >"$tmp/ld.out" 2>"$tmp/ld.err"
+lvl=$(grep -o '"first_level_out_s": [-0-9.e]*' "$out/sim_vehicle.json" 2>/dev/null | grep -o '[-0-9.e]*$')
+lck=$(grep -o '"locked_s": [-0-9.e]*' "$out/sim_vehicle.json" 2>/dev/null | grep -o '[-0-9.e]*$')
+if ! grep -q "link_lost" "$out/events.csv" 2>/dev/null || ! grep -q "link_lost" "$tmp/ld.err"; then
+  fail "link down: the station did not report the link loss (events.csv and stderr)"
+elif ! awk -v t="$lvl" 'BEGIN {exit !(t >= 1.45 && t <= 1.6)}'; then
+  fail "link down: the firmware levelled out at $lvl s (expected 1.5 s + one 40 ms tick)"
+elif ! awk -v t="$lck" 'BEGIN {exit !(t >= 2.95 && t <= 3.1)}'; then
+  fail "link down: the firmware locked at $lck s (expected 3.0 s + one 40 ms tick)"
+else
+  echo "ok: link down: reported; the vehicle levelled out at $lvl s and locked at $lck s"
+fi
+
 # SIGINT mid-flight: the vehicle lands, exit 0, summary and complete log.
 out="$tmp/interrupted"
 "$pi2rh" fly --no-plots --station "$station" --out "$out" >"$tmp/int.out" 2>"$tmp/int.err" &
