@@ -51,6 +51,8 @@ struct CommandDecision {
   Control u;  // rad/s, N; all zero for kStop
   PlanUsed used = PlanUsed::kNone;
   bool request_fallback = false;  // plan with the fallback optimizer from now on (Parts::fallback)
+  std::int8_t supervisor_mode = -1;  // logged with the command (CommandMsg)
+  float reference_m[3] = {kNaNf, kNaNf, kNaNf};
 };
 
 class CommandPolicy {

@@ -49,13 +49,15 @@ FlightRecorder::FlightRecorder(const RecorderConfig& cfg) : cfg_(cfg) {
                     "u_r,u_thrust_n,min_cost,mean_cost,effective_samples,shift_steps");
   commands_ = open_csv(d + "/commands.csv",
                        "seq,phase,source,kind,timeliness,first_of_plan,deadline_ns,woke_ns,"
-                       "pushed_ns,effect_ns,plan_seq,u_p,u_q,u_r,u_thrust_n,pushed");
+                       "pushed_ns,effect_ns,plan_seq,u_p,u_q,u_r,u_thrust_n,pushed,mode,ref_x,ref_y,"
+                       "ref_z");
   radio_ = open_csv(d + "/radio.csv",
                     "seq,source,popped_ns,send_begin_ns,send_end_ns,encoded,status,acked,retries,"
                     "sent,acked_total,retries_total,lost,ack_rate,rssi_dbm,skipped,first_written,"
                     "skipped_total");
   truth_.reserve(1 << 16);
   ticks_.reserve(1 << 13);
+  commanded_.reserve(1 << 14);
   if (cfg.telemetry_port != 0) {
     fd_ = socket(AF_INET, SOCK_DGRAM | SOCK_NONBLOCK | SOCK_CLOEXEC, 0);
     if (fd_ < 0) throw std::runtime_error(std::string("telemetry socket: ") + std::strerror(errno));
@@ -139,7 +141,12 @@ void FlightRecorder::on_command(const CommandRecord& r) {
             << ',' << m.woke_ns << ',' << m.pushed_ns << ',' << m.effect_ns << ','
             << m.chain.plan_seq;
   for (int i = 0; i < kControlDim; ++i) commands_ << ',' << m.u[i];
-  commands_ << ',' << r.pushed << '\n';
+  commands_ << ',' << r.pushed << ','
+            << (m.supervisor_mode >= 0 ? to_string(static_cast<Mode>(m.supervisor_mode)) : "");
+  for (float v : m.reference_m) commands_ << ',' << v;
+  commands_ << '\n';
+  commanded_.push_back(Commanded{m.effect_ns, m.supervisor_mode,
+                                 {m.reference_m[0], m.reference_m[1], m.reference_m[2]}});
 }
 
 void FlightRecorder::on_radio(const RadioRecord& r) {
@@ -183,6 +190,51 @@ const SimTelemetry* FlightRecorder::truth_at(TimeNs t, std::size_t* hint) const 
   *hint = i;
   if (truth_.empty() || truth_[i].mono_ns > t) return nullptr;
   return &truth_[i];
+}
+
+// Hover-holds from the command log: a run of commands in kHoverHold is one hold, from the first
+// one's effect instant to the next command's. Its deviation: the largest distance between the true
+// position (telemetry) and the reference of the command in effect at that sample, as the lockstep
+// shell measures it (apps/lockstep.h HoldRecord). Causes and where it went are the events'
+// business (events.csv); speed_at_start is the truth's at the first sample.
+std::vector<HoldRecord> FlightRecorder::holds(TimeNs flight_start_ns, TimeNs end_ns) const {
+  std::vector<HoldRecord> out;
+  const auto hold = static_cast<std::int8_t>(Mode::kHoverHold);
+  std::size_t j = 0;  // the newest command at or before the sample
+  bool in_hold = false;
+  double start_p[3] = {};
+  for (const SimTelemetry& s : truth_) {
+    if (s.mono_ns < flight_start_ns || s.mono_ns > end_ns) continue;
+    while (j + 1 < commanded_.size() && commanded_[j + 1].effect_ns <= s.mono_ns) ++j;
+    if (commanded_.empty() || commanded_[j].effect_ns > s.mono_ns) continue;
+    const Commanded& c = commanded_[j];
+    const bool h = c.mode == hold && std::isfinite(c.ref[0]);
+    if (h && !in_hold) {
+      HoldRecord rec;
+      std::size_t k = j;  // back to the run's first command
+      while (k > 0 && commanded_[k - 1].mode == hold) --k;
+      rec.t_start_s = ns_to_s(commanded_[k].effect_ns - flight_start_ns);
+      rec.speed_at_start_m_s = std::sqrt(s.state[kVx] * s.state[kVx] +
+                                         s.state[kVy] * s.state[kVy] + s.state[kVz] * s.state[kVz]);
+      for (int i = 0; i < 3; ++i) start_p[i] = s.state[kPx + i];
+      out.push_back(rec);
+    } else if (!h && in_hold) {
+      out.back().t_end_s = ns_to_s(c.effect_ns - flight_start_ns);
+      out.back().next = static_cast<Mode>(std::max<std::int8_t>(c.mode, 0));
+    }
+    in_hold = h;
+    if (!h) continue;
+    double d2 = 0.0, s2 = 0.0;
+    for (int i = 0; i < 3; ++i) {
+      const double e = s.state[kPx + i] - static_cast<double>(c.ref[i]);
+      const double f = s.state[kPx + i] - start_p[i];
+      d2 += e * e;
+      s2 += f * f;
+    }
+    out.back().max_deviation_m = std::max(out.back().max_deviation_m, std::sqrt(d2));
+    out.back().max_from_start_m = std::max(out.back().max_from_start_m, std::sqrt(s2));
+  }
+  return out;
 }
 
 TrialResult FlightRecorder::finish(TimeNs flight_start_ns, TimeNs end_ns, bool completed_task,
@@ -262,6 +314,7 @@ TrialResult FlightRecorder::finish(TimeNs flight_start_ns, TimeNs end_ns, bool c
     r.landed = true;
     r.touchdown_speed_m_s = impact_speed_.load();
   }
+  r.holds = holds(flight_start_ns, end_ns);
   r.completed = completed_task && r.contact == Contact::kNone;
   r.timed_out = timed_out;
   r.time_s = ns_to_s(end_ns - flight_start_ns);

@@ -79,7 +79,13 @@ class FlightRecorder final : public flight::LogSink {
     bool planned;
     double plan_ms;
   };
+  struct Commanded {  // what the hold measurement needs of a CommandRecord
+    TimeNs effect_ns;
+    std::int8_t mode;
+    float ref[3];
+  };
   void drain_telemetry();
+  std::vector<HoldRecord> holds(TimeNs flight_start_ns, TimeNs end_ns) const;
   const SimTelemetry* truth_at(TimeNs t, std::size_t* hint) const;
 
   RecorderConfig cfg_;
@@ -87,6 +93,7 @@ class FlightRecorder final : public flight::LogSink {
   int fd_ = -1;
   std::vector<SimTelemetry> truth_;
   std::vector<Tick> ticks_;
+  std::vector<Commanded> commanded_;
   std::atomic<int> contact_{0};
   std::atomic<TimeNs> contact_ns_{0};
   std::atomic<float> impact_speed_{0.f};

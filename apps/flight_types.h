@@ -12,6 +12,7 @@
 #pragma once
 
 #include <cstdint>
+#include <limits>
 #include <type_traits>
 
 #include "control/optimizer.h"
@@ -90,6 +91,8 @@ enum class CommandSource : std::uint8_t {
 const char* to_string(CommandSource s);
 inline constexpr int kCommandSources = 5;
 
+inline constexpr float kNaNf = std::numeric_limits<float>::quiet_NaN();
+
 struct CommandMsg {
   std::uint64_t seq = 0;
   CommandKind kind = CommandKind::kSetpoint;
@@ -102,6 +105,10 @@ struct CommandMsg {
   TimeNs pushed_ns = 0;
   TimeNs effect_ns = 0;  // when it is meant to take effect on the vehicle
   Chain chain;           // of the plan it came from (source kPlan / kHold)
+  // The supervisor's mode (safety/supervisor.h Mode as int; -1: a policy without one) and the
+  // hover controller's reference position it tracks (world, m; NaN when it flies a plan).
+  std::int8_t supervisor_mode = -1;
+  float reference_m[3] = {kNaNf, kNaNf, kNaNf};
 };
 
 // A command as written to the link, for the estimator's forward prediction.

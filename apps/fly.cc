@@ -743,12 +743,23 @@ int FlyCommand::run() const {
                 << "\": " << cs.switches_by_cause[c];
   }
   const Mode final_mode = policy.mode();
+  double worst_hold = 0.0;
+  std::ostringstream holds_json;
+  for (const HoldRecord& h : r.holds) {
+    worst_hold = std::max(worst_hold, h.max_deviation_m);
+    holds_json << (holds_json.tellp() > 0 ? ", " : "") << "{\"t_start_s\": " << h.t_start_s
+               << ", \"t_end_s\": " << h.t_end_s << ", \"next\": \"" << to_string(h.next)
+               << "\", \"speed_at_start_m_s\": " << h.speed_at_start_m_s
+               << ", \"max_deviation_m\": " << h.max_deviation_m << "}";
+  }
   std::cout << "supervisor: final mode " << to_string(final_mode) << "; " << cs.hover_engagements
             << " hover engagements; stalls injected " << report.stalls_injected
             << ", optimizer errors injected " << report.errors_injected << "; plans late "
             << cs.plans_late << ", rejected " << cs.plans_rejected << " of " << cs.plans_seen
             << "; link losses " << cs.link_losses << "; trapped reports " << cs.trapped_reports
-            << "; blind steps " << cs.blind_steps
+            << "; blind steps " << cs.blind_steps << "\n  hover holds " << r.holds.size()
+            << ", worst distance from the hold reference " << std::fixed << std::setprecision(3)
+            << worst_hold << std::defaultfloat << " m (truth against the reference flown)"
             << (report.fallback_used ? "; planned with the fallback (CPU) backend" : "")
             << "\n  mode switches by cause: " << (causes.tellp() > 0 ? causes.str() : "none")
             << " (" << n_events << " events in events.csv)\n";
@@ -775,7 +786,8 @@ int FlyCommand::run() const {
        << ", \"trapped_reports\": " << cs.trapped_reports << ", \"blind_steps\": " << cs.blind_steps
        << ", \"fallback_used\": " << (report.fallback_used ? "true" : "false")
        << ", \"events\": " << n_events << ", \"switches_by_cause\": {" << causes_json.str()
-       << "}}}\n";
+       << "}, \"max_hold_deviation_m\": " << worst_hold << ", \"holds\": [" << holds_json.str()
+       << "]}}\n";
   }
   std::cout << "  wrote " << dir << "/{trial_00.csv, summary.json, latency.json, flight.json, "
             << "events.csv, mocap.csv, estimates.csv, plans.csv, commands.csv, radio.csv, "

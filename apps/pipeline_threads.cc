@@ -259,6 +259,8 @@ void Pipeline::Impl::commander_loop() {
     m.kind = d.kind;
     m.source = d.source;
     m.u = d.u;
+    m.supervisor_mode = d.supervisor_mode;
+    for (int i = 0; i < 3; ++i) m.reference_m[i] = d.reference_m[i];
     m.deadline_ns = w.deadline_ns;
     m.woke_ns = w.woke_ns;
     m.effect_ns = in.effect_ns;

@@ -92,6 +92,10 @@ CommandDecision SafetyCommandPolicy::step(const PolicyInput& in) noexcept {
 
   CommandDecision d;
   d.request_fallback = out.request_fallback;
+  d.supervisor_mode = static_cast<std::int8_t>(out.mode);
+  if (out.mode == Mode::kHoverHold || out.mode == Mode::kLanding || out.mode == Mode::kTakeoff) {
+    for (int i = 0; i < 3; ++i) d.reference_m[i] = static_cast<float>(out.reference.p[i]);
+  }
   switch (out.setpoint.mode) {
     case SetpointMode::kStop:  // motors off: a zero-thrust setpoint (the firmware idles)
       d.kind = CommandKind::kSetpoint;

@@ -103,14 +103,18 @@ timeout 120 "$pi2rh" fly --no-plots --station "$station" --task "$tmp/short.yaml
 rc=$?
 stalls=$(grep -o '"stalls_injected": [0-9]*' "$out/flight.json" 2>/dev/null | grep -o '[0-9]*$')
 hovers=$(grep -o '"hover_engagements": [0-9]*' "$out/flight.json" 2>/dev/null | grep -o '[0-9]*$')
+dev=$(grep -o '"max_hold_deviation_m": [-0-9.e]*' "$out/flight.json" 2>/dev/null | grep -o '[-0-9.e]*$')
 if [[ $rc -ne 0 ]]; then
   fail "stalls: exited $rc"; tail -3 "$tmp/stalls.err"
 elif [[ -z $stalls || $stalls -lt 1 || $hovers -lt $stalls ]]; then
   fail "stalls: $stalls stalls injected, $hovers hover engagements"
 elif ! grep -q "hover_hold,deadline" "$out/events.csv"; then
   fail "stalls: no deadline -> hover-hold transition in events.csv"
+elif ! awk -v d="$dev" 'BEGIN {exit !(d != "" && d >= 0 && d < 0.1)}'; then
+  # Issue 9's bound: the true position within 0.1 m of the hold reference throughout each hold.
+  fail "stalls: the vehicle strayed $dev m from the hold reference (bound 0.1 m)"
 else
-  echo "ok: $stalls optimizer stalls, $hovers hover engagements, task completed and landed"
+  echo "ok: $stalls optimizer stalls, $hovers hover engagements (worst $dev m from the hold reference), task completed and landed"
 fi
 
 # The fence (arena 2.5 m, fence 0.5 m inside it): a gust towards the +y fence (0.25 N for 0.3 s,
