@@ -352,6 +352,7 @@ void read_safety(const std::string& path, const YAML::Node& root, CommanderConfi
   check_keys(path, root,
              {"plan_deadline_ms",
               "handback_plans",
+              "start_hold_s",
               "mocap_stale_hold_s",
               "hold_timeout_s",
               "armed_timeout_s",
@@ -373,6 +374,7 @@ void read_safety(const std::string& path, const YAML::Node& root, CommanderConfi
               "reference"},
              "");
   num_key(path, root, "plan_deadline_ms", &c->plan_deadline_ms);
+  num_key(path, root, "start_hold_s", &c->start_hold_s);
   if (root["handback_plans"])
     c->handback_plans = get<int>(path, root["handback_plans"], "handback_plans");
   num_key(path, root, "mocap_stale_hold_s", &c->mocap_stale_hold_s);

@@ -60,6 +60,10 @@ struct EstimateMsg {
   TimeNs target_ns = 0;
   State at_tick;
   State predicted;
+  // For the commander: the state at the effect instant of its next cycle (commander grid +
+  // link latency), where its dead reckoning takes over (safety/commander.h estimate_ns).
+  TimeNs cmd_target_ns = 0;
+  State cmd_predicted;
   bool frozen = false;    // MocapEstimator::frozen(): repeated identical frames
   bool diverged = false;  // MocapEstimator::diverged(): the innovation checks failed
   Chain chain;

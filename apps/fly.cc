@@ -54,6 +54,8 @@ void sleep_s(double s, int signals_seen = 0) {
   }
 }
 
+constexpr double kFlyStartHoldS = 0.5;
+
 struct FlyOptions {
   Task task;
   std::string task_path;
@@ -293,6 +295,9 @@ FlyOptions resolve(const auto& f) {
   o.vehicle_args.push_back(std::to_string(f.vehicle_seed));
 
   o.safety_path = f.safety_path;
+  // A real flight hovers before the optimizer flies (the thrust gain is learned there,
+  // safety/commander.h start_hold_s); a safety file may say otherwise.
+  o.safety.commander.start_hold_s = kFlyStartHoldS;
   if (!f.safety_path.empty()) load_safety_config(f.safety_path, &o.safety.commander);
   if (f.fallback == "none") o.safety.commander.fallback_backend = false;
   if (f.fallback == "cpu") o.safety.commander.fallback_backend = true;

@@ -73,7 +73,9 @@ void Pipeline::Impl::estimator_loop() {
     e.target_ns = e.tick_ns + compute + link_latency;
     const bool predicted = estimator.estimate(e.target_ns, &e.predicted);
     const bool at_tick = estimator.estimate(e.tick_ns, &e.at_tick);
-    e.valid = predicted && at_tick && estimator.valid(now);
+    e.cmd_target_ns = rt::next_deadline(grid_origin + compute, commander_period, now) + link_latency;
+    const bool for_cmd = estimator.estimate(e.cmd_target_ns, &e.cmd_predicted);
+    e.valid = predicted && at_tick && for_cmd && estimator.valid(now);
     e.frozen = estimator.frozen();
     e.diverged = estimator.diverged();
     e.chain.frame_measured_ns = last.frame.measured_ns;

@@ -64,13 +64,17 @@ CommandDecision SafetyCommandPolicy::step(const PolicyInput& in) noexcept {
     // notify-setpoint-stop as after a landing.
     if (in.phase == Phase::kStopping) return stop_after_down(in.now_ns, zero_thrust());
     if (!fresh) return zero_thrust();
-    commander_.reset(in.effect_ns, Commander::Start::kAirborne, &e->predicted);
+    commander_.reset(in.effect_ns, Commander::Start::kAirborne, &e->cmd_predicted);
     started_ = true;
     started_flag_.store(true, std::memory_order_release);
   }
   CommanderInput ci;
   ci.now_ns = in.effect_ns;
-  if (e != nullptr) ci.estimate = e->predicted;
+  if (e != nullptr) {
+    ci.estimate = e->cmd_predicted;
+    ci.estimate_ns = e->cmd_target_ns;
+    ci.estimate_seq = e->seq;
+  }
   ci.estimate_valid = fresh;
   ci.mocap_frozen = e != nullptr && e->frozen;
   ci.estimator_diverged = e != nullptr && e->diverged;

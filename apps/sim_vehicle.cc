@@ -432,7 +432,9 @@ void Vehicle::write_report(const std::string& path) const {
   const SimVehicleCounters& l = link_.counters();
   js << "{\"stop_reason\": \"" << stop_reason_
      << "\", \"launched\": " << (launched_ ? "true" : "false")
-     << ", \"flight_time_s\": " << (launched_ ? truth_.time_s() : 0.0) << ", \"contact\": \""
+     << ", \"flight_time_s\": " << (launched_ ? truth_.time_s() : 0.0)
+     << ", \"thrust_gain_draw\": " << truth_.thrust_gain_draw()
+     << ", \"thrust_gain_end\": " << truth_.thrust_gain() << ", \"contact\": \""
      << contact_id(contact_) << "\", \"contact_time_s\": " << contact_time_s_
      << ", \"steps\": " << c_.steps << ", \"mocap\": {\"captured\": " << mocap_.frames_captured()
      << ", \"dropped_by_model\": " << mocap_.frames_dropped() << ", \"sent\": " << c_.frames_sent

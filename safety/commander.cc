@@ -41,6 +41,7 @@ std::string CommanderConfig::validate() const {
   check(in_range("plan_deadline_ms", plan_deadline_ms, 1.0, 1000.0, "ms"));
   // 1 plan (no hysteresis) to 50 (1 s at the paper's 50 Hz).
   check(in_range("handback_plans", handback_plans, 1, 50, "plans"));
+  check(in_range("start_hold_s", start_hold_s, 0.0, 30.0, "s"));
   // Blind flight drifts (safety/vehicle_model.h): up to 3 s of hold before landing.
   check(in_range("mocap_stale_hold_s", mocap_stale_hold_s, 0.0, 3.0, "s"));
   // PX4's COM_FAIL_ACT_T range is 0-25 s (realtime.md §3.3).
@@ -117,6 +118,7 @@ void Commander::reset(TimeNs now_ns, Start start, const State* initial) noexcept
   reset_ns_ = last_now_ = mode_since_ns_ = last_ok_ns_ = now_ns;
   first_step_ = true;
   had_estimate_ = false;
+  last_estimate_seq_ = 0;
   was_blind_ = true;
   last_sp_ = Setpoint{};
   seen_plan_ = false;
@@ -135,6 +137,7 @@ void Commander::reset(TimeNs now_ns, Start start, const State* initial) noexcept
   reckoner_.reset(x0);
   blind_ = true;
   pending_start_ = start == Start::kAirborne && initial != nullptr;
+  started_flying_ = false;
   mode_ = pending_start_ ? Mode::kHoverHold : Mode::kIdle;
   if (pending_start_) {
     // The vehicle hovers there: the setpoint in effect is level at the model's hover thrust.
@@ -162,6 +165,7 @@ void Commander::enter(Mode to, Cause cause, TimeNs now, CommanderOutput* out) no
   ++stats_.switches_by_cause[static_cast<int>(cause)];
   mode_ = to;
   mode_since_ns_ = now;
+  if (to == Mode::kFlying) started_flying_ = true;
   touch_since_ns_ = -1;
   switch (to) {
     case Mode::kHoverHold:
@@ -204,7 +208,11 @@ Conditions Commander::conditions(const CommanderInput& in, bool est_ok) noexcept
     if (in.plan_on_time && newest_accepted_) c |= kCondPlanUsable;
     if (!newest_accepted_) c |= kCondPlanRejected;
   }
-  if (consecutive_ >= cfg_.handback_plans) c |= kCondRecovered;
+  // The start hold lasts at least start_hold_s: hover data for the thrust gain before the
+  // optimizer flies.
+  if (consecutive_ >= cfg_.handback_plans &&
+      (started_flying_ || now - reset_ns_ >= s_to_ns(cfg_.start_hold_s)))
+    c |= kCondRecovered;
   if (in.optimizer_status != Status::kOk) c |= kCondOptimizerError;
   if (!fence_.contains(&x[kPx])) c |= kCondOutsideFence;
   if (fence_.far_outside(&x[kPx])) c |= kCondFarOutside;
@@ -315,18 +323,27 @@ void Commander::step(const CommanderInput& in, CommanderOutput* out) noexcept {
   reckoner_.step(dt, last_sp_, gain_.gain());
   const bool est_ok =
       in.estimate_valid && !in.mocap_frozen && !in.estimator_diverged && finite_state(in.estimate);
-  if (est_ok) {
-    if (had_estimate_ && dt > 0.0 && airborne(mode_) && last_sp_.mode == SetpointMode::kRate &&
-        in.estimate[kPz] > touchdown_z_ + kGainMinHeight) {
+  const bool new_estimate = in.estimate_seq == 0 || in.estimate_seq != last_estimate_seq_;
+  if (est_ok && new_estimate) {
+    const TimeNs at = in.estimate_ns >= 0 ? in.estimate_ns : now;
+    const double dt_est = had_estimate_ ? static_cast<double>(at - prev_estimate_ns_) * 1e-9 : 0.0;
+    if (had_estimate_ && dt_est > 0.0 && dt_est <= kMaxStepS && airborne(mode_) &&
+        last_sp_.mode == SetpointMode::kRate && in.estimate[kPz] > touchdown_z_ + kGainMinHeight) {
       gain_.update(
-          dt, in.estimate[kVz] - prev_estimate_[kVz], last_sp_.u[kThrust], in.estimate[kRoll],
+          dt_est, in.estimate[kVz] - prev_estimate_[kVz], last_sp_.u[kThrust], in.estimate[kRoll],
           in.estimate[kPitch],
           std::sqrt(in.estimate[kVx] * in.estimate[kVx] + in.estimate[kVy] * in.estimate[kVy] +
                     in.estimate[kVz] * in.estimate[kVz]));
     }
     reckoner_.reset(in.estimate);
+    if (now > at) reckoner_.step(std::min(static_cast<double>(now - at) * 1e-9, kMaxStepS),
+                                 last_sp_, gain_.gain());
     prev_estimate_ = in.estimate;
+    prev_estimate_ns_ = at;
+    last_estimate_seq_ = in.estimate_seq;
     had_estimate_ = true;
+  }
+  if (est_ok) {
     last_ok_ns_ = now;
   } else {
     had_estimate_ = false;

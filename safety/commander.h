@@ -74,6 +74,13 @@ struct CommanderConfig {
   // verdict; the value lives here so both shells read it from the same config.
   double plan_deadline_ms = 10.0;
   int handback_plans = 3;           // consecutive on-time accepted plans before kFlying again
+  // The airborne start's hover-hold lasts at least this long: the thrust gain is learned there
+  // (ThrustGainEstimator weighs hover data fully and fast tilted flight little, so 1 s of the
+  // optimizer's flight left it 5 % off, and three of four real-time flights blinded 1 s in hit the
+  // floor; with 0.5 s of hover first, 8 of 8 lockstep and 3 of 3 real-time flights landed).
+  // 0 here: lockstep trials start flying at once, as the paper's do; `pi2rh fly` holds
+  // kFlyStartHoldS unless a safety file sets it.
+  double start_hold_s = 0.0;
   double mocap_stale_hold_s = 0.5;  // hold without a usable estimate, then land
   double hold_timeout_s = 5.0;      // hover-hold without recovery, then land: PX4 COM_FAIL_ACT_T
                                     // default (realtime.md §3.3)
@@ -110,7 +117,13 @@ struct CommanderConfig {
 
 struct CommanderInput {
   TimeNs now_ns = 0;
-  State estimate;                         // the newest estimate at now_ns
+  State estimate;                         // the newest estimate, at estimate_ns
+  // When the estimate is for (-1: now_ns) and which one it is (0: a new one every step). A shell
+  // whose estimates come slower than its steps passes their seq: the commander takes a new one
+  // (advanced from estimate_ns to now_ns on its dead reckoning) and dead-reckons between them,
+  // instead of acting on an old state as if it were now.
+  TimeNs estimate_ns = -1;
+  std::uint64_t estimate_seq = 0;
   bool estimate_valid = false;            // MocapEstimator::valid(now): enough frames, not stale
   bool mocap_frozen = false;              // MocapEstimator::frozen(): repeated identical frames
   bool estimator_diverged = false;        // MocapEstimator::diverged(): innovation checks failed
@@ -220,10 +233,13 @@ class Commander {
   TimeNs last_now_ = 0;
   bool first_step_ = true;
   bool pending_start_ = false;
+  bool started_flying_ = false;  // kFlying reached since reset()
   TimeNs mode_since_ns_ = 0;
   TimeNs last_ok_ns_ = 0;
   bool had_estimate_ = false;
   State prev_estimate_;
+  TimeNs prev_estimate_ns_ = 0;
+  std::uint64_t last_estimate_seq_ = 0;
   bool was_blind_ = true;
   bool blind_ = true;  // this step acts on dead reckoning
   Setpoint last_sp_;

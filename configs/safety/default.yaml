@@ -2,6 +2,8 @@
 # `pi2rh experiment --safety FILE`; only the keys given change. Sources and ranges: the headers.
 plan_deadline_ms: 10              # a plan produced later than this after its state is late
 handback_plans: 3                 # consecutive on-time accepted plans before the optimizer flies
+# start_hold_s: 0.0               # hover at the start this long first (the thrust gain is learned
+#                                 # there); 0 in lockstep, pi2rh fly 0.5 unless a file sets it
 mocap_stale_hold_s: 0.5           # blind hold before landing
 hold_timeout_s: 5.0               # hover-hold without recovery, then land (PX4 COM_FAIL_ACT_T)
 armed_timeout_s: 30.0             # firmware PREFLIGHT_TIMEOUT_MS

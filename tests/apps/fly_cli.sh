@@ -160,13 +160,14 @@ else
   echo "ok: waypoint outside the fence: largest x $max_x inside the fence, timed out, landed"
 fi
 
-# A 3 s mocap dropout: the supervisor holds on dead reckoning, then lands blind, and the flight
-# ends on that (exit 1, "mocap_lost"); events.csv has the sequence. Whether the blind landing
-# touches down softly is not asserted: 1 s into the flight the thrust gain is not yet learned,
-# and this VM's runs crashed into the floor (lockstep: 6 of 8 such flights landed).
+# A 3 s mocap dropout 1 s into the optimizer's flight (after fly's 0.5 s start hold): the
+# supervisor holds on dead reckoning, then lands blind, and the flight ends on that (exit 1,
+# "mocap_lost"); events.csv has the sequence. Whether the blind landing touches down softly is
+# not asserted (it drifts with the vehicle's unseen disturbances; this VM: 3 of 3 such flights
+# landed, lockstep 8 of 8).
 out="$tmp/dropout"
 timeout 90 "$pi2rh" fly --no-plots --station "$station" --task "$tmp/short.yaml" --out "$out" \
-  --mocap-dropout 1:3 >"$tmp/drop.out" 2>"$tmp/drop.err"
+  --mocap-dropout 1.5:3 >"$tmp/drop.out" 2>"$tmp/drop.err"
 rc=$?
 if [[ $rc -ne 1 ]]; then
   fail "mocap dropout: exited $rc, expected 1 (the supervisor ended the flight)"; tail -3 "$tmp/drop.err"

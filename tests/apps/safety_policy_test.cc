@@ -48,12 +48,15 @@ Stamped<Plan> plan_at(TimeNs t0, const QuadParams& qp) {
   return p;
 }
 
-// An estimate of the vehicle at rest at (0, 0, 1), its newest frame having arrived age ago.
+// A new estimate of the vehicle at rest at (0, 0, 1), its newest frame having arrived age ago;
+// the commander's copy is for the effect instant of the step at now.
 EstimateMsg estimate_at(TimeNs now, TimeNs age) {
+  static std::uint64_t seq = 0;
   EstimateMsg e;
-  e.seq = 1;
+  e.seq = ++seq;
   e.valid = true;
-  e.predicted[kPz] = e.at_tick[kPz] = 1.0;
+  e.predicted[kPz] = e.at_tick[kPz] = e.cmd_predicted[kPz] = 1.0;
+  e.cmd_target_ns = now + kLink;
   e.chain.frame_arrival_ns = now - age;
   return e;
 }

@@ -15,6 +15,45 @@ namespace {
 using test::Bench;
 using test::kStep;
 
+TEST_CASE("estimates slower than the steps: taken at their instant, dead-reckoned in between") {
+  // Flying level at the weight, the estimate says: at rest at x = 0 at 10 ms before now, moving
+  // at 1 m/s along x. A new seq is advanced to now on the dead reckoning (+1 cm), the same seq
+  // again is not taken again (the state moves on by 2 mm a step); the hold that a late plan starts
+  // begins where the commander's state is, so its reference shows it.
+  Bench b;
+  REQUIRE(b.fly());
+  State x;
+  x[kPz] = 1.0;
+  x[kVx] = 1.0;
+  b.in.estimate = x;
+  b.in.estimate_seq = 7;
+  b.in.estimate_ns = b.t - 10 * kNsPerMs;
+  b.in.plan_on_time = false;  // hover-hold in this step: the reference starts at the state
+  b.step();
+  REQUIRE(b.out.mode == Mode::kHoverHold);
+  // Level at the weight: x = 0.010 m after 10 ms at 1 m/s (less 0.3/s + 0.069/m of drag: 3 um).
+  CHECK(b.out.reference.p[0] == doctest::Approx(0.010).epsilon(0.01));
+  CHECK(b.out.reference.v[0] == doctest::Approx(1.0).epsilon(0.01));
+  // The next step, same seq: the reference moved on from its own start; a fresh reset to the
+  // estimate (x = 0 at its instant, now 12 ms old) would also read 0.012, so give the second
+  // estimate a different position and the same seq: it must be ignored.
+  b.in.estimate[kPx] = 5.0;
+  b.in.estimate_ns = b.t;
+  b.step();
+  CHECK(b.out.reference.p[0] < 0.1);  // not the ignored estimate's 5 m
+  // A new seq with that position is taken.
+  b.in.estimate_seq = 8;
+  b.in.estimate[kPx] = 0.5;
+  b.in.estimate[kVx] = 0.0;
+  b.step();
+  b.in.plan_on_time = true;
+  CHECK(b.out.mode == Mode::kHoverHold);
+  // The hold's reference does not jump to a new estimate (it is anchored where it began); the
+  // state it compares against does, which the hover controller's command shows: far behind the
+  // reference (0.5 m ahead of it), it tilts back hard.
+  CHECK(b.out.setpoint.u[kCmdQ] < -1.0f);
+}
+
 TEST_CASE("a stale estimate: a blind hold in attitude mode, then a landing after the hold time") {
   Bench b;
   REQUIRE(b.fly());

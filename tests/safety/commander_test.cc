@@ -50,6 +50,33 @@ TEST_CASE("the optimizer flies after handback_plans consecutive on-time plans") 
   CHECK(b.out.setpoint.u[kCmdP] == kPlanRollRate);  // the plan's command, in that same step
 }
 
+TEST_CASE("start_hold_s: the start hold lasts that long, later holds hand back as before") {
+  CommanderConfig cfg;
+  cfg.start_hold_s = 0.1;
+  Bench b(cfg);
+  // Plans every 20 ms from 0: three are on time by 40 ms, but the start hold lasts until
+  // 100 ms, so the step at 100 ms (a plan's own step: 100 = 5 x 20) is the first that flies.
+  for (int k = 0; k <= 50; ++k) {
+    if (k % 10 == 0) b.new_plan();
+    b.step();
+    CHECK(b.out.mode == (k < 50 ? Mode::kHoverHold : Mode::kFlying));
+  }
+  const CommanderEvent* e = b.last_switch();
+  REQUIRE(e != nullptr);
+  CHECK(e->cause == Cause::kRecovered);
+  CHECK(e->t_ns == 100 * kNsPerMs);
+  // A hold later in the flight (a plan not on time at 120 ms) hands back after three on-time
+  // plans with no start-hold delay: plans at 140, 160, 180 ms, flying at 180 ms.
+  b.run_for(9 * kStep);  // 102 .. 118 ms
+  b.in.plan_on_time = false;
+  b.step();  // 120 ms
+  REQUIRE(b.out.mode == Mode::kHoverHold);
+  CHECK(b.last_switch()->t_ns == 120 * kNsPerMs);
+  b.run_for(9 * kStep);  // 122 .. 138 ms
+  REQUIRE(b.fly());
+  CHECK(b.last_switch()->t_ns == 180 * kNsPerMs);
+}
+
 TEST_CASE("a late plan restarts the hand-back count") {
   CommanderConfig cfg;
   cfg.handback_plans = 3;
