@@ -163,7 +163,7 @@ fi
 # A 3 s mocap dropout 1 s into the optimizer's flight (after fly's 0.5 s start hold): the
 # supervisor holds on dead reckoning, then lands blind, and the flight ends on that (exit 1,
 # "mocap_lost"); events.csv has the sequence. Whether the blind landing touches down softly is
-# not asserted (it drifts with the vehicle's unseen disturbances; this VM: 3 of 3 such flights
+# not asserted (it drifts with the vehicle's unseen disturbances; this VM: 4 of 5 such flights
 # landed, lockstep 8 of 8).
 out="$tmp/dropout"
 timeout 90 "$pi2rh" fly --no-plots --station "$station" --task "$tmp/short.yaml" --out "$out" \
