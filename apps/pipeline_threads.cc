@@ -7,6 +7,8 @@
 #include "apps/pipeline.h"
 #include "apps/pipeline_impl.h"
 
+#include <algorithm>
+
 namespace pi2rh::flight {
 
 using namespace pipeline_detail;
@@ -71,11 +73,20 @@ void Pipeline::Impl::estimator_loop() {
     e.seq = ++seq;
     e.tick_ns = rt::next_deadline(grid_origin, control_period, now);
     e.target_ns = e.tick_ns + compute + link_latency;
-    const bool predicted = estimator.estimate(e.target_ns, &e.predicted);
-    const bool at_tick = estimator.estimate(e.tick_ns, &e.at_tick);
     e.cmd_target_ns = rt::next_deadline(grid_origin + compute, commander_period, now) + link_latency;
-    const bool for_cmd = estimator.estimate(e.cmd_target_ns, &e.cmd_predicted);
-    e.valid = predicted && at_tick && for_cmd && estimator.valid(now);
+    // One forward prediction through the three instants (tick, the plan's target, the
+    // commander's next effect).
+    const TimeNs at[3] = {e.tick_ns, e.target_ns, e.cmd_target_ns};
+    State st[3];
+    const bool running = estimator.estimate_at(at, 3, st);
+    if (running) {
+      e.at_tick = st[0];
+      e.predicted = st[1];
+      e.cmd_predicted = st[2];
+    }
+    // Valid as estimate() judges each instant: frames enough, the last one not too old then.
+    e.valid = running && estimator.valid(now) &&
+              estimator.valid(std::max({e.tick_ns, e.target_ns, e.cmd_target_ns}));
     e.frozen = estimator.frozen();
     e.diverged = estimator.diverged();
     e.chain.frame_measured_ns = last.frame.measured_ns;

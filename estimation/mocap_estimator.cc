@@ -325,6 +325,30 @@ void MocapEstimator::predict(TimeNs from_ns, TimeNs to_ns, State* s) const noexc
   }
 }
 
+bool MocapEstimator::estimate_at(const TimeNs* times_ns, int n, State* out) const noexcept {
+  if (!configured_ || !running_ || out == nullptr || times_ns == nullptr || n < 0 ||
+      n > kMaxInstants)
+    return false;
+  int order[kMaxInstants];
+  for (int i = 0; i < n; ++i) order[i] = i;
+  std::sort(order, order + n, [&](int a, int b) { return times_ns[a] < times_ns[b]; });
+  State s;
+  filtered_state(&s);
+  const TimeNs end = last_ns_ + static_cast<TimeNs>(cfg_.stale_timeout_ms * 1e6);
+  TimeNs t = last_ns_;
+  for (int k = 0; k < n; ++k) {
+    const TimeNs to = std::min(times_ns[order[k]], end);
+    if (cfg_.compensate_latency && to > t) {
+      predict(t, to, &s);
+      t = to;
+    }
+    State o = s;
+    for (int i = kRoll; i <= kYaw; ++i) o[i] = wrap_pi(o[i]);
+    out[order[k]] = o;
+  }
+  return true;
+}
+
 bool MocapEstimator::estimate(TimeNs now_ns, State* out) const noexcept {
   if (!configured_ || !running_ || out == nullptr) return false;
   State s;

@@ -96,6 +96,12 @@ class MocapEstimator {
   // stale_timeout_ms past the last measurement: beyond that the prediction stops there) and returns
   // valid(now_ns). Leaves *out untouched and returns false before the first frame.
   bool estimate(TimeNs now_ns, State* out) const noexcept;
+  // The states at n instants (any order, n <= kMaxInstants) in one forward pass: each as
+  // estimate() gives it, except that the RK4 steps restart at every earlier instant (a step split
+  // in two: differences far below the model's own error). False (nothing written) before the
+  // first frame, like estimate().
+  static constexpr int kMaxInstants = 8;
+  bool estimate_at(const TimeNs* times_ns, int n, State* out) const noexcept;
   // Enough frames since the (re)start and the last measurement no older than stale_timeout_ms.
   bool valid(TimeNs now_ns) const noexcept;
 

@@ -451,6 +451,34 @@ TEST_CASE("latency compensation across several command changes matches exact int
     }
     for (int a = 0; a < 3; ++a) CHECK(std::abs(e[kRateP + a] - w[a]) < tol);
   }
+  SUBCASE("estimate_at: several instants in one pass, each as estimate() gives it") {
+    MocapEstimator est;
+    REQUIRE(est.configure({}, kParams) == Status::kOk);
+    est.on_command(20 * kNsPerMs, u_old);
+    for (int s = 0; s < 4; ++s) est.on_command(at[s], u[s]);
+    feed(est);
+    // Unordered; one before the last frame (the filtered state), two inside command segments,
+    // one past the 50 ms staleness horizon (held there, as estimate() holds it).
+    const TimeNs ts[5] = {now, t0 + 20 * kNsPerMs, t0 - 3 * kNsPerMs, t0 + 33'500'000,
+                          t0 + 80 * kNsPerMs};
+    State many[5];
+    REQUIRE(est.estimate_at(ts, 5, many));
+    for (int k = 0; k < 5; ++k) {
+      CAPTURE(k);
+      State one;
+      est.estimate(ts[k], &one);
+      // The pass splits RK4 steps at the earlier instants: a 1 ms step cut in two changes the
+      // result by ~1e-10 (the local error above), far inside tol.
+      for (int i = 0; i < kStateDim; ++i) CHECK(std::abs(many[k][i] - one[i]) < tol);
+    }
+    // Not the same state everywhere: the instants really differ.
+    CHECK(std::abs(many[0][kRoll] - many[2][kRoll]) > 1e-3);
+    CHECK(std::abs(many[0][kRateQ] - many[1][kRateQ]) > 0.01);
+    State none[1];
+    MocapEstimator fresh;
+    REQUIRE(fresh.configure({}, kParams) == Status::kOk);
+    CHECK_FALSE(fresh.estimate_at(ts, 1, none));  // before the first frame
+  }
 }
 
 TEST_CASE("config validation") {
