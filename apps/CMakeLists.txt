@@ -12,7 +12,7 @@ pi2rh_warnings(pi2rh_config)
 
 add_library(pi2rh_app STATIC cli.cc lockstep.cc lockstep_io.cc experiment.cc
   bench.cc bench_lwpr.cc train.cc spawn.cc layout_generator.cc layout_runner.cc
-  trial_log.cc station_config.cc flight_report.cc flight_recorder.cc fly.cc sim_vehicle.cc
+  trial_log.cc station_config.cc flight_report.cc flight_recorder.cc fly.cc fly_summary.cc sim_vehicle.cc
   bench_pipeline.cc)
 # bench_lwpr.cc instantiates the flat LWPR predictor: time it compiled as the rollouts are.
 set_source_files_properties(bench_lwpr.cc PROPERTIES COMPILE_OPTIONS

@@ -125,8 +125,6 @@ std::string format_results(const std::vector<TrialResult>& results, const std::s
         << "      switches: " << switches_line(r) << "\n";
     stalls += r.stalls;
     hovers += r.hover_engagements;
-    double worst_dev = 0.0;
-    for (const HoldRecord& h : r.holds) worst_dev = std::max(worst_dev, h.max_deviation_m);
     js << (i ? ", " : "") << "{\"trial\": " << r.trial
        << ", \"completed\": " << (r.completed ? "true" : "false") << ", \"contact\": \""
        << contact_id(r.contact) << "\", \"timed_out\": " << (r.timed_out ? "true" : "false")
@@ -145,7 +143,7 @@ std::string format_results(const std::vector<TrialResult>& results, const std::s
        << ", \"blind_steps\": " << r.blind_steps << ", \"level_outs\": " << r.level_outs
        << ", \"vehicle_locked\": " << (r.vehicle_locked ? "true" : "false")
        << ", \"max_outside_fence_m\": " << r.max_outside_fence_m
-       << ", \"max_hold_deviation_m\": " << worst_dev << ", \"switches\": {";
+       << ", \"max_hold_deviation_m\": " << max_hold_deviation(r) << ", \"switches\": {";
     for (int k = 0, n = 0; k < kNumCauses; ++k) {
       if (r.switches[static_cast<size_t>(k)] == 0) continue;
       js << (n++ ? ", " : "") << "\"" << to_string(static_cast<Cause>(k))
@@ -208,8 +206,8 @@ std::string format_results(const std::vector<TrialResult>& results, const std::s
     out << "\nTable 4 (" << model << ", M = " << settings.subrollouts
         << "): mean predicted variance of x'', y'', z'' along the flown trajectories, (m/s^2)^2\n"
         << std::setprecision(3) << "  Eq. 1 mixture variance: " << mix[0] << " / " << mix[1]
-        << " / " << mix[2] << "\n  confidence bound^2:     " << conf[0] << " / " << conf[1]
-        << " / " << conf[2] << "\n  paper (M = 1 .. 32): .27/.39/1.39 .. .20/.32/1.14\n";
+        << " / " << mix[2] << "\n  confidence bound^2:     " << conf[0] << " / " << conf[1] << " / "
+        << conf[2] << "\n  paper (M = 1 .. 32): .27/.39/1.39 .. .20/.32/1.14\n";
   }
   js << "}\n";
   return js.str();

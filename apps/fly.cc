@@ -26,6 +26,7 @@
 #include "apps/experiment.h"
 #include "apps/flight_recorder.h"
 #include "apps/flight_report.h"
+#include "apps/fly_summary.h"
 #include "apps/pipeline.h"
 #include "apps/safety_policy.h"
 #include "apps/sim_vehicle.h"
@@ -739,35 +740,7 @@ int FlyCommand::run() const {
   print_deadlines(report, std::cout);
   std::cout << "real-time set-up: "
             << (rt::realtime_ok(all) ? "all items ok" : rt::summarize_problems(all)) << "\n";
-  std::ostringstream causes, causes_json;
-  for (int c = 0; c < kNumCauses; ++c) {
-    if (cs.switches_by_cause[c] == 0) continue;
-    causes << (causes.tellp() > 0 ? ", " : "") << to_string(static_cast<Cause>(c)) << " "
-           << cs.switches_by_cause[c];
-    causes_json << (causes_json.tellp() > 0 ? ", " : "") << "\"" << to_string(static_cast<Cause>(c))
-                << "\": " << cs.switches_by_cause[c];
-  }
-  const Mode final_mode = policy.mode();
-  double worst_hold = 0.0;
-  std::ostringstream holds_json;
-  for (const HoldRecord& h : r.holds) {
-    worst_hold = std::max(worst_hold, h.max_deviation_m);
-    holds_json << (holds_json.tellp() > 0 ? ", " : "") << "{\"t_start_s\": " << h.t_start_s
-               << ", \"t_end_s\": " << h.t_end_s << ", \"next\": \"" << to_string(h.next)
-               << "\", \"speed_at_start_m_s\": " << h.speed_at_start_m_s
-               << ", \"max_deviation_m\": " << h.max_deviation_m << "}";
-  }
-  std::cout << "supervisor: final mode " << to_string(final_mode) << "; " << cs.hover_engagements
-            << " hover engagements; stalls injected " << report.stalls_injected
-            << ", optimizer errors injected " << report.errors_injected << "; plans late "
-            << cs.plans_late << ", rejected " << cs.plans_rejected << " of " << cs.plans_seen
-            << "; link losses " << cs.link_losses << "; trapped reports " << cs.trapped_reports
-            << "; blind steps " << cs.blind_steps << "\n  hover holds " << r.holds.size()
-            << ", worst distance from the hold reference " << std::fixed << std::setprecision(3)
-            << worst_hold << std::defaultfloat << " m (truth against the reference flown)"
-            << (report.fallback_used ? "; planned with the fallback (CPU) backend" : "")
-            << "\n  mode switches by cause: " << (causes.tellp() > 0 ? causes.str() : "none")
-            << " (" << n_events << " events in events.csv)\n";
+  print_supervisor_summary(r, cs, report, n_events, std::cout);
   {
     std::ofstream lj(dir + "/latency.json");
     lj << report_json(report);
@@ -782,17 +755,7 @@ int FlyCommand::run() const {
        << ", \"telemetry_samples\": " << recorder->telemetry_count()
        << ", \"bad_telemetry\": " << recorder->bad_telemetry()
        << ", \"realtime_ok\": " << (rt::realtime_ok(all) ? "true" : "false")
-       << ", \"supervisor\": {\"final_mode\": \"" << to_string(final_mode)
-       << "\", \"hover_engagements\": " << cs.hover_engagements
-       << ", \"stalls_injected\": " << report.stalls_injected
-       << ", \"errors_injected\": " << report.errors_injected
-       << ", \"plans_seen\": " << cs.plans_seen << ", \"plans_late\": " << cs.plans_late
-       << ", \"plans_rejected\": " << cs.plans_rejected << ", \"link_losses\": " << cs.link_losses
-       << ", \"trapped_reports\": " << cs.trapped_reports << ", \"blind_steps\": " << cs.blind_steps
-       << ", \"fallback_used\": " << (report.fallback_used ? "true" : "false")
-       << ", \"events\": " << n_events << ", \"switches_by_cause\": {" << causes_json.str()
-       << "}, \"max_hold_deviation_m\": " << worst_hold << ", \"holds\": [" << holds_json.str()
-       << "]}}\n";
+       << ", \"supervisor\": " << supervisor_json(r, cs, report, n_events) << "}\n";
   }
   std::cout << "  wrote " << dir << "/{trial_00.csv, summary.json, latency.json, flight.json, "
             << "events.csv, mocap.csv, estimates.csv, plans.csv, commands.csv, radio.csv, "

@@ -41,6 +41,12 @@ std::string LockstepConfig::validate() const {
   return s;
 }
 
+double max_hold_deviation(const TrialResult& r) {
+  double worst = 0.0;
+  for (const HoldRecord& h : r.holds) worst = std::max(worst, h.max_deviation_m);
+  return worst;
+}
+
 void add_commander_stats(const CommanderStats& cs, TrialResult* r) {
   r->hover_engagements = static_cast<long>(cs.hover_engagements);
   for (int i = 0; i < kNumCauses; ++i)

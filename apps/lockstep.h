@@ -64,6 +64,10 @@ struct HoldRecord {
   double speed_at_start_m_s = 0.0;
 };
 
+struct TrialResult;
+// The largest max_deviation_m over r.holds (0 without holds).
+double max_hold_deviation(const TrialResult& r);
+
 struct TrialResult {
   int trial = 0;
   bool completed = false;  // all laps flown without contact
