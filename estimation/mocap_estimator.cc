@@ -350,16 +350,7 @@ bool MocapEstimator::estimate_at(const TimeNs* times_ns, int n, State* out) cons
 }
 
 bool MocapEstimator::estimate(TimeNs now_ns, State* out) const noexcept {
-  if (!configured_ || !running_ || out == nullptr) return false;
-  State s;
-  filtered_state(&s);
-  if (cfg_.compensate_latency && now_ns > last_ns_) {
-    const auto horizon_ns = static_cast<TimeNs>(cfg_.stale_timeout_ms * 1e6);
-    predict(last_ns_, std::min(now_ns, last_ns_ + horizon_ns), &s);
-  }
-  for (int i = kRoll; i <= kYaw; ++i) s[i] = wrap_pi(s[i]);
-  *out = s;
-  return valid(now_ns);
+  return estimate_at(&now_ns, 1, out) && valid(now_ns);
 }
 
 }  // namespace pi2rh
