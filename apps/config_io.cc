@@ -1,13 +1,13 @@
 #include "apps/config_io.h"
 
-#include "apps/yaml_util.h"
-
 #include <cmath>
 #include <filesystem>
 #include <set>
 #include <sstream>
 
 #include <yaml-cpp/yaml.h>
+
+#include "apps/yaml_util.h"
 
 namespace pi2rh {
 namespace {
@@ -96,10 +96,26 @@ Task read_task(const std::string& path, const YAML::Node& root) {
 
 void read_optimizer_config(const std::string& path, const YAML::Node& root, OptimizerConfig* cfg) {
   check_keys(path, root,
-             {"rollouts", "horizon", "dt_s", "iterations", "lambda", "noise_std",
-              "noise_hold_steps", "threads", "seed", "backend", "subrollouts", "variance",
-              "cuda_kernel", "weighting", "terminal_weight", "terminal_grid_m",
-              "terminal_clearance_m", "stall_time_s", "stall_progress_m", "stall_noise_scale",
+             {"rollouts",
+              "horizon",
+              "dt_s",
+              "iterations",
+              "lambda",
+              "noise_std",
+              "noise_hold_steps",
+              "threads",
+              "seed",
+              "backend",
+              "subrollouts",
+              "variance",
+              "cuda_kernel",
+              "weighting",
+              "terminal_weight",
+              "terminal_grid_m",
+              "terminal_clearance_m",
+              "stall_time_s",
+              "stall_progress_m",
+              "stall_noise_scale",
               "stall_terminal_scale"},
              "");
   if (root["weighting"]) {

@@ -47,10 +47,11 @@ FlightRecorder::FlightRecorder(const RecorderConfig& cfg) : cfg_(cfg) {
                     "tick_ns,woke_ns,outcome,status,estimate_seq,estimate_tick_ns,target_ns,"
                     "waypoint,legs_done,plan_begin_ns,plan_end_ns,published_ns,plan_ms,u_p,u_q,"
                     "u_r,u_thrust_n,min_cost,mean_cost,effective_samples,shift_steps");
-  commands_ = open_csv(d + "/commands.csv",
-                       "seq,phase,source,kind,timeliness,first_of_plan,deadline_ns,woke_ns,"
-                       "pushed_ns,effect_ns,plan_seq,u_p,u_q,u_r,u_thrust_n,pushed,mode,ref_x,ref_y,"
-                       "ref_z");
+  commands_ =
+      open_csv(d + "/commands.csv",
+               "seq,phase,source,kind,timeliness,first_of_plan,deadline_ns,woke_ns,"
+               "pushed_ns,effect_ns,plan_seq,u_p,u_q,u_r,u_thrust_n,pushed,mode,ref_x,ref_y,"
+               "ref_z");
   radio_ = open_csv(d + "/radio.csv",
                     "seq,source,popped_ns,send_begin_ns,send_end_ns,encoded,status,acked,retries,"
                     "sent,acked_total,retries_total,lost,ack_rate,rssi_dbm,skipped,first_written,"
@@ -145,8 +146,8 @@ void FlightRecorder::on_command(const CommandRecord& r) {
             << (m.supervisor_mode >= 0 ? to_string(static_cast<Mode>(m.supervisor_mode)) : "");
   for (float v : m.reference_m) commands_ << ',' << v;
   commands_ << '\n';
-  commanded_.push_back(Commanded{m.effect_ns, m.supervisor_mode,
-                                 {m.reference_m[0], m.reference_m[1], m.reference_m[2]}});
+  commanded_.push_back(Commanded{
+      m.effect_ns, m.supervisor_mode, {m.reference_m[0], m.reference_m[1], m.reference_m[2]}});
 }
 
 void FlightRecorder::on_radio(const RadioRecord& r) {
@@ -214,8 +215,8 @@ std::vector<HoldRecord> FlightRecorder::holds(TimeNs flight_start_ns, TimeNs end
       std::size_t k = j;  // back to the run's first command
       while (k > 0 && commanded_[k - 1].mode == hold) --k;
       rec.t_start_s = ns_to_s(commanded_[k].effect_ns - flight_start_ns);
-      rec.speed_at_start_m_s = std::sqrt(s.state[kVx] * s.state[kVx] +
-                                         s.state[kVy] * s.state[kVy] + s.state[kVz] * s.state[kVz]);
+      rec.speed_at_start_m_s = std::sqrt(s.state[kVx] * s.state[kVx] + s.state[kVy] * s.state[kVy] +
+                                         s.state[kVz] * s.state[kVz]);
       for (int i = 0; i < 3; ++i) start_p[i] = s.state[kPx + i];
       out.push_back(rec);
     } else if (!h && in_hold) {

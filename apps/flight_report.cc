@@ -118,8 +118,9 @@ std::string report_json(const PipelineReport& r) {
   const MocapRxStats& m = r.rx;
   js << ", \"mocap\": {\"frames\": " << m.frames << ", \"gap_frames\": " << m.gap_frames
      << ", \"occluded\": " << m.occluded << ", \"duplicate\": " << m.duplicate
-     << ", \"out_of_order\": " << m.out_of_order << ", \"malformed\": "
-     << m.truncated + m.oversized + m.garbage << ", \"foreign_source\": " << m.foreign_source
+     << ", \"out_of_order\": " << m.out_of_order
+     << ", \"malformed\": " << m.truncated + m.oversized + m.garbage
+     << ", \"foreign_source\": " << m.foreign_source
      << ", \"clock_max_delay_ns\": " << m.clock_max_delay_ns
      << ", \"clock_reanchors\": " << m.clock_reanchors << "}";
   js << ", \"counters\": {\"rx_ok\": " << r.rx_ok << ", \"rx_timeouts\": " << r.rx_timeouts

@@ -311,5 +311,4 @@ TimeNs Pipeline::overhead_ns(const CommandMsg& cmd, TimeNs send_begin_ns) noexce
          (cmd.pushed_ns - cmd.woke_ns) + (send_begin_ns - cmd.pushed_ns);
 }
 
-
 }  // namespace pi2rh::flight

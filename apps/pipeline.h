@@ -234,11 +234,11 @@ struct PipelineReport {
   std::uint64_t radio_skipped = 0;  // commands superseded in the radio's ring, not sent
   std::uint64_t optimizer_overruns = 0, optimizer_skipped = 0;
   std::uint64_t commander_overruns = 0, commander_skipped = 0;
-  std::uint64_t worker_parts = 0;  // not tracked by the pipeline (0)
+  std::uint64_t worker_parts = 0;                          // not tracked by the pipeline (0)
   std::uint64_t stalls_injected = 0, errors_injected = 0;  // fault injection
-  bool fallback_used = false;      // the policy switched planning to Parts::fallback
-  rt::RtReport rt;                 // every thread's set-up checks
-  std::string rt_message;          // one line (empty when all real-time)
+  bool fallback_used = false;  // the policy switched planning to Parts::fallback
+  rt::RtReport rt;             // every thread's set-up checks
+  std::string rt_message;      // one line (empty when all real-time)
 };
 
 class Pipeline {

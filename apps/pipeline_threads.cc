@@ -1,13 +1,12 @@
 // The flight pipeline's threads: mocap receiver, estimator, optimizer, commander, radio (real-time)
 // and the logger. Set-up, start, stop and the reports are in apps/pipeline.cc; the shared state
 // in apps/pipeline_impl.h.
+#include <algorithm>
 #include <cmath>
 #include <cstring>
 
 #include "apps/pipeline.h"
 #include "apps/pipeline_impl.h"
-
-#include <algorithm>
 
 namespace pi2rh::flight {
 
@@ -73,7 +72,8 @@ void Pipeline::Impl::estimator_loop() {
     e.seq = ++seq;
     e.tick_ns = rt::next_deadline(grid_origin, control_period, now);
     e.target_ns = e.tick_ns + compute + link_latency;
-    e.cmd_target_ns = rt::next_deadline(grid_origin + compute, commander_period, now) + link_latency;
+    e.cmd_target_ns =
+        rt::next_deadline(grid_origin + compute, commander_period, now) + link_latency;
     // One forward prediction through the three instants (tick, the plan's target, the
     // commander's next effect).
     const TimeNs at[3] = {e.tick_ns, e.target_ns, e.cmd_target_ns};

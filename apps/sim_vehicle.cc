@@ -71,9 +71,9 @@ struct Counters {
   std::uint64_t crtp_delivered = 0, crtp_ring_full = 0, firmware_rejected = 0;
   std::uint64_t pending_full = 0;
   // The firmware supervisor's watchdog states (crazyflie-protocol.md §5.5), in flight time.
-  std::uint64_t level_outs = 0;       // entries into WarningLevelOut
-  double first_level_out_s = -1.0;    // < 0: none
-  double locked_s = -1.0;             // < 0: never locked
+  std::uint64_t level_outs = 0;     // entries into WarningLevelOut
+  double first_level_out_s = -1.0;  // < 0: none
+  double locked_s = -1.0;           // < 0: never locked
 };
 
 class Vehicle {
@@ -119,14 +119,12 @@ class Vehicle {
   // One line per watchdog event of the firmware's supervisor (none: nothing printed).
   void print_watchdogs(std::ostream& out) const {
     if (c_.level_outs > 0)
-      out << "pi2rh sim-vehicle: firmware levelled out " << c_.level_outs
-          << " time(s), first at " << c_.first_level_out_s
-          << " s (no setpoint for 500 ms: roll and pitch 0, thrust kept)\n";
+      out << "pi2rh sim-vehicle: firmware levelled out " << c_.level_outs << " time(s), first at "
+          << c_.first_level_out_s << " s (no setpoint for 500 ms: roll and pitch 0, thrust kept)\n";
     if (c_.locked_s >= 0.0) {
       out << "pi2rh sim-vehicle: firmware locked at " << c_.locked_s << " s ("
-          << (firmware_.lock_reason() == FwLockReason::kSetpointTimeout
-                  ? "no setpoint for 2 s"
-                  : "emergency stop")
+          << (firmware_.lock_reason() == FwLockReason::kSetpointTimeout ? "no setpoint for 2 s"
+                                                                        : "emergency stop")
           << "): motors off, reboot required\n";
     }
   }
@@ -449,8 +447,8 @@ void Vehicle::write_report(const std::string& path) const {
      << "}, \"firmware\": {\"rejected\": " << c_.firmware_rejected
      << ", \"supervisor_state\": " << static_cast<int>(firmware_.supervisor_state())
      << ", \"lock_reason\": " << static_cast<int>(firmware_.lock_reason())
-     << ", \"level_outs\": " << c_.level_outs << ", \"first_level_out_s\": "
-     << c_.first_level_out_s << ", \"locked_s\": " << c_.locked_s << ", \"packets\": {";
+     << ", \"level_outs\": " << c_.level_outs << ", \"first_level_out_s\": " << c_.first_level_out_s
+     << ", \"locked_s\": " << c_.locked_s << ", \"packets\": {";
   const char* names[] = {"rpyt",
                          "stop",
                          "manual",

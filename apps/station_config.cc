@@ -45,7 +45,8 @@ void read_station(const std::string& path, const YAML::Node& root, StationConfig
     if (sec[k]) *v = get<std::string>(path, sec[k], k);
   };
   if (const YAML::Node m = root["mocap"]) {
-    check_keys(path, m, {"bind_address", "port", "source_address", "object", "latency_ms", "rate_hz"},
+    check_keys(path, m,
+               {"bind_address", "port", "source_address", "object", "latency_ms", "rate_hz"},
                "mocap");
     str(m, "bind_address", &c->mocap_bind_address);
     if (m["port"]) c->mocap_port = port(path, m["port"], "mocap.port");

@@ -39,8 +39,8 @@ TimeNs FrameClock::stamp(std::int64_t index, TimeNs arrival_ns) noexcept {
   }
   const double k = static_cast<double>(index - anchor_index_) * period_ns_;
   const double rel = static_cast<double>(arrival_ns - anchor_ns_) - k;
-  const double rise = config_.drift_ppm * 1e-6 * static_cast<double>(index - last_index_) *
-                      period_ns_;
+  const double rise =
+      config_.drift_ppm * 1e-6 * static_cast<double>(index - last_index_) * period_ns_;
   base_ns_ = std::min(rel, base_ns_ + rise);
   last_index_ = index;
   const double delay = rel - base_ns_;  // >= 0

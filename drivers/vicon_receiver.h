@@ -113,8 +113,8 @@ class ViconReceiver final : public MocapSource {
   TimeNs realtime_minus_monotonic_ns_ = 0;
   FrameSequencer sequencer_;
   FrameClock clock_;
-  std::int64_t clock_index_ = 0;      // frames since the stream's (re)start, gaps counted
-  std::uint32_t clock_frame_ = 0;     // the frame number clock_index_ belongs to
+  std::int64_t clock_index_ = 0;   // frames since the stream's (re)start, gaps counted
+  std::uint32_t clock_frame_ = 0;  // the frame number clock_index_ belongs to
   MocapRxStats stats_;
   TimeNs arrival_ns_ = 0;
   int read_errno_ = 0;  // errno of the last failed recvmsg

@@ -336,8 +336,9 @@ void Commander::step(const CommanderInput& in, CommanderOutput* out) noexcept {
                     in.estimate[kVz] * in.estimate[kVz]));
     }
     reckoner_.reset(in.estimate);
-    if (now > at) reckoner_.step(std::min(static_cast<double>(now - at) * 1e-9, kMaxStepS),
-                                 last_sp_, gain_.gain());
+    if (now > at)
+      reckoner_.step(std::min(static_cast<double>(now - at) * 1e-9, kMaxStepS), last_sp_,
+                     gain_.gain());
     prev_estimate_ = in.estimate;
     prev_estimate_ns_ = at;
     last_estimate_seq_ = in.estimate_seq;

@@ -73,7 +73,7 @@ struct CommanderConfig {
   // inside the 20 ms cycle and twice the lockstep's 5 ms compute latency. step() takes the
   // verdict; the value lives here so both shells read it from the same config.
   double plan_deadline_ms = 10.0;
-  int handback_plans = 3;           // consecutive on-time accepted plans before kFlying again
+  int handback_plans = 3;  // consecutive on-time accepted plans before kFlying again
   // The airborne start's hover-hold lasts at least this long: the thrust gain is learned there
   // (ThrustGainEstimator weighs hover data fully and fast tilted flight little, so 1 s of the
   // optimizer's flight left it 5 % off, and three of four real-time flights blinded 1 s in hit the
@@ -117,7 +117,7 @@ struct CommanderConfig {
 
 struct CommanderInput {
   TimeNs now_ns = 0;
-  State estimate;                         // the newest estimate, at estimate_ns
+  State estimate;  // the newest estimate, at estimate_ns
   // When the estimate is for (-1: now_ns) and which one it is (0: a new one every step). A shell
   // whose estimates come slower than its steps passes their seq: the commander takes a new one
   // (advanced from estimate_ns to now_ns on its dead reckoning) and dead-reckons between them,

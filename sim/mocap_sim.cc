@@ -88,8 +88,8 @@ void MocapSim::reset(std::uint64_t seed, TimeNs start_ns) {
 }
 
 TimeNs MocapSim::next_due_ns() const noexcept {
-  return start_ns_ + static_cast<TimeNs>(std::llround(static_cast<double>(next_index_) * 1e9 /
-                                                      cfg_.rate_hz));
+  return start_ns_ +
+         static_cast<TimeNs>(std::llround(static_cast<double>(next_index_) * 1e9 / cfg_.rate_hz));
 }
 
 void MocapSim::observe(TimeNs now_ns, const State& truth) noexcept {

@@ -163,9 +163,9 @@ TEST_CASE("station config: keys read, unknown keys and bad values refused with t
   CHECK(c.pipeline.commander_period_ms == 5.0);
   CHECK(c.flight_space.x_m[0] == -1.5f);
   CHECK(c.flight_space.y_m[1] == 3.0f);  // untouched default
-  for (const char* bad :
-       {"mocap: {prot: 1}\n", "link: {setpoint_format: rpm}\n", "mocap: {port: 70000}\n", "mocap: {rate_hz: 5000}\n",
-        "sim_vehicle: {priority: 95}\n", "threads: {gpu: {priority: 1}}\n"}) {
+  for (const char* bad : {"mocap: {prot: 1}\n", "link: {setpoint_format: rpm}\n",
+                          "mocap: {port: 70000}\n", "mocap: {rate_hz: 5000}\n",
+                          "sim_vehicle: {priority: 95}\n", "threads: {gpu: {priority: 1}}\n"}) {
     CAPTURE(bad);
     StationConfig d;
     const std::string path = write_file("pi2rh_station_bad.yaml", bad);
