@@ -40,7 +40,7 @@ void WorkerPool::stop() {
   threads_.clear();
 }
 
-int WorkerPool::drain() noexcept {
+int WorkerPool::drain(bool worker) noexcept {
   const int n = n_workers_;
   int ran = 0;
   for (;;) {
@@ -50,6 +50,10 @@ int WorkerPool::drain() noexcept {
     if (part >= n) break;
     fn_(ctx_, part, n);
     ++ran;
+    // A worker counts its part before the release below marks it done: run() returns after its
+    // acquire sees every part done, so the count is complete by then (counted after drain(), the
+    // last part's count could land after run() returned: 3999 of 4000 once under load).
+    if (worker) by_workers_.fetch_add(1, std::memory_order_relaxed);
     if (done_parts_.fetch_add(1, std::memory_order_acq_rel) + 1 == n) done_parts_.notify_one();
   }
   return ran;
@@ -68,7 +72,7 @@ void WorkerPool::run(Fn fn, void* ctx) noexcept {
   next_part_.store(0, std::memory_order_release);
   generation_.fetch_add(1, std::memory_order_acq_rel);
   generation_.notify_all();
-  bump(by_caller_, drain());
+  bump(by_caller_, drain(false));
   // Only parts a worker has claimed remain; they are running.
   const int n = n_workers_;
   int done = done_parts_.load(std::memory_order_acquire);
@@ -92,7 +96,7 @@ void WorkerPool::loop(int worker, std::uint32_t seen) {
     }
     seen = g;
     if (quit_.load(std::memory_order_acquire)) return;
-    by_workers_.fetch_add(static_cast<std::uint64_t>(drain()), std::memory_order_relaxed);
+    (void)drain(true);
   }
 }
 

@@ -55,8 +55,9 @@ class WorkerPool {
  private:
   void stop();
   void loop(int worker, std::uint32_t seen);
-  // Claims and runs parts of the current run until none is left; returns how many it ran.
-  int drain() noexcept;
+  // Claims and runs parts of the current run until none is left; returns how many it ran. A
+  // worker (worker = true) counts each in parts_by_workers() before marking it done.
+  int drain(bool worker) noexcept;
 
   int n_workers_ = 1;
   std::vector<std::thread> threads_;
