@@ -50,6 +50,36 @@ __global__ void sampled_kernel(Model model, NavigationCost cost, RolloutArgs a, 
                    step_cost);
 }
 
+// Block-wide pieces of the weights kernels (one block of kWeightThreads threads). The per-thread
+// exp weights w_k = exp(-(S_k - S_min)/lambda) (0 for a non-finite S_k) over k = tid, tid + B, ..;
+// returns this thread's double sum of them.
+__device__ __forceinline__ double exp_weights(const float* costs, int n, float smin,
+                                              float inv_lambda, float* w) {
+  double sum = 0.0;
+  for (int k = static_cast<int>(threadIdx.x); k < n; k += kWeightThreads) {
+    const float c = costs[k];
+    const float wk = isfinite(c) ? fast_exp(-(c - smin) * inv_lambda) : 0.f;
+    w[k] = wk;
+    sum += wk;
+  }
+  return sum;
+}
+
+// The block's sum of v by the fixed tree over s[kWeightThreads]; every thread gets it, and s is
+// free again on return.
+__device__ __forceinline__ double block_tree_sum(double v, double* s) {
+  const int tid = threadIdx.x;
+  s[tid] = v;
+  __syncthreads();
+  for (int h = kWeightThreads / 2; h > 0; h /= 2) {
+    if (tid < h) s[tid] += s[tid + h];
+    __syncthreads();
+  }
+  const double total = s[0];
+  __syncthreads();
+  return total;
+}
+
 // The weights of one iteration in one block: S_min over the finite costs,
 // w_k = exp(-(S_k - S_min)/lambda) normalized (sums in double), the statistics; as
 // compute_weights (control/optimizer.cc). No usable weights: the iteration is marked failed and
@@ -100,37 +130,20 @@ __global__ void weights_kernel(const float* costs, int n, float lambda, int iter
     }
     return;
   }
-  double sum = 0.0;
-  for (int k = tid; k < n; k += kWeightThreads) {
-    const float c = costs[k];
-    const float wk = isfinite(c) ? fast_exp(-(c - smin) * inv_lambda) : 0.f;
-    w[k] = wk;
-    sum += wk;
-  }
-  s_sum[tid] = sum;
-  __syncthreads();
-  for (int h = kWeightThreads / 2; h > 0; h /= 2) {
-    if (tid < h) s_sum[tid] += s_sum[tid + h];
-    __syncthreads();
-  }
-  const float inv_sum = static_cast<float>(1.0 / s_sum[0]);  // >= 1: the best rollout has w = 1
-  __syncthreads();
+  // >= 1: the best rollout has w = 1
+  const float inv_sum =
+      static_cast<float>(1.0 / block_tree_sum(exp_weights(costs, n, smin, inv_lambda, w), s_sum));
   double sq = 0.0;
   for (int k = tid; k < n; k += kWeightThreads) {
     const float wk = w[k] * inv_sum;
     w[k] = wk;
     sq += static_cast<double>(wk) * wk;
   }
-  s_sum[tid] = sq;
-  __syncthreads();
-  for (int h = kWeightThreads / 2; h > 0; h /= 2) {
-    if (tid < h) s_sum[tid] += s_sum[tid + h];
-    __syncthreads();
-  }
+  const double sq_sum = block_tree_sum(sq, s_sum);
   if (tid == 0) {
     blk->min_cost = smin;
     blk->mean_cost = static_cast<float>(finite_sum / finite);
-    blk->effective_samples = static_cast<float>(1.0 / s_sum[0]);
+    blk->effective_samples = static_cast<float>(1.0 / sq_sum);
   }
 }
 
@@ -165,20 +178,8 @@ __global__ void step_weights_kernel(const float* step_cost, int n, float lambda,
     for (int k = tid; k < n; k += kWeightThreads) w[k] = 0.f;
     return;
   }
-  double sum = 0.0;
-  for (int k = tid; k < n; k += kWeightThreads) {
-    const float c = costs[k];
-    const float wk = isfinite(c) ? fast_exp(-(c - smin) * inv_lambda) : 0.f;
-    w[k] = wk;
-    sum += wk;
-  }
-  s_sum[tid] = sum;
-  __syncthreads();
-  for (int h = kWeightThreads / 2; h > 0; h /= 2) {
-    if (tid < h) s_sum[tid] += s_sum[tid + h];
-    __syncthreads();
-  }
-  const float inv_sum = static_cast<float>(1.0 / s_sum[0]);
+  const float inv_sum =
+      static_cast<float>(1.0 / block_tree_sum(exp_weights(costs, n, smin, inv_lambda, w), s_sum));
   for (int k = tid; k < n; k += kWeightThreads) w[k] *= inv_sum;
 }
 

@@ -108,13 +108,27 @@ PI2RH_HD float block_sample(const Model& model, const RolloutArgs& a, const DevB
 inline constexpr int kLanes = 16, kUpdateBlock = 256;
 inline constexpr int kUpdateThreads = kControlDim * kLanes;
 
-// The block partial of rollout block b for (t, c, lane l).
+// The block partial of rollout block b for (t, c, lane l): the kUpdateBlock / kLanes products of
+// its rollouts added in rollout order. Every load is issued before the first add (one memory
+// latency per partial instead of one per rollout: the adds still run in order, so the sum is the
+// serial loop's to the bit).
+inline constexpr int kPerLane = kUpdateBlock / kLanes;
 PI2RH_HD float block_partial(const float* eps, const float* w, int n, int t, int c, int l, int b) {
   const float* e = eps + (static_cast<size_t>(t) * kControlDim + static_cast<size_t>(c)) *
                              static_cast<size_t>(n);
-  const int end = n < (b + 1) * kUpdateBlock ? n : (b + 1) * kUpdateBlock;
+  const int k0 = b * kUpdateBlock + l;
+  float wv[kPerLane], ev[kPerLane];
+  PI2RH_UNROLL
+  for (int j = 0; j < kPerLane; ++j) {
+    const int k = k0 + j * kLanes;
+    wv[j] = k < n ? w[k] : 0.f;
+    ev[j] = k < n ? e[k] : 0.f;
+  }
   float acc = 0.f;
-  for (int k = b * kUpdateBlock + l; k < end; k += kLanes) acc += w[k] * e[k];
+  PI2RH_UNROLL
+  for (int j = 0; j < kPerLane; ++j) {
+    if (k0 + j * kLanes < n) acc += wv[j] * ev[j];
+  }
   return acc;
 }
 
