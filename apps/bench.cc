@@ -42,12 +42,14 @@ void run_optimizer_bench(const BenchOptions& opt, const Task& task, const Optimi
          "included); variance "
       << to_string(opt.variance) << " (auto: the mean model at M = 1)\n";
   out << std::setw(8) << "K" << std::setw(5) << "M" << std::setw(12) << "median ms"
-      << std::setw(10) << "p99 ms" << std::setw(22) << "sub-rollout-steps/s" << std::setw(8)
+      << std::setw(10) << "p99 ms" << std::setw(22) << "sub-rollout-steps/s" << std::setw(14)
       << "kernel" << "\n";
   bool first = true;
   for (const int k : opt.rollouts) {
     for (const int m : opt.subrollouts) {
+     for (const int rpb : opt.cuda_rpb) {
       OptimizerConfig cfg;
+      cfg.cuda_rollouts_per_block = rpb;
       cfg.rollouts = k;
       cfg.subrollouts = m;
       cfg.variance = opt.variance;
@@ -62,7 +64,12 @@ void run_optimizer_bench(const BenchOptions& opt, const Task& task, const Optimi
       if (!o) throw std::runtime_error(err);
       std::string kernel = "-";
 #if defined(PI2RH_HAVE_CUDA_BACKEND)
-      if (const auto* c = dynamic_cast<const CudaOptimizer*>(o.get())) kernel = c->kernel_name();
+      if (const auto* c = dynamic_cast<const CudaOptimizer*>(o.get())) {
+        kernel = c->kernel_name();
+        if (c->rollouts_per_block() > 0)
+          kernel.append("/").append(std::to_string(c->rollouts_per_block()));
+        if (c->rollouts_per_block() > 0 && rpb == 0) kernel.append(" auto");
+      }
 #endif
       Stamped<State> s;
       for (int i = 0; i < 3; ++i) s.value[kPx + i] = task.waypoints_m[0][i];
@@ -85,12 +92,13 @@ void run_optimizer_bench(const BenchOptions& opt, const Task& task, const Optimi
       const double rate = static_cast<double>(k) * m * cfg.horizon / (med * 1e-3);
       out << std::setw(8) << k << std::setw(5) << m << std::setw(12) << std::fixed
           << std::setprecision(3) << med << std::setw(10) << p99 << std::setw(22)
-          << std::scientific << std::setprecision(3) << rate << std::defaultfloat << std::setw(8)
+          << std::scientific << std::setprecision(3) << rate << std::defaultfloat << std::setw(14)
           << kernel << "\n";
       js << (first ? "" : ", ") << "{\"rollouts\": " << k << ", \"subrollouts\": " << m
          << ", \"kernel\": \"" << kernel << "\", \"median_ms\": " << med
          << ", \"p99_ms\": " << p99 << ", \"sub_rollout_steps_per_s\": " << rate << "}";
       first = false;
+     }
     }
   }
   js << "]}\n";
@@ -207,6 +215,10 @@ BenchCommand::BenchCommand(CLI::App& root) : f_(std::make_unique<Flags>()) {
       ->capture_default_str();
   b->add_option("--cuda-kernel", f.cuda_kernel, "CUDA rollout kernel: auto, fast or plain")
       ->capture_default_str();
+  b->add_option("--cuda-rpb", f.bench.cuda_rpb,
+                "rollouts per block of the fast CUDA kernel to time with every K and M (0: "
+                "automatic)")
+      ->capture_default_str();
   b->add_option("--paper-model", f.paper_model,
                 "time the LWPR model in FILE, building one with the paper's sizes (15/15/24 "
                 "receptive fields) first if FILE does not exist; overrides --model");
@@ -263,6 +275,9 @@ int BenchCommand::run() const {
   if (b.iterations < 200 || b.iterations > 100000)
     throw ConfigError("--iterations must be in [200, 100000]");
   if (b.rollouts.empty()) throw ConfigError("--rollouts needs at least one count");
+  if (b.cuda_rpb.empty()) throw ConfigError("--cuda-rpb needs at least one count");
+  for (const int r : b.cuda_rpb)
+    if (r < 0 || r > 64) throw ConfigError("--cuda-rpb counts must be in [0, 64] (0: automatic)");
   OptimizerConfig probe;
   probe.horizon = b.horizon;
   probe.threads = b.threads;

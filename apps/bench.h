@@ -21,6 +21,7 @@ struct BenchOptions {
   std::vector<int> subrollouts = {1};  // M; each K is timed with each M
   SubrolloutVariance variance = SubrolloutVariance::kAuto;  // M = 1: the mean model unless set
   CudaKernel cuda_kernel = CudaKernel::kAuto;
+  std::vector<int> cuda_rpb = {0};  // fast CUDA kernel rollouts per block to time (0: automatic)
   int horizon = 50;
   int iterations = 300;  // timed optimizer iterations per row (>= 200)
   int threads = 2;

@@ -181,6 +181,9 @@ std::string OptimizerConfig::validate(const QuadParams& vehicle) const {
   if (cuda_kernel != CudaKernel::kAuto && cuda_kernel != CudaKernel::kPlain &&
       cuda_kernel != CudaKernel::kFast)
     e << "cuda_kernel must be auto, plain or fast (got " << static_cast<int>(cuda_kernel) << "); ";
+  if (cuda_rollouts_per_block < 0 || cuda_rollouts_per_block > 64)
+    e << "cuda_rollouts_per_block must be in [0, 64] (0: automatic; got "
+      << cuda_rollouts_per_block << "); ";
   std::string s = e.str();
   if (!s.empty()) s.resize(s.size() - 2);
   return s;

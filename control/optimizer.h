@@ -101,6 +101,9 @@ struct OptimizerConfig {
   // Whether sub-rollouts draw model noise (any M with mixture or confidence, M = 1 included).
   bool samples_model() const { return effective_variance() != SubrolloutVariance::kMean; }
   CudaKernel cuda_kernel = CudaKernel::kAuto;
+  // Rollouts per block of the fast CUDA kernel; 0: chosen from K, M and the device's occupancy
+  // (gpu/PERF.md). A tuning knob for `pi2rh bench`; results do not depend on it.
+  int cuda_rollouts_per_block = 0;
   // Empty when every value lies in its physical range (the ranges and their reasons are in
   // optimizer.cc), else one message naming each bad key and its range. The noise bounds are the
   // vehicle's command limits: the Crazyflie 2.1 defaults (models/quad_params.h) unless given.

@@ -108,14 +108,19 @@ class CudaOptimizerT final : public CudaOptimizer {
       cudaGetLastError();
       return false;
     };
-    int device = 0, sms = 1, smem_optin = 0;
+    int device = 0, sms = 1, smem_optin = 0, smem_sm = 0;
     if (!ok(cudaGetDevice(&device), "cudaGetDevice") ||
         !ok(cudaDeviceGetAttribute(&sms, cudaDevAttrMultiProcessorCount, device),
             "cudaDeviceGetAttribute(SMs)") ||
         !ok(cudaDeviceGetAttribute(&smem_optin, cudaDevAttrMaxSharedMemoryPerBlockOptin, device),
-            "cudaDeviceGetAttribute(shared memory)"))
+            "cudaDeviceGetAttribute(shared memory)") ||
+        !ok(cudaDeviceGetAttribute(&smem_sm, cudaDevAttrMaxSharedMemoryPerMultiprocessor, device),
+            "cudaDeviceGetAttribute(shared memory per SM)"))
       return err;
-    if (std::string e = choose_kernel(sms, static_cast<size_t>(smem_optin)); !e.empty()) return e;
+    if (std::string e = choose_kernel(sms, static_cast<size_t>(smem_optin),
+                                      static_cast<size_t>(smem_sm));
+        !e.empty())
+      return e;
     const size_t k = static_cast<size_t>(cfg.rollouts), t = static_cast<size_t>(cfg.horizon);
     update_blocks_ = (cfg.rollouts + cuda::kUpdateBlock - 1) / cuda::kUpdateBlock;
     if (!ok(cudaStreamCreateWithFlags(&stream_, cudaStreamNonBlocking), "cudaStreamCreate") ||
@@ -229,6 +234,7 @@ class CudaOptimizerT final : public CudaOptimizer {
   const OptimizerStats& stats() const noexcept override { return stats_; }
   const char* backend_name() const noexcept override { return "cuda"; }
   const char* kernel_name() const noexcept override { return fast_ ? "fast" : "plain"; }
+  int rollouts_per_block() const noexcept override { return fast_ ? rpb_ : 0; }
   bool uses_graph() const noexcept override { return exec_ != nullptr; }
 
   Status download_costs(float* costs, int n) noexcept override {
@@ -247,7 +253,7 @@ class CudaOptimizerT final : public CudaOptimizer {
  private:
   // Picks the rollout kernel and sizes the fast one's blocks; an error when the config asks for
   // the fast kernel where it does not apply.
-  std::string choose_kernel(int sms, size_t smem_optin) {
+  std::string choose_kernel(int sms, size_t smem_optin, size_t smem_sm) {
     bool fast_ok = true;
     std::string why_not;
     if constexpr (kLearned) {
@@ -261,12 +267,31 @@ class CudaOptimizerT final : public CudaOptimizer {
             "inputs (its sub-rollouts share one prediction per step)";
       }
     }
-    const int m = cfg_.subrollouts;
-    rpb_ = std::max(1, 8 / m);  // 8 sub-rollouts per block up to M = 8, then one rollout
-    // Small K: fewer rollouts per block, so that each multiprocessor holds 4 blocks or more (the
-    // sequential phases of one block overlap the parallel ones of others).
-    rpb_ = std::max(1, std::min(rpb_, cfg_.rollouts / (4 * std::max(1, sms))));
-    fast_smem_ = cuda::fast_smem_floats(rpb_, cfg_.horizon, m, next_pow2(m)) * sizeof(float);
+    const int m = cfg_.subrollouts, k = cfg_.rollouts;
+    const auto smem_of = [&](int rpb) {
+      return cuda::fast_smem_floats(rpb, cfg_.horizon, m, next_pow2(m)) * sizeof(float);
+    };
+    // Blocks of rpb rollouts one multiprocessor holds: the launch bounds' 4, fewer where shared
+    // memory runs out (1 KB a block is the runtime's; the static part is the task geometry).
+    const auto resident = [&](int rpb) {
+      const size_t per = smem_of(rpb) + sizeof(Arena) + sizeof(CostParams) + 1024;
+      return std::min<size_t>(cuda::kFastBlocksPerSm, smem_sm / per);
+    };
+    const int most = std::max(1, 8 / m);  // 8 sub-rollouts per block up to M = 8, then one rollout
+    if (cfg_.cuda_rollouts_per_block > 0) {
+      rpb_ = std::min(cfg_.cuda_rollouts_per_block, k);
+    } else {
+      // A block's time is mostly its sequential phases (the attitude walk, the motion and cost
+      // sums), so the kernel takes about one block's time per wave of resident blocks: the fewest
+      // rollouts per block that put the whole grid in one wave; where none does, the most, capped
+      // so that every multiprocessor still gets 4 blocks.
+      rpb_ = 0;
+      for (int r = 1; r <= most && rpb_ == 0; ++r)
+        if (static_cast<size_t>((k + r - 1) / r) <= resident(r) * static_cast<size_t>(sms))
+          rpb_ = r;
+      if (rpb_ == 0) rpb_ = std::max(1, std::min(most, k / (4 * std::max(1, sms))));
+    }
+    fast_smem_ = smem_of(rpb_);
     if (fast_ok && fast_smem_ > smem_optin) {
       fast_ok = false;
       why_not = "the fast CUDA kernel needs " + std::to_string(fast_smem_) +
@@ -275,18 +300,6 @@ class CudaOptimizerT final : public CudaOptimizer {
     }
     if (cfg_.cuda_kernel == CudaKernel::kFast && !fast_ok) return why_not;
     fast_ = cfg_.cuda_kernel != CudaKernel::kPlain && fast_ok;
-    // On the H100 (2026-12-15) the plain kernel's sampled sub-rollouts disagreed with the CPU
-    // backend (tests/gpu/cuda_subrollout_test.cc: every cost, up to 2x, on all M), while its mean
-    // rollouts and the fast kernel agreed bit for bit; the host emulation of the same functions
-    // agrees, so the fault is in the device build of that path and not yet located
-    // (tests/gpu/device_parity_test.cu checks the learned model's sampled step on the device).
-    // A kernel that fails equivalence does not fly.
-    if (!fast_ && cfg_.samples_model())
-      return "sampled sub-rollouts on the plain CUDA kernel are disabled: on the H100 they "
-             "disagreed with the CPU backend (gpu/PERF.md). Use the fast kernel (an LWPR model "
-             "on the paper's inputs, Gaussian kernels" +
-             std::string(fast_ok ? ", --cuda-kernel auto or fast)" : "; this model is not)") +
-             " or --backend cpu";
     return {};
   }
 

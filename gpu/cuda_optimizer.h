@@ -46,6 +46,9 @@ class CudaOptimizer : public Optimizer {
   virtual void fail_next_launch_for_test() noexcept = 0;
   // The rollout kernel in use ("fast" or "plain") and whether plan() replays a CUDA graph.
   virtual const char* kernel_name() const noexcept = 0;
+  // The fast kernel's rollouts per block (OptimizerConfig::cuda_rollouts_per_block or the
+  // automatic choice); 0 on the plain kernel.
+  virtual int rollouts_per_block() const noexcept = 0;
   virtual bool uses_graph() const noexcept = 0;
 };
 

@@ -93,16 +93,22 @@ PI2RH_HD float plain_sub_rollout(const Model& model, const NavigationCost& cost,
   for (int i = 0; i < kStateDim; ++i) x[i] = blk->x0[i];
   int cr = 0;
   float cst = 0.f;
-  float dump[kControlDim];  // lanes m > 0 compute the same perturbations and drop them
+  // Every lane computes the rollout's perturbations; lane 0 stores them. (They go through a local
+  // array: with the row pointers redirected to a local scratch array for lanes m > 0, nvcc 13.0
+  // emitted local stores for every lane, so the device never wrote eps — the plain sampled kernel's
+  // H100 equivalence failure, found by tests/gpu/plain_sampled_test.cu.)
+  float d[kControlDim];
+  float* const dp[kControlDim] = {&d[0], &d[1], &d[2], &d[3]};
+  static_assert(kControlDim == 4);
   for (int t = 0; t < a.t_n; ++t) {
-    float* e[kControlDim];
-    eps_rows(eps, a.k, t, k, e);
-    if (m != 0) {
-      PI2RH_UNROLL
-      for (int c = 0; c < kControlDim; ++c) e[c] = &dump[c];
-    }
     float u[kControlDim];
-    const float lc = a.lam_ctrl * block_sample(model, a, blk, stream, k, t, e, u);
+    const float lc = a.lam_ctrl * block_sample(model, a, blk, stream, k, t, dp, u);
+    if (m == 0) {
+      float* e[kControlDim];
+      eps_rows(eps, a.k, t, k, e);
+      PI2RH_UNROLL
+      for (int c = 0; c < kControlDim; ++c) *e[c] = d[c];
+    }
     float gn[kSubrolloutNoiseDim];
     subrollout_normals(sub, k, m, t, a.m_n, a.t_n, gn);
     model.step(x, u, a.dt, gn);
