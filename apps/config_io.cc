@@ -413,11 +413,12 @@ void read_safety(const std::string& path, const YAML::Node& root, CommanderConfi
   if (const YAML::Node f = root["fence"]) {
     check_keys(path, f,
                {"margin_m", "floor_margin_m", "far_outside_m", "hold_inset_m", "stop_check",
-                "stop_check_after_s", "check_horizon_s"},
+                "stop_check_after_s", "check_horizon_s", "plan_margin_m"},
                "fence");
     if (f["stop_check"]) c->fence.stop_check = get<bool>(path, f["stop_check"], "stop_check");
     num_key(path, f, "stop_check_after_s", &c->fence.stop_check_after_s);
     num_key(path, f, "check_horizon_s", &c->fence.check_horizon_s);
+    num_key(path, f, "plan_margin_m", &c->fence.plan_margin_m);
     num_key(path, f, "hold_inset_m", &c->fence.hold_inset_m);
     num_key(path, f, "margin_m", &c->fence.margin_m);
     num_key(path, f, "floor_margin_m", &c->fence.floor_margin_m);

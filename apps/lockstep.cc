@@ -61,10 +61,13 @@ Task planning_task(const LockstepConfig& cfg) { return planning_task(cfg.task, c
 
 Task planning_task(const Task& task, const GeofenceConfig& f) {
   Task t = task;
-  t.arena.x_min_m += static_cast<float>(f.margin_m);
-  t.arena.x_max_m -= static_cast<float>(f.margin_m);
-  t.arena.y_min_m += static_cast<float>(f.margin_m);
-  t.arena.y_max_m -= static_cast<float>(f.margin_m);
+  // The walls also by the plan check's margin, so that the plans the optimizer makes are ones the
+  // check accepts (GeofenceConfig::plan_margin_m).
+  const float wall = static_cast<float>(f.margin_m + f.plan_margin_m);
+  t.arena.x_min_m += wall;
+  t.arena.x_max_m -= wall;
+  t.arena.y_min_m += wall;
+  t.arena.y_max_m -= wall;
   t.arena.z_max_m -= static_cast<float>(f.margin_m);
   t.arena.floor_z_m += static_cast<float>(f.floor_margin_m);
   return t;

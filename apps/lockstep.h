@@ -125,7 +125,8 @@ TrialResult run_trial(const LockstepConfig& cfg, Optimizer& optimizer, int trial
                       std::ostream* events = nullptr);
 
 // The task as the optimizer should see it: its arena's walls, ceiling and floor moved in to the
-// commander's geofence (safety.fence), obstacles unchanged. A planner that treats the fence as
+// commander's geofence (safety.fence), the walls also by its plan_margin_m (the plan check's
+// margin), obstacles unchanged. A planner that treats the fence as
 // walls keeps its plans where the supervisor lets them fly; one that sees only the arena plans
 // paths a hold could not stop inside the fence from (safety/geofence.h, stop_distance) and has
 // them refused. Build the optimizer with this task; the truth simulator keeps the real arena.

@@ -183,8 +183,8 @@ void Commander::track_plan(const CommanderInput& in, bool est_ok) noexcept {
     seen_plan_ = true;
     last_plan_ns_ = in.plan->measured_ns;
     ++stats_.plans_seen;
-    const StopModel stop{cfg_.fence.stop_check ? cfg_.reference.max_accel_m_s2 : 0.0,
-                         cfg_.reference.lag_s, cfg_.reference.max_jerk_m_s3};
+    const StopModel stop{cfg_.reference.max_accel_m_s2, cfg_.reference.lag_s,
+                         cfg_.reference.max_jerk_m_s3, cfg_.fence.stop_check};
     const PlanCheck check = fence_.plan_check(in.plan->value, reckoner_.state(), in.now_ns, params_,
                                               gain_.gain(), stop);
     newest_accepted_ = check == PlanCheck::kInside;

@@ -49,6 +49,7 @@ std::string GeofenceConfig::validate() const {
   check(in_range("stop_check_after_s", stop_check_after_s, 0.0, 1.0, "s"));
   // At least two 20 ms cycles; at most the longest plan (kMaxHorizon steps of 20 ms, 2.56 s).
   check(in_range("check_horizon_s", check_horizon_s, 0.04, 3.0, "s"));
+  check(in_range("plan_margin_m", plan_margin_m, 0.0, 0.5, "m"));
   return e;
 }
 
@@ -102,16 +103,22 @@ PlanCheck Geofence::plan_check(const Plan& plan, const State& x0, TimeNs now_ns,
                                const QuadParams& params, double thrust_gain,
                                const StopModel& sm) const noexcept {
   // a: the acceleration the plan's thrust gives at x (world).
-  auto stop_inside = [&](const double* x, const double* a) {
+  // in_arena: the stop point inside the arena (the fence grown back by its margins) instead.
+  auto stop_inside = [&](const double* x, const double* a, bool in_arena = false) {
     if (!(sm.accel_m_s2 > 0.0)) return true;
     const double v = std::sqrt(x[kVx] * x[kVx] + x[kVy] * x[kVy] + x[kVz] * x[kVz]);
-    if (v < 1e-9) return contains(&x[kPx]);
-    double a_along = 0.0;
-    for (int i = 0; i < 3; ++i) a_along += a[i] * x[kVx + i] / v;
-    const double d = stop_distance(v, a_along, sm.accel_m_s2, sm.lag_s, sm.jerk_m_s3);
     double stop[3];
-    for (int i = 0; i < 3; ++i) stop[i] = x[kPx + i] + x[kVx + i] / v * d;
-    return contains(stop);
+    for (int i = 0; i < 3; ++i) stop[i] = x[kPx + i];
+    if (v >= 1e-9) {
+      double a_along = 0.0;
+      for (int i = 0; i < 3; ++i) a_along += a[i] * x[kVx + i] / v;
+      const double d = stop_distance(v, a_along, sm.accel_m_s2, sm.lag_s, sm.jerk_m_s3);
+      for (int i = 0; i < 3; ++i) stop[i] += x[kVx + i] / v * d;
+    }
+    if (!in_arena) return contains(stop);
+    const double wall = cfg_.margin_m, floor = cfg_.floor_margin_m;
+    return stop[0] >= lo_[0] - wall && stop[0] <= hi_[0] + wall && stop[1] >= lo_[1] - wall &&
+           stop[1] <= hi_[1] + wall && stop[2] >= lo_[2] - floor && stop[2] <= hi_[2] + wall;
   };
   if (plan.steps < 1 || plan.steps > kMaxHorizon || plan.dt_ns <= 0) return PlanCheck::kNonFinite;
   for (int s = 0; s < plan.steps; ++s) {
@@ -129,8 +136,24 @@ PlanCheck Geofence::plan_check(const Plan& plan, const State& x0, TimeNs now_ns,
   const TimeNs h_ns = std::max<TimeNs>(1, plan.dt_ns / 2);
   const double m = params.mass_kg, g = params.gravity_m_s2, k = params.rate_gain_per_s;
   const TimeNs t_stop = now_ns + s_to_ns(cfg_.stop_check_after_s);
-  bool stop_checked = false;
+  bool stop_checked = !sm.check_stop;
   double dx[kStateDim] = {};
+  // The path's box: the fence with its walls moved in by plan_margin_m, while a hold from here
+  // would stop inside the arena. Where it would not (fast, near a wall), a hold is a crash where
+  // the optimizer's own plan turns in time (a lockstep paper-task trial left the arena so with
+  // the margin everywhere), and the margin would only force that hold.
+  double pm = cfg_.plan_margin_m;
+  if (pm > 0.0 && sm.accel_m_s2 > 0.0) {
+    const Control& u0 = plan.at(std::max(now_ns, plan.t0_ns));
+    const double rc0[3] = {u0[kCmdP], u0[kCmdQ], u0[kCmdR]};
+    rigid_body_derivative<double>(x, rc0, thrust_gain * static_cast<double>(u0[kThrust]), m, g, k,
+                                  nullptr, dx);
+    if (!stop_inside(x, &dx[kVx], true)) pm = 0.0;
+  }
+  const auto path_inside = [&](const double* p) {
+    return contains(p) && p[0] >= lo_[0] + pm && p[0] <= hi_[0] - pm && p[1] >= lo_[1] + pm &&
+           p[1] <= hi_[1] - pm;
+  };
   for (TimeNs t = std::max(now_ns, plan.t0_ns); t < t_end; t += h_ns) {
     const Control& u = plan.at(t);
     const double rate_cmd[3] = {u[kCmdP], u[kCmdQ], u[kCmdR]};
@@ -142,7 +165,7 @@ PlanCheck Geofence::plan_check(const Plan& plan, const State& x0, TimeNs now_ns,
     }
     const double h = static_cast<double>(std::min(h_ns, t_end - t)) * 1e-9;
     for (int i = 0; i < kStateDim; ++i) x[i] += h * dx[i];
-    if (!contains(&x[kPx])) return PlanCheck::kLeaves;
+    if (!path_inside(&x[kPx])) return PlanCheck::kLeaves;
   }
   if (!stop_checked && !stop_inside(x, &dx[kVx])) return PlanCheck::kLeaves;
   return PlanCheck::kInside;

@@ -50,6 +50,14 @@ struct GeofenceConfig {
   // such plan for 5 s landed one layout on the hold timeout. At 0.7 s all 50 layouts of
   // `--layouts random:50` complete and the fence tests hold (README, the fallback ladder).
   double check_horizon_s = 0.7;
+  // The predicted path must keep this far inside the fence's walls (x and y), where a hold from
+  // the current state would stop inside the arena (elsewhere a forced hold is the crash). The
+  // optimizer plans inside the same smaller box (apps/lockstep.h: planning_task), so its plans
+  // pass. Why: the vehicle follows a plan behind the mocap and pipeline latency, and a hold
+  // engaged on a path that just touched the wall overshot it by up to 1.7 cm in real time (1 of
+  // 10 `pi2rh fly` flights of configs/tasks/outside_fence.yaml without the margin; 0 of 10 with
+  // it, 4.3 cm inside at most; README, the fallback ladder).
+  double plan_margin_m = 0.05;
   std::string validate() const;
 };
 
@@ -66,9 +74,10 @@ double stop_distance(double v, double a_along, double accel, double lag_s, doubl
 
 // How a hold stops, for the plan check's stop point (MotionReference's parameters).
 struct StopModel {
-  double accel_m_s2 = 0.0;  // 0: no stop check
+  double accel_m_s2 = 0.0;  // 0: no stop check, and plan_margin_m applies everywhere
   double lag_s = 0.0;
   double jerk_m_s3 = 1.0;
+  bool check_stop = true;  // false: the model only decides where plan_margin_m applies
 };
 
 class Geofence {

@@ -28,6 +28,7 @@ fence:
   stop_check: false               # also refuse plans a hold could not stop inside the fence from
   stop_check_after_s: 0.05
   check_horizon_s: 0.7            # a plan's predicted path is checked this far ahead
+  plan_margin_m: 0.05             # and must keep this far inside the walls (the optimizer plans so)
 hover:
   pos_kp_per_s2: 12.0
   vel_kd_per_s: 6.0

@@ -149,10 +149,11 @@ rc=$?
 max_x=$(awk -F, 'NR > 1 && $2 > m {m = $2} END {print m + 0}' "$out/trial_00.csv" 2>/dev/null)
 if [[ $rc -ne 1 ]]; then
   fail "waypoint outside the fence: exited $rc, expected 1 (timed out)"; tail -3 "$tmp/of.err"
-elif ! awk -v x="$max_x" 'BEGIN {exit !(x > 1.5 && x <= 2.05)}'; then
-  # Lockstep holds it inside exactly (tests/apps/lockstep_safety_test.cc); in real time a hold
-  # engaged at 0.4 m/s 5 cm short of the fence overshot it by 1.5 cm in 1 of 5 runs here (the
-  # mocap and pipeline latency the hover controller acts behind), so 5 cm: the vehicle's radius.
+elif ! awk -v x="$max_x" 'BEGIN {exit !(x > 1.5 && x <= 2.0)}'; then
+  # The must-show: never past the fence. Without fence.plan_margin_m a hold engaged at
+  # 0.2-0.4 m/s a few cm short of the fence overshot it by up to 1.7 cm in 1 of 10 real-time
+  # flights here (it acts behind the mocap and pipeline latency); with the 5 cm margin 10 of 10
+  # stayed 4.3 cm or more inside.
   fail "waypoint outside the fence: the vehicle's largest x was $max_x (fence at 2.0)"
 elif ! grep -q '"final_mode": "landed"' "$out/flight.json"; then
   fail "waypoint outside the fence: did not land after the time-out"

@@ -132,6 +132,58 @@ TEST_CASE("a plan's predicted path: straight at hover thrust, checked against th
   CHECK(f.plan_check(p, out, 0, QuadParams{}, 1.0) == PlanCheck::kLeaves);
 }
 
+TEST_CASE("plan_margin_m: the path keeps the margin off the walls where a hold stops in the arena") {
+  const auto with_margin = [](double m, double horizon) {
+    GeofenceConfig c;
+    c.check_horizon_s = horizon;
+    c.plan_margin_m = m;
+    Geofence f;
+    REQUIRE(f.configure(c, arena()) == Status::kOk);
+    return f;
+  };
+  // From x = 1.0 along +x for 1 s, level: at 0.92 m/s the path ends at 1.92, 8 cm short of the
+  // 2.0 m wall; at 0.97 m/s at 1.97, inside the fence but within its 5 cm margin.
+  State x;
+  x[kPx] = 1.0;
+  x[kPz] = 1.0;
+  x[kVx] = 0.92;
+  const Plan p = hover_plan(0, 50);
+  CHECK(with_margin(0.05, 1.0).plan_check(p, x, 0, QuadParams{}, 1.0) == PlanCheck::kInside);
+  x[kVx] = 0.97;
+  CHECK(with_margin(0.05, 1.0).plan_check(p, x, 0, QuadParams{}, 1.0) == PlanCheck::kLeaves);
+  CHECK(with_margin(0.0, 1.0).plan_check(p, x, 0, QuadParams{}, 1.0) == PlanCheck::kInside);
+  // The margin is on the walls only: 1.97 m up under the 2.0 m ceiling is inside.
+  State up;
+  up[kPz] = 1.97;
+  CHECK(with_margin(0.05, 1.0).plan_check(p, up, 0, QuadParams{}, 1.0) == PlanCheck::kInside);
+  // With the hold's stop model, where it applies: a hold from x = 1.0 at 0.97 m/s towards +x
+  // (8 m/s^2, lag 0.08 s, jerk 50 m/s^3, no acceleration along v) stops after
+  // 0.97 * 0.08 + (0.97 * 0.16 - 50 * 0.16^3 / 6) + (0.97 - 25 * 0.16^2)^2 / 16 = 0.205 m,
+  // inside the arena: the margin holds, and check_stop false adds no stop-point check.
+  const StopModel hold{8.0, 0.08, 50.0, false};
+  CHECK(with_margin(0.05, 1.0).plan_check(p, x, 0, QuadParams{}, 1.0, hold) == PlanCheck::kLeaves);
+  // Flying along the wall at x = 1.97 at 6 m/s (+y, from y = 0) the stop point is
+  // 6 * 0.08 + (6 * 0.16 - 0.034) + (6 - 0.64)^2 / 16 = 3.20 m on, past the arena's 2.5 m wall: a
+  // hold from here leaves the arena, so the margin does not force one; the 0.3 s path (to
+  // y = 1.8) stays inside the fence and passes. Without the stop model the margin applies.
+  State along;
+  along[kPx] = 1.97;
+  along[kPz] = 1.0;
+  along[kVy] = 6.0;
+  CHECK(with_margin(0.05, 0.3).plan_check(p, along, 0, QuadParams{}, 1.0, hold) ==
+        PlanCheck::kInside);
+  CHECK(with_margin(0.05, 0.3).plan_check(p, along, 0, QuadParams{}, 1.0) == PlanCheck::kLeaves);
+  // At 1 m/s along the wall the stop point (0.214 m on) is well inside: the margin holds.
+  along[kVy] = 1.0;
+  CHECK(with_margin(0.05, 0.3).plan_check(p, along, 0, QuadParams{}, 1.0, hold) ==
+        PlanCheck::kLeaves);
+  GeofenceConfig bad;
+  bad.plan_margin_m = -0.01;
+  CHECK(bad.validate().find("plan_margin_m") != std::string::npos);
+  bad.plan_margin_m = 0.6;
+  CHECK(bad.validate().find("plan_margin_m") != std::string::npos);
+}
+
 TEST_CASE("only the next check_horizon_s of a plan's path is checked") {
   // From x = 1.0 at 1.5 m/s towards +x the level path reaches the 2.0 m wall at 2/3 s.
   State x;
