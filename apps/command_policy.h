@@ -53,6 +53,10 @@ struct CommandDecision {
   bool request_fallback = false;  // plan with the fallback optimizer from now on (Parts::fallback)
   std::int8_t supervisor_mode = -1;  // logged with the command (CommandMsg)
   float reference_m[3] = {kNaNf, kNaNf, kNaNf};
+  // The supervisor's view (CommandMsg): the position and velocity it acted on, its thrust gain.
+  bool blind = false;
+  float acted_on[6] = {kNaNf, kNaNf, kNaNf, kNaNf, kNaNf, kNaNf};
+  float thrust_gain = kNaNf;
 };
 
 class CommandPolicy {

@@ -51,7 +51,7 @@ FlightRecorder::FlightRecorder(const RecorderConfig& cfg) : cfg_(cfg) {
       open_csv(d + "/commands.csv",
                "seq,phase,source,kind,timeliness,first_of_plan,deadline_ns,woke_ns,"
                "pushed_ns,effect_ns,plan_seq,u_p,u_q,u_r,u_thrust_n,pushed,mode,ref_x,ref_y,"
-               "ref_z");
+               "ref_z,blind,state_x,state_y,state_z,state_vx,state_vy,state_vz,thrust_gain");
   radio_ = open_csv(d + "/radio.csv",
                     "seq,source,popped_ns,send_begin_ns,send_end_ns,encoded,status,acked,retries,"
                     "sent,acked_total,retries_total,lost,ack_rate,rssi_dbm,skipped,first_written,"
@@ -145,7 +145,9 @@ void FlightRecorder::on_command(const CommandRecord& r) {
   commands_ << ',' << r.pushed << ','
             << (m.supervisor_mode >= 0 ? to_string(static_cast<Mode>(m.supervisor_mode)) : "");
   for (float v : m.reference_m) commands_ << ',' << v;
-  commands_ << '\n';
+  commands_ << ',' << m.blind;
+  for (float v : m.acted_on) commands_ << ',' << v;
+  commands_ << ',' << m.thrust_gain << '\n';
   commanded_.push_back(Commanded{
       m.effect_ns, m.supervisor_mode, {m.reference_m[0], m.reference_m[1], m.reference_m[2]}});
 }

@@ -113,6 +113,11 @@ struct CommandMsg {
   // hover controller's reference position it tracks (world, m; NaN when it flies a plan).
   std::int8_t supervisor_mode = -1;
   float reference_m[3] = {kNaNf, kNaNf, kNaNf};
+  // What the supervisor acted on: dead reckoning when blind, else the estimate advanced to now
+  // (x, y, z, vx, vy, vz; NaN for a policy without one), and its learned thrust gain.
+  bool blind = false;
+  float acted_on[6] = {kNaNf, kNaNf, kNaNf, kNaNf, kNaNf, kNaNf};
+  float thrust_gain = kNaNf;
 };
 
 // A command as written to the link, for the estimator's forward prediction.

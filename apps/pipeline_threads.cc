@@ -274,6 +274,9 @@ void Pipeline::Impl::commander_loop() {
     m.u = d.u;
     m.supervisor_mode = d.supervisor_mode;
     for (int i = 0; i < 3; ++i) m.reference_m[i] = d.reference_m[i];
+    m.blind = d.blind;
+    for (int i = 0; i < 6; ++i) m.acted_on[i] = d.acted_on[i];
+    m.thrust_gain = d.thrust_gain;
     m.deadline_ns = w.deadline_ns;
     m.woke_ns = w.woke_ns;
     m.effect_ns = in.effect_ns;

@@ -97,6 +97,9 @@ CommandDecision SafetyCommandPolicy::step(const PolicyInput& in) noexcept {
   CommandDecision d;
   d.request_fallback = out.request_fallback;
   d.supervisor_mode = static_cast<std::int8_t>(out.mode);
+  d.blind = out.blind;
+  for (int i = 0; i < 6; ++i) d.acted_on[i] = static_cast<float>(out.acted_on[kPx + i]);
+  d.thrust_gain = static_cast<float>(out.thrust_gain);
   if (out.mode == Mode::kHoverHold || out.mode == Mode::kLanding || out.mode == Mode::kTakeoff) {
     for (int i = 0; i < 3; ++i) d.reference_m[i] = static_cast<float>(out.reference.p[i]);
   }

@@ -408,6 +408,7 @@ void Commander::step(const CommanderInput& in, CommanderOutput* out) noexcept {
   out->link_lost = link_lost_;
   out->trapped = trapped;
   out->thrust_gain = gain_.gain();
+  out->acted_on = reckoner_.state();
   out->reference = ref_.ref();
   for (int i = 0; i < 3; ++i) out->hold_target_m[i] = ref_.target()[i];
 

@@ -167,6 +167,7 @@ struct CommanderOutput {
   bool link_lost = false;
   bool trapped = false;
   double thrust_gain = 1.0;      // the learned gain in use
+  State acted_on;                // the state this step acted on (the estimate, or dead reckoning)
   HoverReference reference;      // the hover controller's reference (takeoff, hold, landing)
   double hold_target_m[3] = {};  // where that reference ends
   int n_events = 0;

@@ -45,19 +45,25 @@ void DeadReckoner::step(double dt_s, const Setpoint& sp, double thrust_gain) noe
     euler_rates(s, rates[0], rates[1], rates[2], de);
     for (int i = 0; i < 3; ++i) x_[kRoll + i] += de[i] * dt_s;
   } else if (sp.mode == SetpointMode::kAttitude) {
-    // The onboard attitude P loop, its rate command saturated at the vehicle's rate limit (a
-    // large attitude error is closed at that rate, not exponentially).
-    const double blend = 1.0 - std::exp(-k_att_ * dt_s);
-    const double max_step = params_.max_rate_rp_rad_s * dt_s;
-    const double roll0 = x_[kRoll], pitch0 = x_[kPitch];
-    x_[kRoll] +=
-        std::clamp((static_cast<double>(sp.u[kCmdP]) - x_[kRoll]) * blend, -max_step, max_step);
-    x_[kPitch] +=
-        std::clamp((static_cast<double>(sp.u[kCmdQ]) - x_[kPitch]) * blend, -max_step, max_step);
-    x_[kYaw] += static_cast<double>(sp.u[kCmdR]) * dt_s;
-    x_[kRateP] = (x_[kRoll] - roll0) / dt_s;
-    x_[kRateQ] = (x_[kPitch] - pitch0) / dt_s;
-    x_[kRateR] = sp.u[kCmdR];
+    // The onboard attitude P loop as the firmware runs it (sim/crazyflie_firmware.cc rate_demand):
+    // a rate command k_att (setpoint - angle), saturated at the vehicle's rate limit, which the
+    // rate loop then follows at the model's rate gain, as in kRate. (A first-order attitude at
+    // k_att, without the rate loop's lag, ran ahead of the vehicle: a blind brake it believed
+    // done in 0.3 s took the vehicle 0.5 s, and the hold then pushed it on.)
+    const double lim = params_.max_rate_rp_rad_s;
+    const double cmd[3] = {
+        std::clamp(k_att_ * (static_cast<double>(sp.u[kCmdP]) - x_[kRoll]), -lim, lim),
+        std::clamp(k_att_ * (static_cast<double>(sp.u[kCmdQ]) - x_[kPitch]), -lim, lim),
+        static_cast<double>(sp.u[kCmdR])};
+    const double blend = 1.0 - std::exp(-params_.rate_gain_per_s * dt_s);
+    for (int i = 0; i < 3; ++i) {
+      x_[kRateP + i] += (cmd[i] - x_[kRateP + i]) * blend;
+      rates[i] = x_[kRateP + i];
+    }
+    const SinCos3<double> s = sincos3(x_[kRoll], x_[kPitch], x_[kYaw]);
+    double de[3];
+    euler_rates(s, rates[0], rates[1], rates[2], de);
+    for (int i = 0; i < 3; ++i) x_[kRoll + i] += de[i] * dt_s;
   }
   for (int i = 0; i < 3; ++i) {
     x_[kPx + i] += (x_[kVx + i] + 0.5 * a[i] * dt_s) * dt_s;

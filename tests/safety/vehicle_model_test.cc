@@ -22,7 +22,7 @@ Setpoint attitude(double roll, double pitch, double yaw_rate, double thrust) {
   return s;
 }
 
-TEST_CASE("dead reckoning: level at the weight coasts; the attitude follows at the onboard gain") {
+TEST_CASE("dead reckoning: level at the weight coasts; the attitude loop through the rate loop") {
   DeadReckoner d;
   d.configure(kP, 6.0);
   State x;
@@ -33,12 +33,26 @@ TEST_CASE("dead reckoning: level at the weight coasts; the attitude follows at t
   for (int k = 0; k < 500; ++k) d.step(0.002, level, 1.0);
   CHECK(d.state()[kPx] == doctest::Approx(1.0).epsilon(1e-6));
   CHECK(d.state()[kPz] == doctest::Approx(1.0).epsilon(1e-6));
-  // A 0.1 rad roll setpoint: roll = 0.1 (1 - exp(-6 t)), exact per step for a held setpoint.
+  // A 0.1 rad roll setpoint, level otherwise: p_cmd = 6 (0.1 - roll), p' = 25 (p_cmd - p),
+  // roll' = p: s^2 + 25 s + 150 = (s + 10)(s + 15), so from rest
+  // roll = 0.1 (1 - 3 exp(-10 t) + 2 exp(-15 t)). The explicit steps are first order in dt:
+  // 1.9e-4 relative at 0.1 ms steps (a first-order attitude at 6 /s, the earlier model, is
+  // 0.8 % off).
   d.reset(x);
-  const Setpoint roll = attitude(0.1, 0, 0.5, static_cast<double>(kP.hover_thrust_n()));
-  for (int k = 0; k < 100; ++k) d.step(0.002, roll, 1.0);
-  CHECK(d.state()[kRoll] == doctest::Approx(0.1 * (1.0 - std::exp(-6.0 * 0.2))).epsilon(1e-6));
-  CHECK(d.state()[kYaw] == doctest::Approx(0.5 * 0.2).epsilon(1e-6));
+  const Setpoint roll = attitude(0.1, 0, 0, static_cast<double>(kP.hover_thrust_n()));
+  for (int k = 0; k < 2000; ++k) d.step(0.0001, roll, 1.0);
+  const double t = 0.2;
+  CHECK(d.state()[kRoll] ==
+        doctest::Approx(0.1 * (1.0 - 3.0 * std::exp(-10.0 * t) + 2.0 * std::exp(-15.0 * t)))
+            .epsilon(3e-4));
+  CHECK(d.state()[kPitch] == 0.0);
+  // A yaw rate setpoint, level: r = 0.5 (1 - exp(-25 t)), yaw = 0.5 (t - (1 - exp(-25 t)) / 25).
+  d.reset(x);
+  const Setpoint yaw = attitude(0, 0, 0.5, static_cast<double>(kP.hover_thrust_n()));
+  for (int k = 0; k < 2000; ++k) d.step(0.0001, yaw, 1.0);
+  CHECK(d.state()[kRateR] == doctest::Approx(0.5 * (1.0 - std::exp(-25.0 * t))).epsilon(1e-9));
+  CHECK(d.state()[kYaw] ==
+        doctest::Approx(0.5 * (t - (1.0 - std::exp(-25.0 * t)) / 25.0)).epsilon(5e-4));
   // No thrust: free fall, z = 1 - g t^2 / 2 (exact for constant acceleration).
   d.reset(x);
   Setpoint stop;
