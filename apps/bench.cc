@@ -4,18 +4,18 @@
 #include <chrono>
 #include <cstdlib>
 #include <filesystem>
-#include <span>
 #include <fstream>
 #include <iomanip>
 #include <iostream>
 #include <ostream>
+#include <span>
 #include <sstream>
 #include <stdexcept>
 
 #include "apps/bench_lwpr.h"
+#include "apps/bench_pipeline.h"
 #include "apps/cli.h"
 #include "apps/config_io.h"
-#include "apps/bench_pipeline.h"
 #include "control/noise.h"
 #include "models/analytic_model.h"
 #include "models/lwpr_dynamics_file.h"
@@ -41,64 +41,64 @@ void run_optimizer_bench(const BenchOptions& opt, const Task& task, const Optimi
       << " timed iterations per row (one plan() with 1 iteration each, upload and download "
          "included); variance "
       << to_string(opt.variance) << " (auto: the mean model at M = 1)\n";
-  out << std::setw(8) << "K" << std::setw(5) << "M" << std::setw(12) << "median ms"
-      << std::setw(10) << "p99 ms" << std::setw(22) << "sub-rollout-steps/s" << std::setw(14)
-      << "kernel" << "\n";
+  out << std::setw(8) << "K" << std::setw(5) << "M" << std::setw(12) << "median ms" << std::setw(10)
+      << "p99 ms" << std::setw(22) << "sub-rollout-steps/s" << std::setw(14) << "kernel"
+      << "\n";
   bool first = true;
   for (const int k : opt.rollouts) {
     for (const int m : opt.subrollouts) {
-     for (const int rpb : opt.cuda_rpb) {
-      OptimizerConfig cfg;
-      cfg.cuda_rollouts_per_block = rpb;
-      cfg.rollouts = k;
-      cfg.subrollouts = m;
-      cfg.variance = opt.variance;
-      cfg.cuda_kernel = opt.cuda_kernel;
-      cfg.horizon = opt.horizon;
-      cfg.iterations = 1;
-      cfg.threads = opt.threads;
-      cfg.backend = opt.backend;
-      cfg.weighting = opt.weighting;
-      std::string err;
-      auto o = factory(cfg, &err);
-      if (!o) throw std::runtime_error(err);
-      std::string kernel = "-";
+      for (const int rpb : opt.cuda_rpb) {
+        OptimizerConfig cfg;
+        cfg.cuda_rollouts_per_block = rpb;
+        cfg.rollouts = k;
+        cfg.subrollouts = m;
+        cfg.variance = opt.variance;
+        cfg.cuda_kernel = opt.cuda_kernel;
+        cfg.horizon = opt.horizon;
+        cfg.iterations = 1;
+        cfg.threads = opt.threads;
+        cfg.backend = opt.backend;
+        cfg.weighting = opt.weighting;
+        std::string err;
+        auto o = factory(cfg, &err);
+        if (!o) throw std::runtime_error(err);
+        std::string kernel = "-";
 #if defined(PI2RH_HAVE_CUDA_BACKEND)
-      if (const auto* c = dynamic_cast<const CudaOptimizer*>(o.get())) {
-        kernel = c->kernel_name();
-        if (c->rollouts_per_block() > 0)
-          kernel.append("/").append(std::to_string(c->rollouts_per_block()));
-        if (c->rollouts_per_block() > 0 && rpb == 0) kernel.append(" auto");
-      }
+        if (const auto* c = dynamic_cast<const CudaOptimizer*>(o.get())) {
+          kernel = c->kernel_name();
+          if (c->rollouts_per_block() > 0)
+            kernel.append("/").append(std::to_string(c->rollouts_per_block()));
+          if (c->rollouts_per_block() > 0 && rpb == 0) kernel.append(" auto");
+        }
 #endif
-      Stamped<State> s;
-      for (int i = 0; i < 3; ++i) s.value[kPx + i] = task.waypoints_m[0][i];
-      Goal g;
-      for (int i = 0; i < 3; ++i) g.position_m[i] = task.waypoints_m[1][i];
-      Stamped<Plan> p;
-      std::vector<double> ms;
-      for (int i = 0; i < opt.iterations + 20; ++i) {
-        s.measured_ns += s_to_ns(cfg.dt_s);
-        const auto t0 = std::chrono::steady_clock::now();
-        if (o->plan(s, g, &p) != Status::kOk) throw std::runtime_error("plan failed");
-        const double d =
-            std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0)
-                .count();
-        if (i >= 20) ms.push_back(d);  // the first calls warm caches and threads
+        Stamped<State> s;
+        for (int i = 0; i < 3; ++i) s.value[kPx + i] = task.waypoints_m[0][i];
+        Goal g;
+        for (int i = 0; i < 3; ++i) g.position_m[i] = task.waypoints_m[1][i];
+        Stamped<Plan> p;
+        std::vector<double> ms;
+        for (int i = 0; i < opt.iterations + 20; ++i) {
+          s.measured_ns += s_to_ns(cfg.dt_s);
+          const auto t0 = std::chrono::steady_clock::now();
+          if (o->plan(s, g, &p) != Status::kOk) throw std::runtime_error("plan failed");
+          const double d =
+              std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0)
+                  .count();
+          if (i >= 20) ms.push_back(d);  // the first calls warm caches and threads
+        }
+        std::sort(ms.begin(), ms.end());
+        const double med = ms[ms.size() / 2],
+                     p99 = ms[std::min(ms.size() - 1, ms.size() * 99 / 100)];
+        const double rate = static_cast<double>(k) * m * cfg.horizon / (med * 1e-3);
+        out << std::setw(8) << k << std::setw(5) << m << std::setw(12) << std::fixed
+            << std::setprecision(3) << med << std::setw(10) << p99 << std::setw(22)
+            << std::scientific << std::setprecision(3) << rate << std::defaultfloat << std::setw(14)
+            << kernel << "\n";
+        js << (first ? "" : ", ") << "{\"rollouts\": " << k << ", \"subrollouts\": " << m
+           << ", \"kernel\": \"" << kernel << "\", \"median_ms\": " << med
+           << ", \"p99_ms\": " << p99 << ", \"sub_rollout_steps_per_s\": " << rate << "}";
+        first = false;
       }
-      std::sort(ms.begin(), ms.end());
-      const double med = ms[ms.size() / 2],
-                   p99 = ms[std::min(ms.size() - 1, ms.size() * 99 / 100)];
-      const double rate = static_cast<double>(k) * m * cfg.horizon / (med * 1e-3);
-      out << std::setw(8) << k << std::setw(5) << m << std::setw(12) << std::fixed
-          << std::setprecision(3) << med << std::setw(10) << p99 << std::setw(22)
-          << std::scientific << std::setprecision(3) << rate << std::defaultfloat << std::setw(14)
-          << kernel << "\n";
-      js << (first ? "" : ", ") << "{\"rollouts\": " << k << ", \"subrollouts\": " << m
-         << ", \"kernel\": \"" << kernel << "\", \"median_ms\": " << med
-         << ", \"p99_ms\": " << p99 << ", \"sub_rollout_steps_per_s\": " << rate << "}";
-      first = false;
-     }
     }
   }
   js << "]}\n";
@@ -233,7 +233,8 @@ BenchCommand::BenchCommand(CLI::App& root) : f_(std::make_unique<Flags>()) {
   f.cross->add_option("--seed", f.cross_seed, "sample seed")->capture_default_str();
   f.pipeline = b->add_subcommand(
       "pipeline", "The flight pipeline's own overhead (everything except plan()), in-process");
-  f.pipeline->add_option("--seconds", f.pipe.seconds, "flying time measured")->capture_default_str();
+  f.pipeline->add_option("--seconds", f.pipe.seconds, "flying time measured")
+      ->capture_default_str();
   f.pipeline->add_option("--mocap-rate", f.pipe.mocap_rate_hz, "mocap frames per second")
       ->capture_default_str();
   f.pipeline->add_option("--rollouts", f.pipe.rollouts, "rollouts K of the optimizer")

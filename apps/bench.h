@@ -18,7 +18,7 @@ namespace pi2rh {
 
 struct BenchOptions {
   std::vector<int> rollouts = {250, 1000, 4000};
-  std::vector<int> subrollouts = {1};  // M; each K is timed with each M
+  std::vector<int> subrollouts = {1};                       // M; each K is timed with each M
   SubrolloutVariance variance = SubrolloutVariance::kAuto;  // M = 1: the mean model unless set
   CudaKernel cuda_kernel = CudaKernel::kAuto;
   std::vector<int> cuda_rpb = {0};  // fast CUDA kernel rollouts per block to time (0: automatic)

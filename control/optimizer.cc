@@ -26,8 +26,7 @@ constexpr float kMinLambda = 1e-6f, kMaxLambda = 1e6f;
 // rollouts: 1e6 x 50 steps x 4 channels of float perturbations is 800 MB, the most a ground
 // station holds. iterations: 100 iterations of the smallest problem already exceed a 20 ms
 // control period. threads: far above any ground station's core count.
-constexpr int kMaxRollouts = 1'000'000, kMaxIterations = kMaxOptimizerIterations,
-              kMaxThreads = 256;
+constexpr int kMaxRollouts = 1'000'000, kMaxIterations = kMaxOptimizerIterations, kMaxThreads = 256;
 // Sub-rollout noise is counter-based (control/subrollout.h): sub-rollout step i = (k M + m) T + t
 // hashes the counters 4 i .. 4 i + 3, which must stay below 2^32 to be distinct.
 constexpr double kMaxSubrolloutSteps = 1073741824.0;  // 2^30
@@ -182,8 +181,8 @@ std::string OptimizerConfig::validate(const QuadParams& vehicle) const {
       cuda_kernel != CudaKernel::kFast)
     e << "cuda_kernel must be auto, plain or fast (got " << static_cast<int>(cuda_kernel) << "); ";
   if (cuda_rollouts_per_block < 0 || cuda_rollouts_per_block > 64)
-    e << "cuda_rollouts_per_block must be in [0, 64] (0: automatic; got "
-      << cuda_rollouts_per_block << "); ";
+    e << "cuda_rollouts_per_block must be in [0, 64] (0: automatic; got " << cuda_rollouts_per_block
+      << "); ";
   std::string s = e.str();
   if (!s.empty()) s.resize(s.size() - 2);
   return s;

@@ -117,8 +117,8 @@ class CudaOptimizerT final : public CudaOptimizer {
         !ok(cudaDeviceGetAttribute(&smem_sm, cudaDevAttrMaxSharedMemoryPerMultiprocessor, device),
             "cudaDeviceGetAttribute(shared memory per SM)"))
       return err;
-    if (std::string e = choose_kernel(sms, static_cast<size_t>(smem_optin),
-                                      static_cast<size_t>(smem_sm));
+    if (std::string e =
+            choose_kernel(sms, static_cast<size_t>(smem_optin), static_cast<size_t>(smem_sm));
         !e.empty())
       return e;
     const size_t k = static_cast<size_t>(cfg.rollouts), t = static_cast<size_t>(cfg.horizon);
@@ -451,17 +451,17 @@ class CudaOptimizerT final : public CudaOptimizer {
   cudaGraph_t graph_ = nullptr;
   cudaGraphExec_t exec_ = nullptr;
   DevBlock* d_blk_ = nullptr;
-  DevBlock* h_up_ = nullptr;    // pinned
-  DevBlock* h_down_ = nullptr;  // pinned
-  float* d_eps_ = nullptr;      // [horizon][kControlDim][rollouts]
-  float* d_cost_ = nullptr;     // [rollouts]
-  float* d_w_ = nullptr;        // [rollouts]
-  float* d_part_ = nullptr;     // [horizon][update blocks][kControlDim][kLanes]
+  DevBlock* h_up_ = nullptr;      // pinned
+  DevBlock* h_down_ = nullptr;    // pinned
+  float* d_eps_ = nullptr;        // [horizon][kControlDim][rollouts]
+  float* d_cost_ = nullptr;       // [rollouts]
+  float* d_w_ = nullptr;          // [rollouts]
+  float* d_part_ = nullptr;       // [horizon][update blocks][kControlDim][kLanes]
   float* d_step_cost_ = nullptr;  // per-step weighting: [horizon][rollouts] cost-to-go
   float* d_step_w_ = nullptr;     // per-step weighting: [horizon][rollouts] weights
   bool tile_ = false;  // LWPR with Gaussian kernels: the plain kernel's tile path (choose_kernel)
-  float* d_sub_step_ = nullptr;   // per-step, plain sampled: [horizon][rollouts p] sub-rollouts'
-  float* d_fields_ = nullptr;     // the task's distance fields, one after the other
+  float* d_sub_step_ = nullptr;  // per-step, plain sampled: [horizon][rollouts p] sub-rollouts'
+  float* d_fields_ = nullptr;    // the task's distance fields, one after the other
   void* d_flat_ = nullptr;
 };
 

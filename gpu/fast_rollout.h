@@ -169,11 +169,11 @@ PI2RH_HD size_t fast_smem_floats(int rpb, int t_n, int m_n, int p) {
 
 // A block's view of its shared memory.
 struct FastView {
-  float* u;     // [rpb][T][4] controls
-  float* lc;    // [rpb][T] lambda scale ctrl
-  float* att;   // [rpb][T + 1][6] attitude and rates
-  float* acc;   // [rpb][T][3] mean accelerations
-  float* sd;    // [rpb][T][3] their sigma
+  float* u;    // [rpb][T][4] controls
+  float* lc;   // [rpb][T] lambda scale ctrl
+  float* att;  // [rpb][T + 1][6] attitude and rates
+  float* acc;  // [rpb][T][3] mean accelerations
+  float* sd;   // [rpb][T][3] their sigma
   // [rpb M][T][6] per sub-rollout step: position and velocity (4b); then the step's state cost
   // without crash and its contact in 0 and 1, at the last step the terminal cost in 2 (4c); with
   // per-step weighting the step cost and then the sub-rollout's cost-to-go in 3 (4d).

@@ -8,11 +8,12 @@
 // rates follow them as in kRate (fifth session: with the attitude first-order at 6 /s the
 // reckoner ran ahead of the vehicle; real-time blind landings after a 3 s dropout 1 s into the
 // short task, vehicle seeds 1-12: 10 landed against 8, lockstep paper task blinded 3 s at 5, 9,
-// 13 s: 20 of 24 against 18); kStop: no thrust. Thrust is scaled by the learned gain. Drag as the hover controller models it: the
-// optimizer's model leaves it out, but it decides how far a blind stop from 3 m/s runs (1.5 m/s^2
-// of the ~5 m/s^2 a blind hold brakes with; without it 3 more of 24 lockstep flights blinded for
-// 3 s crashed instead of landing). Open loop: it drifts with the model's error and the vehicle's
-// unseen disturbances, which is why blind flight is short and ends in a landing.
+// 13 s: 20 of 24 against 18); kStop: no thrust. Thrust is scaled by the learned gain. Drag as the
+// hover controller models it: the optimizer's model leaves it out, but it decides how far a blind
+// stop from 3 m/s runs (1.5 m/s^2 of the ~5 m/s^2 a blind hold brakes with; without it 3 more of 24
+// lockstep flights blinded for 3 s crashed instead of landing). Open loop: it drifts with the
+// model's error and the vehicle's unseen disturbances, which is why blind flight is short and ends
+// in a landing.
 //
 // ThrustGainEstimator: the vertical force balance over the last few seconds, weighted least
 // squares with exponential forgetting (time constant tau, counted in weighted seconds):

@@ -132,7 +132,8 @@ TEST_CASE("a plan's predicted path: straight at hover thrust, checked against th
   CHECK(f.plan_check(p, out, 0, QuadParams{}, 1.0) == PlanCheck::kLeaves);
 }
 
-TEST_CASE("plan_margin_m: the path keeps the margin off the walls where a hold stops in the arena") {
+TEST_CASE(
+    "plan_margin_m: the path keeps the margin off the walls where a hold stops in the arena") {
   const auto with_margin = [](double m, double horizon) {
     GeofenceConfig c;
     c.check_horizon_s = horizon;
