@@ -25,6 +25,54 @@
 
 namespace pi2rh {
 
+namespace {
+
+struct BenchRow {
+  double median_ms = 0.0, p99_ms = 0.0;
+  std::string kernel = "-";  // the CUDA kernel (and the fast kernel's rollouts per block)
+};
+
+// Times opt.iterations plan() calls (after 20 warm-up calls) of the optimizer the factory builds
+// for cfg, on the task's first leg.
+BenchRow time_plans(const OptimizerConfig& cfg, int requested_rpb, int iterations, const Task& task,
+                    const OptimizerFactory& factory) {
+  std::string err;
+  auto o = factory(cfg, &err);
+  if (!o) throw std::runtime_error(err);
+  BenchRow row;
+#if defined(PI2RH_HAVE_CUDA_BACKEND)
+  if (const auto* c = dynamic_cast<const CudaOptimizer*>(o.get())) {
+    row.kernel = c->kernel_name();
+    if (c->rollouts_per_block() > 0) {
+      row.kernel.append("/").append(std::to_string(c->rollouts_per_block()));
+      if (requested_rpb == 0) row.kernel.append(" auto");
+    }
+  }
+#else
+  (void)requested_rpb;
+#endif
+  Stamped<State> s;
+  for (int i = 0; i < 3; ++i) s.value[kPx + i] = task.waypoints_m[0][i];
+  Goal g;
+  for (int i = 0; i < 3; ++i) g.position_m[i] = task.waypoints_m[1][i];
+  Stamped<Plan> p;
+  std::vector<double> ms;
+  for (int i = 0; i < iterations + 20; ++i) {
+    s.measured_ns += s_to_ns(cfg.dt_s);
+    const auto t0 = std::chrono::steady_clock::now();
+    if (o->plan(s, g, &p) != Status::kOk) throw std::runtime_error("plan failed");
+    const double d =
+        std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
+    if (i >= 20) ms.push_back(d);  // the first calls warm caches and threads
+  }
+  std::sort(ms.begin(), ms.end());
+  row.median_ms = ms[ms.size() / 2];
+  row.p99_ms = ms[std::min(ms.size() - 1, ms.size() * 99 / 100)];
+  return row;
+}
+
+}  // namespace
+
 void run_optimizer_bench(const BenchOptions& opt, const Task& task, const OptimizerFactory& factory,
                          const std::string& model_name, std::ostream& out) {
   std::ostringstream js;
@@ -59,44 +107,15 @@ void run_optimizer_bench(const BenchOptions& opt, const Task& task, const Optimi
         cfg.threads = opt.threads;
         cfg.backend = opt.backend;
         cfg.weighting = opt.weighting;
-        std::string err;
-        auto o = factory(cfg, &err);
-        if (!o) throw std::runtime_error(err);
-        std::string kernel = "-";
-#if defined(PI2RH_HAVE_CUDA_BACKEND)
-        if (const auto* c = dynamic_cast<const CudaOptimizer*>(o.get())) {
-          kernel = c->kernel_name();
-          if (c->rollouts_per_block() > 0)
-            kernel.append("/").append(std::to_string(c->rollouts_per_block()));
-          if (c->rollouts_per_block() > 0 && rpb == 0) kernel.append(" auto");
-        }
-#endif
-        Stamped<State> s;
-        for (int i = 0; i < 3; ++i) s.value[kPx + i] = task.waypoints_m[0][i];
-        Goal g;
-        for (int i = 0; i < 3; ++i) g.position_m[i] = task.waypoints_m[1][i];
-        Stamped<Plan> p;
-        std::vector<double> ms;
-        for (int i = 0; i < opt.iterations + 20; ++i) {
-          s.measured_ns += s_to_ns(cfg.dt_s);
-          const auto t0 = std::chrono::steady_clock::now();
-          if (o->plan(s, g, &p) != Status::kOk) throw std::runtime_error("plan failed");
-          const double d =
-              std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0)
-                  .count();
-          if (i >= 20) ms.push_back(d);  // the first calls warm caches and threads
-        }
-        std::sort(ms.begin(), ms.end());
-        const double med = ms[ms.size() / 2],
-                     p99 = ms[std::min(ms.size() - 1, ms.size() * 99 / 100)];
-        const double rate = static_cast<double>(k) * m * cfg.horizon / (med * 1e-3);
+        const BenchRow r = time_plans(cfg, rpb, opt.iterations, task, factory);
+        const double rate = static_cast<double>(k) * m * cfg.horizon / (r.median_ms * 1e-3);
         out << std::setw(8) << k << std::setw(5) << m << std::setw(12) << std::fixed
-            << std::setprecision(3) << med << std::setw(10) << p99 << std::setw(22)
+            << std::setprecision(3) << r.median_ms << std::setw(10) << r.p99_ms << std::setw(22)
             << std::scientific << std::setprecision(3) << rate << std::defaultfloat << std::setw(14)
-            << kernel << "\n";
+            << r.kernel << "\n";
         js << (first ? "" : ", ") << "{\"rollouts\": " << k << ", \"subrollouts\": " << m
-           << ", \"kernel\": \"" << kernel << "\", \"median_ms\": " << med
-           << ", \"p99_ms\": " << p99 << ", \"sub_rollout_steps_per_s\": " << rate << "}";
+           << ", \"kernel\": \"" << r.kernel << "\", \"median_ms\": " << r.median_ms
+           << ", \"p99_ms\": " << r.p99_ms << ", \"sub_rollout_steps_per_s\": " << rate << "}";
         first = false;
       }
     }

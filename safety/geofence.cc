@@ -68,12 +68,17 @@ Status Geofence::configure(const GeofenceConfig& config, const Arena& arena) {
   return Status::kOk;
 }
 
-bool Geofence::contains(const double p[3]) const noexcept {
+bool Geofence::in_box(const double p[3], double walls, double floor,
+                      double ceiling) const noexcept {
+  const double lo[3] = {lo_[0] + walls, lo_[1] + walls, lo_[2] + floor};
+  const double hi[3] = {hi_[0] - walls, hi_[1] - walls, hi_[2] - ceiling};
   for (int i = 0; i < 3; ++i) {
-    if (!(p[i] >= lo_[i] && p[i] <= hi_[i])) return false;  // NaN is outside
+    if (!(p[i] >= lo[i] && p[i] <= hi[i])) return false;  // NaN is outside
   }
   return true;
 }
+
+bool Geofence::contains(const double p[3]) const noexcept { return in_box(p, 0.0, 0.0, 0.0); }
 
 void Geofence::clamp(const double p[3], double out[3]) const noexcept {
   for (int i = 0; i < 3; ++i) {
@@ -115,10 +120,8 @@ PlanCheck Geofence::plan_check(const Plan& plan, const State& x0, TimeNs now_ns,
       const double d = stop_distance(v, a_along, sm.accel_m_s2, sm.lag_s, sm.jerk_m_s3);
       for (int i = 0; i < 3; ++i) stop[i] += x[kVx + i] / v * d;
     }
-    if (!in_arena) return contains(stop);
-    const double wall = cfg_.margin_m, floor = cfg_.floor_margin_m;
-    return stop[0] >= lo_[0] - wall && stop[0] <= hi_[0] + wall && stop[1] >= lo_[1] - wall &&
-           stop[1] <= hi_[1] + wall && stop[2] >= lo_[2] - floor && stop[2] <= hi_[2] + wall;
+    return in_arena ? in_box(stop, -cfg_.margin_m, -cfg_.floor_margin_m, -cfg_.margin_m)
+                    : contains(stop);
   };
   if (plan.steps < 1 || plan.steps > kMaxHorizon || plan.dt_ns <= 0) return PlanCheck::kNonFinite;
   for (int s = 0; s < plan.steps; ++s) {
@@ -150,10 +153,6 @@ PlanCheck Geofence::plan_check(const Plan& plan, const State& x0, TimeNs now_ns,
                                   nullptr, dx);
     if (!stop_inside(x, &dx[kVx], true)) pm = 0.0;
   }
-  const auto path_inside = [&](const double* p) {
-    return contains(p) && p[0] >= lo_[0] + pm && p[0] <= hi_[0] - pm && p[1] >= lo_[1] + pm &&
-           p[1] <= hi_[1] - pm;
-  };
   for (TimeNs t = std::max(now_ns, plan.t0_ns); t < t_end; t += h_ns) {
     const Control& u = plan.at(t);
     const double rate_cmd[3] = {u[kCmdP], u[kCmdQ], u[kCmdR]};
@@ -165,7 +164,7 @@ PlanCheck Geofence::plan_check(const Plan& plan, const State& x0, TimeNs now_ns,
     }
     const double h = static_cast<double>(std::min(h_ns, t_end - t)) * 1e-9;
     for (int i = 0; i < kStateDim; ++i) x[i] += h * dx[i];
-    if (!path_inside(&x[kPx])) return PlanCheck::kLeaves;
+    if (!in_box(&x[kPx], pm, 0.0, 0.0)) return PlanCheck::kLeaves;
   }
   if (!stop_checked && !stop_inside(x, &dx[kVx])) return PlanCheck::kLeaves;
   return PlanCheck::kInside;

@@ -107,6 +107,9 @@ class Geofence {
   const GeofenceConfig& config() const noexcept { return cfg_; }
 
  private:
+  // p inside the box with its walls (x, y), floor and ceiling moved in by these (out where < 0).
+  bool in_box(const double p[3], double walls, double floor, double ceiling) const noexcept;
+
   GeofenceConfig cfg_;
   double lo_[3] = {};
   double hi_[3] = {};

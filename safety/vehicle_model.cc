@@ -32,37 +32,25 @@ void DeadReckoner::step(double dt_s, const Setpoint& sp, double thrust_gain) noe
   if (!(dt_s > 0.0)) return;
   double a[3];
   acceleration(sp, thrust_gain, a);
-  double rates[3] = {0.0, 0.0, 0.0};
-  if (sp.mode == SetpointMode::kRate) {
-    const double k = params_.rate_gain_per_s;
-    const double blend = 1.0 - std::exp(-k * dt_s);
-    for (int i = 0; i < 3; ++i) {
-      x_[kRateP + i] += (static_cast<double>(sp.u[kCmdP + i]) - x_[kRateP + i]) * blend;
-      rates[i] = x_[kRateP + i];
+  if (sp.mode == SetpointMode::kRate || sp.mode == SetpointMode::kAttitude) {
+    // The body-rate command: the setpoint's (kRate), or the onboard attitude P loop's as the
+    // firmware runs it (sim/crazyflie_firmware.cc rate_demand): k_att (setpoint - angle) for roll
+    // and pitch, saturated at the vehicle's rate limit, and the setpoint's yaw rate (kAttitude).
+    // (A first-order attitude at k_att, without the rate loop's lag, ran ahead of the vehicle: a
+    // blind brake it believed done in 0.3 s took the vehicle 0.5 s, and the hold then pushed it
+    // on.) The rates follow the command at the model's rate gain; the angles integrate them.
+    double cmd[3];
+    for (int i = 0; i < 3; ++i) cmd[i] = static_cast<double>(sp.u[kCmdP + i]);
+    if (sp.mode == SetpointMode::kAttitude) {
+      const double lim = params_.max_rate_rp_rad_s;
+      cmd[0] = std::clamp(k_att_ * (cmd[0] - x_[kRoll]), -lim, lim);
+      cmd[1] = std::clamp(k_att_ * (cmd[1] - x_[kPitch]), -lim, lim);
     }
-    const SinCos3<double> s = sincos3(x_[kRoll], x_[kPitch], x_[kYaw]);
-    double de[3];
-    euler_rates(s, rates[0], rates[1], rates[2], de);
-    for (int i = 0; i < 3; ++i) x_[kRoll + i] += de[i] * dt_s;
-  } else if (sp.mode == SetpointMode::kAttitude) {
-    // The onboard attitude P loop as the firmware runs it (sim/crazyflie_firmware.cc rate_demand):
-    // a rate command k_att (setpoint - angle), saturated at the vehicle's rate limit, which the
-    // rate loop then follows at the model's rate gain, as in kRate. (A first-order attitude at
-    // k_att, without the rate loop's lag, ran ahead of the vehicle: a blind brake it believed
-    // done in 0.3 s took the vehicle 0.5 s, and the hold then pushed it on.)
-    const double lim = params_.max_rate_rp_rad_s;
-    const double cmd[3] = {
-        std::clamp(k_att_ * (static_cast<double>(sp.u[kCmdP]) - x_[kRoll]), -lim, lim),
-        std::clamp(k_att_ * (static_cast<double>(sp.u[kCmdQ]) - x_[kPitch]), -lim, lim),
-        static_cast<double>(sp.u[kCmdR])};
     const double blend = 1.0 - std::exp(-params_.rate_gain_per_s * dt_s);
-    for (int i = 0; i < 3; ++i) {
-      x_[kRateP + i] += (cmd[i] - x_[kRateP + i]) * blend;
-      rates[i] = x_[kRateP + i];
-    }
+    for (int i = 0; i < 3; ++i) x_[kRateP + i] += (cmd[i] - x_[kRateP + i]) * blend;
     const SinCos3<double> s = sincos3(x_[kRoll], x_[kPitch], x_[kYaw]);
     double de[3];
-    euler_rates(s, rates[0], rates[1], rates[2], de);
+    euler_rates(s, x_[kRateP], x_[kRateQ], x_[kRateR], de);
     for (int i = 0; i < 3; ++i) x_[kRoll + i] += de[i] * dt_s;
   }
   for (int i = 0; i < 3; ++i) {
