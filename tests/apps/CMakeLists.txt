@@ -15,8 +15,11 @@ set_tests_properties(cli_exit_codes PROPERTIES WORKING_DIRECTORY ${PROJECT_SOURC
 pi2rh_test(NAME apps_realtime_test SOURCES pipeline_realtime_test.cc thread_alloc_hook.cc
   LIBS pi2rh_app LABELS rt)
 # `pi2rh fly` with the simulated vehicle: bad configs exit 2 before flying, a short task completes,
-# SIGINT stops cleanly (real sockets, real threads, a child process; about a minute).
+# SIGINT stops cleanly (real sockets, real threads, a child process; about a minute). It flies in
+# real time on the machine's cores, so it runs alone (RUN_SERIAL): beside another test under
+# `ctest -j2` on two cores, 2 of 3 runs here failed (a gust flight short of the fence, a SIGINT
+# landing that did not finish), which a flight on a dedicated station never sees.
 add_test(NAME fly_cli COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/fly_cli.sh
   $<TARGET_FILE:pi2rh> ${CMAKE_BINARY_DIR}/fly_cli)
 set_tests_properties(fly_cli PROPERTIES WORKING_DIRECTORY ${PROJECT_SOURCE_DIR} LABELS flight
-  TIMEOUT 600)
+  TIMEOUT 600 RUN_SERIAL TRUE)

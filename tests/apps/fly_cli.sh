@@ -120,8 +120,9 @@ fi
 # The fence (arena 2.5 m, fence 0.5 m inside it): a gust towards the +y fence (0.25 N for 0.3 s,
 # 2.6 m/s of push) is caught by hover-hold, which recovers, and the task completes (the push reached
 # y = 2.02-2.14 m, outside the fence, in three runs here; real-time runs differ, so the test asks
-# for y > 1.9, a geofence hold whenever it got out, and less than the 0.3 m "far outside" that
-# would land it; a run under full load here stayed at 1.91 m, the optimizer alone catching it); a waypoint beyond the fence is never reached
+# for y > 1.8 (the path is at 1.5: only the push gets there), a geofence hold whenever it got out,
+# and less than the 0.3 m "far outside" that would land it; runs beside another test here stayed
+# at 1.90-1.91 m, the optimizer alone catching it); a waypoint beyond the fence is never reached
 # (the flight times out, exit 1) and the vehicle stays inside the fence (to within 5 cm, below).
 printf 'laps: 2\nmax_time_s: 20\narena: {x_m: [-2.5, 2.5], y_m: [-2.5, 2.5], z_max_m: 2.5}\nwaypoints_m: [[-1.0, 1.5, 1], [1.0, 1.5, 1]]\n' >"$tmp/along_fence.yaml"
 printf 'faults:\n  gust: {start_s: 1.0, duration_s: 0.3, force_n: [0.0, 0.25, 0.0]}\n' >"$tmp/gust.yaml"
@@ -133,8 +134,8 @@ rc=$?
 max_y=$(awk -F, 'NR > 1 && $3 > m {m = $3} END {print m + 0}' "$out/trial_00.csv" 2>/dev/null)
 if [[ $rc -ne 0 ]]; then
   fail "gust: exited $rc"; tail -3 "$tmp/gust.err"
-elif ! awk -v y="$max_y" 'BEGIN {exit !(y > 1.9 && y < 2.3)}'; then
-  fail "gust: the vehicle's largest y was $max_y (expected at the fence, 2.0, short of 2.3)"
+elif ! awk -v y="$max_y" 'BEGIN {exit !(y > 1.8 && y < 2.3)}'; then
+  fail "gust: the vehicle's largest y was $max_y (expected pushed past 1.8 towards the fence at 2.0, short of 2.3)"
 elif awk -v y="$max_y" 'BEGIN {exit !(y > 2.0)}' &&
   ! grep -q "flying,hover_hold,geofence" "$out/events.csv"; then
   fail "gust: out of the fence (y = $max_y) without a geofence hover-hold in events.csv"
@@ -182,21 +183,23 @@ else
   echo "ok: mocap dropout: hold, then blind landing ($(grep -o '"outcome": "[^"]*"' "$out/summary.json" | head -1))"
 fi
 
-# Link down for 2.5 s from 1 s: the station reports the loss; the vehicle's firmware levels out
-# 500 ms after its last setpoint and locks at 2 s (crazyflie-protocol.md §5.5; the supervisor
-# ticks at 25 Hz, hence the 40 ms windows). The flight may crash in between (the last rate
-# setpoint is held for those 500 ms), so the exit code is not asserted.
+# Link down for 2.5 s from 0.3 s, in the start hold: the station reports the loss; the vehicle's
+# firmware levels out 500 ms after its last setpoint and locks at 2 s (crazyflie-protocol.md §5.5;
+# the supervisor ticks at 25 Hz, hence the windows of a tick or two). From the hover the vehicle is
+# still up at the lock. (From 1 s, in fast flight, the held rate setpoint crashed it at ~1.5 s and
+# the station's crash stop could end the vehicle process before 3.0 s: 1 run in 6 saw no lock.)
+# The station ends the flight when no ack has come for 2 s, so the exit code is not asserted.
 out="$tmp/link_down"
 timeout 90 "$pi2rh" fly --no-plots --station "$station" --task "$tmp/short.yaml" --out "$out" \
-  --link-down 1:2.5 >"$tmp/ld.out" 2>"$tmp/ld.err"
+  --link-down 0.3:2.5 >"$tmp/ld.out" 2>"$tmp/ld.err"
 lvl=$(grep -o '"first_level_out_s": [-0-9.e]*' "$out/sim_vehicle.json" 2>/dev/null | grep -o '[-0-9.e]*$')
 lck=$(grep -o '"locked_s": [-0-9.e]*' "$out/sim_vehicle.json" 2>/dev/null | grep -o '[-0-9.e]*$')
 if ! grep -q "link_lost" "$out/events.csv" 2>/dev/null || ! grep -q "link_lost" "$tmp/ld.err"; then
   fail "link down: the station did not report the link loss (events.csv and stderr)"
-elif ! awk -v t="$lvl" 'BEGIN {exit !(t >= 1.45 && t <= 1.6)}'; then
-  fail "link down: the firmware levelled out at $lvl s (expected 1.5 s + one 40 ms tick)"
-elif ! awk -v t="$lck" 'BEGIN {exit !(t >= 2.95 && t <= 3.1)}'; then
-  fail "link down: the firmware locked at $lck s (expected 3.0 s + one 40 ms tick)"
+elif ! awk -v t="$lvl" 'BEGIN {exit !(t >= 0.78 && t <= 0.9)}'; then
+  fail "link down: the firmware levelled out at $lvl s (expected 0.8 s + a tick or two)"
+elif ! awk -v t="$lck" 'BEGIN {exit !(t >= 2.28 && t <= 2.4)}'; then
+  fail "link down: the firmware locked at $lck s (expected 2.3 s + a tick or two)"
 else
   echo "ok: link down: reported; the vehicle levelled out at $lvl s and locked at $lck s"
 fi
@@ -215,6 +218,10 @@ wait "$pid"
 rc=$?
 if [[ $rc -ne 0 ]]; then
   fail "SIGINT: exited $rc, expected 0"; tail -3 "$tmp/int.err"
+  # Enough to tell which ending it was: the flight line, the events, the vehicle's last words.
+  grep -a "flight:" "$tmp/int.out"
+  sed 's/^/  events: /' "$out/events.csv" 2>/dev/null | tail -6
+  tail -3 "$out"/sim_vehicle*.log 2>/dev/null
 else
   grep -q '"outcome": "stopped"' "$out/flight.json" || fail "SIGINT: flight.json does not say stopped"
   grep -q '"final_mode": "landed"' "$out/flight.json" || fail "SIGINT: the vehicle did not land"
