@@ -19,6 +19,10 @@ constexpr double kTakeoffTolerance = 0.1;  // m
 constexpr double kTakeoffSpeed = 0.3;      // m/s
 // The thrust gain is learned only this far above the resting height (no floor reaction).
 constexpr double kGainMinHeight = 0.1;  // m
+// ... and only from this long after reset(): the estimator's first velocities are off by up to
+// 0.07 m/s (pi2rh fly, the short task), and the sum of velocity changes keeps its first value's
+// error, 0.07 / (g x 0.5 s) = 1.4 % of gain at the end of the start hold.
+constexpr double kGainSettleS = 0.2;
 // A commander step longer than this is treated as this long (a stalled shell must not make the
 // reference or the dead reckoner jump).
 constexpr double kMaxStepS = 0.1;
@@ -328,6 +332,7 @@ void Commander::step(const CommanderInput& in, CommanderOutput* out) noexcept {
     const TimeNs at = in.estimate_ns >= 0 ? in.estimate_ns : now;
     const double dt_est = had_estimate_ ? static_cast<double>(at - prev_estimate_ns_) * 1e-9 : 0.0;
     if (had_estimate_ && dt_est > 0.0 && dt_est <= kMaxStepS && airborne(mode_) &&
+        now - reset_ns_ >= s_to_ns(kGainSettleS) &&
         last_sp_.mode == SetpointMode::kRate && in.estimate[kPz] > touchdown_z_ + kGainMinHeight) {
       gain_.update(
           dt_est, in.estimate[kVz] - prev_estimate_[kVz], last_sp_.u[kThrust], in.estimate[kRoll],

@@ -10,6 +10,9 @@ namespace {
 
 // The weight of a sample falls with speed (halved at 1 m/s) and with tilt (cos^4).
 constexpr double kSpeedScale = 1.0;  // m/s
+// The prior fades over this many weighted seconds of data: e^-5 of it is left after 0.5 s of hover
+// (the fly start hold), when the data's own step-to-step noise has averaged out (vehicle_model.h).
+constexpr double kPriorFadeS = 0.1;
 
 }  // namespace
 
@@ -74,7 +77,7 @@ void ThrustGainEstimator::configure(const QuadParams& params, double time_consta
 }
 
 void ThrustGainEstimator::reset() noexcept {
-  num_ = den_ = g_ * prior_s_;
+  num_ = den_ = weight_s_ = 0.0;
   gain_ = 1.0;
   motor_n_ = -1.0;
 }
@@ -101,7 +104,9 @@ void ThrustGainEstimator::update(double dt_s, double dvz_m_s, double thrust_n, d
   const double lambda = std::exp(-dt_s * w / tau_s_);
   num_ = lambda * num_ + w * (dvz_m_s + g_ * dt_s);
   den_ = lambda * den_ + w * thrust_n * c / m_ * dt_s;
-  if (den_ > 1e-6) gain_ = std::clamp(num_ / den_, min_, max_);
+  weight_s_ += w * dt_s;
+  const double prior = g_ * prior_s_ * std::exp(-weight_s_ / kPriorFadeS);
+  if (den_ + prior > 1e-6) gain_ = std::clamp((num_ + prior) / (den_ + prior), min_, max_);
 }
 
 }  // namespace pi2rh

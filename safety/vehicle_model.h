@@ -18,7 +18,12 @@
 // ThrustGainEstimator: the vertical force balance over the last few seconds, weighted least
 // squares with exponential forgetting (time constant tau, counted in weighted seconds):
 //   gain = sum lambda^k w_k (dv_z + g dt)_k / sum lambda^k w_k (T cos(roll) cos(pitch) / m dt)_k
-// started from a prior of gain 1 worth prior_s seconds of hover, which is forgotten like the data.
+// plus a prior of gain 1 worth p = prior_s e^(-W / prior_fade_s) seconds of hover, W the weighted
+// seconds of data so far: it steadies the first few steps and is gone after a fraction of a
+// second of hover. (Sixth session: forgotten like the data, the 0.2 s prior was still a quarter
+// of the weight 1 s into the short task, after the 0.5 s start hold, and pulled a true 0.92
+// towards 1: 0.948 learned at a dropout with every other effect off, 0.952 with all on; a blind
+// descent at +3 % gain sinks 0.3 m/s^2 slower than the reckoner expects, and lands harder.)
 // w = cos^4(tilt) / (1 + (v / 1 m/s)^2): the gain is wanted for hovering and blind descents, and
 // fast tilted flight adds what the balance leaves out (body-z drag: 0.011 + 0.004 |v| N s/m in the
 // truth simulator, ~10 % of the weight at 3 m/s and 0.5 rad).
@@ -81,7 +86,8 @@ class ThrustGainEstimator {
   double g_ = 9.81, m_ = 0.029;
   double tau_s_ = 2.0, prior_s_ = 0.2, min_ = 0.6, max_ = 1.4;
   double tau_up_s_ = 0.0125, tau_down_s_ = 0.025;
-  double num_ = 0.0, den_ = 0.0;
+  double num_ = 0.0, den_ = 0.0;  // the data's sums, forgotten at tau_s_
+  double weight_s_ = 0.0;         // W: weighted seconds of data since reset()
   double gain_ = 1.0;
   double motor_n_ = -1.0;  // modelled motor output (N); < 0: not started
 };

@@ -122,6 +122,34 @@ TEST_CASE("the thrust gain: unbiased through the motor-lag model, biased without
   CHECK(estimate(1.5, 1e-9, 1e-9, false) == doctest::Approx(1.4));
 }
 
+TEST_CASE("the thrust gain: the prior of 1 fades with the data, gone after half a second of hover") {
+  // A level hover at a true gain of 0.9, no lag: the command is m g / 0.9 and the vertical velocity
+  // never changes, so every step adds g dt to the data's numerator and g / 0.9 dt to its
+  // denominator, both forgotten at lambda = e^(-dt / 2 s): after n steps each is that times
+  // L = dt (1 - lambda^n) / (1 - lambda). The prior adds g 0.2 e^(-n dt / 0.1 s) to both.
+  ThrustGainEstimator e;
+  e.configure(kP, 2.0, 0.2, 0.6, 1.4, 0.0, 0.0);
+  const double dt = 0.002, g = kP.gravity_m_s2, g_true = 0.9;
+  const double cmd = kP.mass_kg * g / g_true;
+  const double lambda = std::exp(-dt / 2.0);
+  for (int n = 1; n <= 250; ++n) {
+    e.update(dt, 0.0, cmd, 0.0, 0.0, 0.0);
+    if (n != 1 && n != 25 && n != 250) continue;
+    const double L = dt * (1.0 - std::pow(lambda, n)) / (1.0 - lambda);
+    const double prior = g * 0.2 * std::exp(-n * dt / 0.1);
+    CAPTURE(n);
+    CHECK(e.gain() == doctest::Approx((g * L + prior) / (g / g_true * L + prior)).epsilon(1e-12));
+  }
+  // After 0.5 s the prior is e^-5 of itself: within 0.05 % of the truth. Forgotten like the data
+  // (the fifth session's estimator) it would still be 2.9 % high, 0.926.
+  CHECK(e.gain() == doctest::Approx(g_true).epsilon(5e-4));
+  // One step in, the prior dominates: within 1 % of 1 (the single sample alone says 0.9).
+  ThrustGainEstimator f;
+  f.configure(kP, 2.0, 0.2, 0.6, 1.4, 0.0, 0.0);
+  f.update(dt, 0.0, cmd, 0.0, 0.0, 0.0);
+  CHECK(f.gain() > 0.99);
+}
+
 TEST_CASE("the thrust gain starts at 1 and ignores bad samples") {
   ThrustGainEstimator e;
   e.configure(kP, 2.0, 0.2, 0.6, 1.4, 0.0125, 0.025);
