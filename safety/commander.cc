@@ -332,8 +332,8 @@ void Commander::step(const CommanderInput& in, CommanderOutput* out) noexcept {
     const TimeNs at = in.estimate_ns >= 0 ? in.estimate_ns : now;
     const double dt_est = had_estimate_ ? static_cast<double>(at - prev_estimate_ns_) * 1e-9 : 0.0;
     if (had_estimate_ && dt_est > 0.0 && dt_est <= kMaxStepS && airborne(mode_) &&
-        now - reset_ns_ >= s_to_ns(kGainSettleS) &&
-        last_sp_.mode == SetpointMode::kRate && in.estimate[kPz] > touchdown_z_ + kGainMinHeight) {
+        now - reset_ns_ >= s_to_ns(kGainSettleS) && last_sp_.mode == SetpointMode::kRate &&
+        in.estimate[kPz] > touchdown_z_ + kGainMinHeight) {
       gain_.update(
           dt_est, in.estimate[kVz] - prev_estimate_[kVz], last_sp_.u[kThrust], in.estimate[kRoll],
           in.estimate[kPitch],

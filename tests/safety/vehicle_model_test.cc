@@ -122,7 +122,8 @@ TEST_CASE("the thrust gain: unbiased through the motor-lag model, biased without
   CHECK(estimate(1.5, 1e-9, 1e-9, false) == doctest::Approx(1.4));
 }
 
-TEST_CASE("the thrust gain: the prior of 1 fades with the data, gone after half a second of hover") {
+TEST_CASE(
+    "the thrust gain: the prior of 1 fades with the data, gone after half a second of hover") {
   // A level hover at a true gain of 0.9, no lag: the command is m g / 0.9 and the vertical velocity
   // never changes, so every step adds g dt to the data's numerator and g / 0.9 dt to its
   // denominator, both forgotten at lambda = e^(-dt / 2 s): after n steps each is that times
