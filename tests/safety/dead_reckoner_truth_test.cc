@@ -1,8 +1,9 @@
 // The dead reckoner against the truth simulator, two models written apart: in angle mode, with the
 // truth's rate loop at the model's bandwidth and its disturbances off, the reckoner must follow
 // the vehicle through a brake and a counter-tilt. What is left on (motor lag, body-frame drag
-// against the reckoner's isotropic drag) is what the reckoner approximates; what is off (the rate
-// disturbance, gyro noise and bias, the slower 15 /s rate loop) is what no station sees.
+// against the reckoner's isotropic drag) is what the reckoner approximates; what is off is what no
+// station sees (the rate disturbance, gyro noise and bias: 0.27 m/s of vx after 2 s, seed 3) or
+// costs little (the truth's slower 15 /s rate loop: up to 0.07 m/s mid-manoeuvre).
 #include <algorithm>
 #include <cmath>
 
