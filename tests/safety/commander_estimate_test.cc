@@ -54,6 +54,27 @@ TEST_CASE("estimates slower than the steps: taken at their instant, dead-reckone
   CHECK(b.out.setpoint.u[kCmdQ] < -1.0f);
 }
 
+TEST_CASE("the thrust gain is learned only from 0.2 s after the start") {
+  // Estimates that climb at 5 m/s^2 more than any hover thrust explains (the vertical velocity up
+  // 0.01 m/s a 2 ms step): learned from, they would raise the gain at once. For the first 0.2 s
+  // (the estimator's settling, safety/commander.cc kGainSettleS) the gain stays exactly 1; after
+  // it, it rises.
+  Bench b;
+  b.in.estimate_seq = 1;
+  double vz = 0.0;
+  auto estimate_step = [&]() {
+    b.in.estimate[kVz] = vz;
+    b.in.estimate_ns = b.t;
+    ++b.in.estimate_seq;
+    b.step();
+    vz += 0.01;
+  };
+  while (b.t + kStep < s_to_ns(0.2)) estimate_step();
+  CHECK(b.out.thrust_gain == 1.0);
+  for (int k = 0; k < 10; ++k) estimate_step();
+  CHECK(b.out.thrust_gain > 1.01);
+}
+
 TEST_CASE("a stale estimate: a blind hold in attitude mode, then a landing after the hold time") {
   Bench b;
   REQUIRE(b.fly());
