@@ -7,7 +7,7 @@
 // the roll and pitch rate commands from the angle errors, the yaw rate is the setpoint's, and the
 // rates follow them as in kRate (fifth session: with the attitude first-order at 6 /s the
 // reckoner ran ahead of the vehicle; real-time blind landings after a 3 s dropout 1 s into the
-// short task, vehicle seeds 1-12: 10 landed against 8, lockstep paper task blinded 3 s at 5, 9,
+// short task, --seed 1-12: 10 landed against 8, lockstep paper task blinded 3 s at 5, 9,
 // 13 s: 20 of 24 against 18); kStop: no thrust. Thrust is scaled by the learned gain. Drag as the
 // hover controller models it: the optimizer's model leaves it out, but it decides how far a blind
 // stop from 3 m/s runs (1.5 m/s^2 of the ~5 m/s^2 a blind hold brakes with; without it 3 more of 24
