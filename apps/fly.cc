@@ -663,6 +663,15 @@ int FlyCommand::run() const {
     if (touchdown) recorder->accept_touchdown();
     if (landing) {
       if (policy.down()) break;
+      if (contact != Contact::kNone && !touchdown) {
+        // Crashed on the way down (an obstacle in the braking path, the floor too fast): motors
+        // off now, not after the landing timeout (a CI run's SIGINT landing hit an obstacle and
+        // flew on against it for 20 s).
+        pipeline.request_stop();
+        stop_reason += std::string("; contact while landing: ") + contact_id(contact);
+        rc = kExitFailure;
+        break;
+      }
       if (now - landing_since > s_to_ns(kLandTimeoutS)) {
         pipeline.request_stop();
         stop_reason += "; the landing did not finish within " +

@@ -204,9 +204,12 @@ else
   echo "ok: link down: reported; the vehicle levelled out at $lvl s and locked at $lck s"
 fi
 
-# SIGINT mid-flight: the vehicle lands, exit 0, summary and complete log.
+# SIGINT mid-flight: the vehicle lands, exit 0, summary and complete log. The short task (no
+# obstacles): on the paper task a SIGINT 1 s in can land the vehicle into an obstacle in its
+# braking path (2 CI runs in ~8: "crashed: obstacle"), which is a crash (exit 1), not this case.
 out="$tmp/interrupted"
-"$pi2rh" fly --no-plots --station "$station" --out "$out" >"$tmp/int.out" 2>"$tmp/int.err" &
+"$pi2rh" fly --no-plots --station "$station" --task "$tmp/short.yaml" --out "$out" \
+  >"$tmp/int.out" 2>"$tmp/int.err" &
 pid=$!
 for _ in $(seq 1 300); do
   grep -q " lap " "$tmp/int.err" 2>/dev/null && break
